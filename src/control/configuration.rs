@@ -1,0 +1,565 @@
+//! Connection-pair based configuration control (paper Alg. 3).
+//!
+//! Per tick, with the poses of this frame and the time as a value:
+//! 1. re-identify the connection points of the connected pairs C_conn
+//!    (Alg. 3 lines 3–4) and drop pairs that popped apart;
+//! 2. complete executing pairs whose points are within `connect_distance`
+//!    and whose relative heading matches the goal (lines 13–17): their robots
+//!    stop this tick and become non-busy;
+//! 3. start pending pairs in sorted order whose assemblies are not busy and
+//!    whose shorter ("convex first") pairs are connected (lines 5–8);
+//! 4. target inputs: the moving side of each executing pair by Eq. 2
+//!    (line 9), non-busy connected robots mimic their busy partner
+//!    (line 10), blended with the connection bias (line 11);
+//! 5. the maintenance QP (line 12) inside each robot's feasibility region.
+//!
+//! Where the paper is silent or its literal reading fails, we chose (see
+//! `docs/architecture.md`):
+//! - **Who moves.** Each goal pair is oriented away from a root robot (a
+//!   pilot if there is one). The parent side waits; the child side (a robot
+//!   or its whole assembly) moves in. The root never moves, which also
+//!   satisfies the pilot rule for a pilot root.
+//! - **Busy assemblies.** A pair starts only if no robot of either assembly
+//!   is busy, so an assembly follows one target at a time.
+//! - **Staging.** A rigid assembly of differential-drive robots with parallel
+//!   axles can only translate along its heading. A column that will later
+//!   join another side by side therefore forms at a staging pose: its parent
+//!   robot first drives to its slot (relative to the root) shifted
+//!   `staging_distance` back along the goal's x axis per staging level, and
+//!   only then does the column form behind it; the column later joins by
+//!   driving straight ahead.
+//! - **Connection bias** pulls each connected robot towards the pose its
+//!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
+//!   against the goal's relative pose, which a rigid pair can follow).
+
+use super::align::{align_to_pose, jacobian_pinv, AlignGains};
+use super::params::ControlParams;
+use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
+use crate::geometry::{dist, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
+use crate::plan::{pairs::min_distance_pair, Plan};
+use crate::robot::{RobotKind, RobotSpec};
+use serde::Serialize;
+use thiserror::Error;
+
+/// Errors of the control layer (bad input to a tick).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ControlError {
+    /// The frame does not carry one pose per robot.
+    #[error("expected {expected} robot poses, got {got}")]
+    WrongPoseCount {
+        /// Robots in the plan.
+        expected: usize,
+        /// Poses given.
+        got: usize,
+    },
+    /// A pose holds NaN or infinity.
+    #[error("the pose of robot {0} is not finite")]
+    NonFinitePose(usize),
+    /// The plan and the roster disagree.
+    #[error("the plan is for {plan} robots but {roster} are configured")]
+    PlanMismatch {
+        /// Robots in the plan.
+        plan: usize,
+        /// Robots configured.
+        roster: usize,
+    },
+    /// The parameters are unusable.
+    #[error("bad control parameters: {0}")]
+    BadParams(String),
+}
+
+/// Where a goal pair is in Alg. 3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PairPhase {
+    /// Not started.
+    Pending,
+    /// In C_exec: being aligned.
+    Executing,
+    /// In C_conn: coupled and maintained.
+    Connected,
+}
+
+/// State of one goal pair, for logging and display.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairReport {
+    /// `[parent, child]` robot indices.
+    pub robots: [usize; 2],
+    /// Phase.
+    pub phase: PairPhase,
+    /// Distance between the pair's connection points, m.
+    pub contact_error: f64,
+    /// Relative heading error against the goal, rad.
+    pub heading_error: f64,
+}
+
+/// What one tick did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TickReport {
+    /// Δt used for the QP, s.
+    pub dt: f64,
+    /// Per goal pair (in execution order).
+    pub pairs: Vec<PairReport>,
+    /// Busy flags per robot.
+    pub busy: Vec<bool>,
+    /// Pairs completed this tick.
+    pub completed: Vec<usize>,
+    /// Pairs started this tick.
+    pub started: Vec<usize>,
+    /// Connected pairs found broken this tick (executed again).
+    pub broken: Vec<usize>,
+    /// QP status.
+    pub qp_status: QpStatus,
+    /// Whether the safe fallback replaced the QP solution.
+    pub qp_fallback: bool,
+    /// QP iterations.
+    pub qp_iterations: u32,
+    /// QP solve time reported by the solver, s.
+    pub qp_solve_time_s: f64,
+    /// Maintained connection-point pairs this tick.
+    pub maintained: usize,
+    /// Maintained pairs the QP could not keep within ε.
+    pub maintained_violations: usize,
+    /// Every goal pair is connected.
+    pub formed: bool,
+}
+
+/// Output of one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickOutput {
+    /// Command (v, ω) per robot, m/s and rad/s.
+    pub commands: Vec<[f64; 2]>,
+    /// What happened.
+    pub report: TickReport,
+}
+
+/// The Alg. 3 controller for one plan.
+#[derive(Debug)]
+pub struct ConfigurationController {
+    params: ControlParams,
+    robots: Vec<RobotSpec>,
+    plan: Plan,
+    phase: Vec<PairPhase>,
+    busy: Vec<bool>,
+    placed: Vec<bool>,
+    qp: MaintenanceQp,
+    last_now: Option<f64>,
+    /// Total QP fallbacks since the start.
+    pub fallbacks: u64,
+    /// Total pop-outs (connected pairs found broken) since the start.
+    pub pop_outs: u64,
+}
+
+/// Union–find root.
+fn find(parent: &mut [usize], x: usize) -> usize {
+    let mut r = x;
+    while parent[r] != r {
+        r = parent[r];
+    }
+    let mut y = x;
+    while parent[y] != r {
+        let next = parent[y];
+        parent[y] = r;
+        y = next;
+    }
+    r
+}
+
+impl ConfigurationController {
+    /// A controller for `plan`, with `robots[k]` the robot the plan calls k.
+    /// Pairs already coupled in `poses` start as connected.
+    pub fn new(
+        plan: Plan,
+        robots: Vec<RobotSpec>,
+        params: ControlParams,
+        poses: &[Pose],
+    ) -> Result<Self, ControlError> {
+        params.validate().map_err(ControlError::BadParams)?;
+        if plan.robot_slot.len() != robots.len() {
+            return Err(ControlError::PlanMismatch {
+                plan: plan.robot_slot.len(),
+                roster: robots.len(),
+            });
+        }
+        let n = robots.len();
+        let mut c = ConfigurationController {
+            phase: vec![PairPhase::Pending; plan.pairs.len()],
+            busy: vec![false; n],
+            placed: vec![false; n],
+            params,
+            robots,
+            plan,
+            qp: MaintenanceQp::new(),
+            last_now: None,
+            fallbacks: 0,
+            pop_outs: 0,
+        };
+        c.check_poses(poses)?;
+        for k in 0..c.plan.pairs.len() {
+            if c.pair_coupled(k, poses) {
+                c.phase[k] = PairPhase::Connected;
+            }
+        }
+        Ok(c)
+    }
+
+    /// The plan being executed.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &ControlParams {
+        &self.params
+    }
+
+    /// Phase of every goal pair.
+    pub fn phases(&self) -> &[PairPhase] {
+        &self.phase
+    }
+
+    /// Whether every goal pair is connected.
+    pub fn formed(&self) -> bool {
+        self.phase.iter().all(|p| *p == PairPhase::Connected)
+    }
+
+    fn check_poses(&self, poses: &[Pose]) -> Result<(), ControlError> {
+        if poses.len() != self.robots.len() {
+            return Err(ControlError::WrongPoseCount {
+                expected: self.robots.len(),
+                got: poses.len(),
+            });
+        }
+        if let Some(k) = poses
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()))
+        {
+            return Err(ControlError::NonFinitePose(k));
+        }
+        Ok(())
+    }
+
+    fn body(&self) -> &RobotBody {
+        &self.plan.body
+    }
+
+    /// Contact distance and relative-heading error of goal pair `k`.
+    fn pair_errors(&self, k: usize, poses: &[Pose]) -> (f64, f64) {
+        let p = &self.plan.pairs[k];
+        let [a, b] = p.robots;
+        let ca = poses[a].transform_point(p.point_offsets[0]);
+        let cb = poses[b].transform_point(p.point_offsets[1]);
+        let heading = wrap_angle(poses[b].theta - poses[a].theta - p.relative.theta);
+        (dist(ca, cb), heading)
+    }
+
+    fn pair_coupled(&self, k: usize, poses: &[Pose]) -> bool {
+        let (d, h) = self.pair_errors(k, poses);
+        d < self.params.connect_distance && h.abs() < self.params.connect_heading
+    }
+
+    /// Staged target pose of `robot`: its slot relative to the root's current
+    /// pose, moved back along the goal x axis by its staging level.
+    pub fn staged_target(&self, robot: usize, poses: &[Pose]) -> Pose {
+        let root = self.plan.root;
+        let g_root = self.plan.slot_poses[self.plan.robot_slot[root]];
+        let mut g = self.plan.slot_poses[self.plan.robot_slot[robot]];
+        g.x -= self.params.staging_distance * self.plan.stage_depth[robot] as f64;
+        poses[root].compose(&g_root.relative(&g))
+    }
+
+    fn gains(&self) -> AlignGains {
+        AlignGains {
+            k_rho: self.params.k_rho,
+            k_alpha: self.params.k_alpha,
+            k_beta: self.params.k_beta,
+        }
+    }
+
+    /// Connection points to maintain for connected goal pair `k`: the pair at
+    /// minimum distance now (Alg. 1 line 5, re-identified every tick) and,
+    /// where the coupling has one, a second coincident pair as far from the
+    /// first as possible, so the QP also holds the relative heading.
+    fn maintained_points(&self, k: usize, poses: &[Pose]) -> Vec<MaintainedPair> {
+        let body = self.body();
+        let p = &self.plan.pairs[k];
+        let [a, b] = p.robots;
+        let (best, d0) = min_distance_pair(body, &poses[a], &poses[b]);
+        let pts = body.connection_points();
+        let mut out = vec![MaintainedPair {
+            robots: [a, b],
+            offsets: [pts[best[0]], pts[best[1]]],
+        }];
+        let mut second: Option<(f64, [usize; 2])> = None;
+        for ka in 0..CONNECTION_POINTS {
+            for kb in 0..CONNECTION_POINTS {
+                let d = dist(
+                    poses[a].transform_point(pts[ka]),
+                    poses[b].transform_point(pts[kb]),
+                );
+                if d <= d0 + self.params.epsilon {
+                    let sep = dist(pts[ka], pts[best[0]]);
+                    if sep > 1e-9 && second.is_none_or(|(s, _)| sep > s + 1e-12) {
+                        second = Some((sep, [ka, kb]));
+                    }
+                }
+            }
+        }
+        if let Some((_, [ka, kb])) = second {
+            out.push(MaintainedPair {
+                robots: [a, b],
+                offsets: [pts[ka], pts[kb]],
+            });
+        }
+        out
+    }
+
+    /// One control tick at time `now_s` (s, any epoch) with one pose per robot.
+    pub fn tick(&mut self, now_s: f64, poses: &[Pose]) -> Result<TickOutput, ControlError> {
+        self.check_poses(poses)?;
+        let n = self.robots.len();
+        let prm = self.params.clone();
+        let dt = match self.last_now {
+            Some(t) if (now_s - t).is_finite() && now_s > t => (now_s - t).clamp(prm.dt_min, prm.dt_max),
+            _ => prm.nominal_dt,
+        };
+        self.last_now = Some(now_s);
+        let pairs = self.plan.pairs.clone();
+
+        // 1. Re-identify connected pairs; drop those that came apart.
+        let mut broken = Vec::new();
+        for k in 0..pairs.len() {
+            if self.phase[k] == PairPhase::Connected {
+                let (d, h) = self.pair_errors(k, poses);
+                if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
+                    self.phase[k] = PairPhase::Pending;
+                    broken.push(k);
+                    self.pop_outs += 1;
+                }
+            }
+        }
+
+        // Assemblies under the connected pairs; placement spreads through them.
+        let components = |phase: &[PairPhase]| {
+            let mut comp: Vec<usize> = (0..n).collect();
+            for (k, p) in pairs.iter().enumerate() {
+                if phase[k] == PairPhase::Connected {
+                    let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
+                    comp[ra] = rb;
+                }
+            }
+            (0..n).map(|r| find(&mut comp, r)).collect::<Vec<usize>>()
+        };
+        let mut comp = components(&self.phase);
+        self.placed[self.plan.root] = true;
+        self.spread_placement(&comp);
+
+        // 2. Completions (and pre-positioned parents reaching their pose).
+        let mut completed = Vec::new();
+        let mut stopped = vec![false; n];
+        for k in 0..pairs.len() {
+            if self.phase[k] != PairPhase::Executing {
+                continue;
+            }
+            let [parent, child] = pairs[k].robots;
+            if !self.placed[parent] {
+                let target = self.staged_target(parent, poses);
+                if poses[parent].distance(&target) < prm.place_distance
+                    && wrap_angle(poses[parent].theta - target.theta).abs() < prm.place_heading
+                {
+                    self.placed[parent] = true;
+                    stopped[parent] = true;
+                }
+            }
+            if self.placed[parent] && self.pair_coupled(k, poses) {
+                self.phase[k] = PairPhase::Connected;
+                self.busy[parent] = false;
+                self.busy[child] = false;
+                stopped[parent] = true;
+                stopped[child] = true;
+                completed.push(k);
+            }
+        }
+        if !completed.is_empty() {
+            comp = components(&self.phase);
+            self.spread_placement(&comp);
+        }
+
+        // 3. Start pending pairs (convex first, one target per assembly).
+        let mut started = Vec::new();
+        let mut comp_busy = vec![false; n];
+        for r in 0..n {
+            if self.busy[r] {
+                comp_busy[comp[r]] = true;
+            }
+        }
+        for k in 0..pairs.len() {
+            if self.phase[k] != PairPhase::Pending {
+                continue;
+            }
+            if !pairs[k].depends_on.iter().all(|&q| self.phase[q] == PairPhase::Connected) {
+                continue;
+            }
+            let [parent, child] = pairs[k].robots;
+            if comp_busy[comp[parent]] || comp_busy[comp[child]] {
+                continue;
+            }
+            self.phase[k] = PairPhase::Executing;
+            self.busy[parent] = true;
+            self.busy[child] = true;
+            comp_busy[comp[parent]] = true;
+            comp_busy[comp[child]] = true;
+            started.push(k);
+        }
+
+        // 4. Target inputs û.
+        let gains = self.gains();
+        let mut target = vec![[0.0f64; 2]; n];
+        let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] != PairPhase::Executing {
+                continue;
+            }
+            let [parent, child] = p.robots;
+            if self.placed[parent] {
+                let goal = poses[parent].compose(&p.relative);
+                target[child] = align_to_pose(&poses[child], &goal, &gains);
+            } else {
+                let tp = self.staged_target(parent, poses);
+                target[parent] = align_to_pose(&poses[parent], &tp, &gains);
+                let tc = self.staged_target(child, poses);
+                target[child] = align_to_pose(&poses[child], &tc, &gains);
+            }
+            leader[comp[parent]] = parent;
+            leader[comp[child]] = child;
+        }
+        for r in 0..n {
+            let l = leader[comp[r]];
+            if !self.busy[r] && l != usize::MAX {
+                target[r] = target[l]; // Alg. 3 line 10: mimic the busy partner
+            }
+        }
+        // Alg. 3 line 11: connection bias on robots with connected pairs.
+        let mut bias = vec![[0.0f64; 2]; n];
+        let mut has_bias = vec![false; n];
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] != PairPhase::Connected {
+                continue;
+            }
+            let [a, b] = p.robots;
+            let want_b = poses[a].compose(&p.relative);
+            let want_a = poses[b].compose(&p.relative.inverse());
+            for (r, want) in [(a, want_a), (b, want_b)] {
+                let d = [
+                    want.x - poses[r].x,
+                    want.y - poses[r].y,
+                    wrap_angle(want.theta - poses[r].theta),
+                ];
+                let u = jacobian_pinv(poses[r].theta, d);
+                bias[r][0] += u[0];
+                bias[r][1] += u[1];
+                has_bias[r] = true;
+            }
+        }
+        for r in 0..n {
+            if has_bias[r] {
+                for c in 0..2 {
+                    target[r][c] = (1.0 - prm.k_bias) * target[r][c] + prm.k_bias * bias[r][c];
+                }
+            }
+        }
+        // The pilot rule: a pilot not coupled with a non-pilot gets no velocity.
+        let mut comp_has_nonpilot = vec![false; n];
+        for r in 0..n {
+            if self.robots[r].kind == RobotKind::NonPilot {
+                comp_has_nonpilot[comp[r]] = true;
+            }
+        }
+        let mut locked = stopped;
+        for r in 0..n {
+            if self.robots[r].kind == RobotKind::Pilot && !comp_has_nonpilot[comp[r]] {
+                locked[r] = true;
+            }
+            if locked[r] {
+                target[r] = [0.0, 0.0];
+            }
+        }
+
+        // 5. The maintenance QP.
+        let maintained: Vec<MaintainedPair> = (0..pairs.len())
+            .filter(|&k| self.phase[k] == PairPhase::Connected)
+            .flat_map(|k| self.maintained_points(k, poses))
+            .collect();
+        let qp_robots: Vec<QpRobot> = (0..n)
+            .map(|r| QpRobot {
+                pose: poses[r],
+                region: self.robots[r].region,
+                target: target[r],
+                locked: locked[r],
+            })
+            .collect();
+        let settings = QpSettings {
+            epsilon: prm.epsilon,
+            weight_v: prm.weight_v,
+            weight_omega: prm.weight_omega,
+            slack_quadratic: prm.slack_quadratic,
+            slack_linear: prm.slack_linear,
+            max_iter: prm.qp_max_iter,
+        };
+        let out: QpOutcome = self.qp.solve(&qp_robots, &maintained, dt, &settings);
+        if out.fallback {
+            self.fallbacks += 1;
+        }
+        let mut commands = out.u.clone();
+        for r in 0..n {
+            if locked[r] {
+                commands[r] = [0.0, 0.0];
+            }
+        }
+
+        let reports = (0..pairs.len())
+            .map(|k| {
+                let (d, h) = self.pair_errors(k, poses);
+                PairReport {
+                    robots: pairs[k].robots,
+                    phase: self.phase[k],
+                    contact_error: d,
+                    heading_error: h,
+                }
+            })
+            .collect();
+        Ok(TickOutput {
+            commands,
+            report: TickReport {
+                dt,
+                pairs: reports,
+                busy: self.busy.clone(),
+                completed,
+                started,
+                broken,
+                qp_status: out.status,
+                qp_fallback: out.fallback,
+                qp_iterations: out.iterations,
+                qp_solve_time_s: out.solve_time_s,
+                maintained: maintained.len(),
+                maintained_violations: out.pair_satisfied.iter().filter(|s| !**s).count(),
+                formed: self.formed(),
+            },
+        })
+    }
+
+    fn spread_placement(&mut self, comp: &[usize]) {
+        let n = comp.len();
+        let mut comp_placed = vec![false; n];
+        for r in 0..n {
+            if self.placed[r] {
+                comp_placed[comp[r]] = true;
+            }
+        }
+        for r in 0..n {
+            if comp_placed[comp[r]] {
+                self.placed[r] = true;
+            }
+        }
+    }
+}

@@ -1,0 +1,11 @@
+//! Control, every tick: pair alignment (Eq. 2), the maintenance QP
+//! (Eq. 5–8) and the configuration controller (Alg. 3). Pure: poses and time
+//! come in as values, (v, ω) commands go out.
+
+pub mod align;
+pub mod configuration;
+pub mod params;
+pub mod qp;
+
+pub use configuration::{ConfigurationController, ControlError, PairPhase, TickOutput, TickReport};
+pub use params::ControlParams;

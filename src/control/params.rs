@@ -1,0 +1,159 @@
+//! Every gain and threshold of the control core, with defaults. Deserialises
+//! from the `[control]` table of a lab's TOML file; unknown keys are errors.
+
+use serde::{Deserialize, Serialize};
+
+/// Gains and thresholds of the configuration controller (Alg. 3), the pair
+/// alignment (Eq. 2) and the maintenance QP (Eq. 5–8). SI units throughout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlParams {
+    /// ε of Eq. 6: how far (per axis, m) the two points of a maintained
+    /// connection pair may be apart after the next Δt.
+    pub epsilon: f64,
+    /// Alg. 3 line 14: a pair counts as connected when its connection points
+    /// are closer than this (m) ...
+    pub connect_distance: f64,
+    /// ... and the robots' relative heading is within this of the goal's (rad).
+    pub connect_heading: f64,
+    /// A connected pair whose points drift further apart than this (m) is
+    /// taken as broken ("popped out") and executed again.
+    pub break_distance: f64,
+    /// Eq. 2 gain on the distance term (1/s): v = k_rho·(J⁺Δc)_v.
+    pub k_rho: f64,
+    /// Eq. 2 gain on the heading term (1/s): ω = k_alpha·Δθ.
+    pub k_alpha: f64,
+    /// θ_bias gain: θ_bias = (k_beta/k_alpha)·β with β the angle between the
+    /// target heading and the direction to the target (polar pose control,
+    /// negative for stability). 0 switches θ_bias off.
+    pub k_beta: f64,
+    /// Alg. 3 line 11: weight of the connection bias in the target input.
+    pub k_bias: f64,
+    /// How far (m) behind its slot, per staging level, a robot of a column
+    /// that will later join the root's assembly side by side is
+    /// pre-positioned.
+    pub staging_distance: f64,
+    /// A pre-positioned robot counts as in place within this distance (m) ...
+    pub place_distance: f64,
+    /// ... and this heading error (rad).
+    pub place_heading: f64,
+    /// QP weight on the linear-speed error (s²/m²).
+    pub weight_v: f64,
+    /// QP weight on the turn-rate error (s²/rad²).
+    pub weight_omega: f64,
+    /// Quadratic penalty on a connection-pair slack (1/m²).
+    pub slack_quadratic: f64,
+    /// Linear penalty on a connection-pair slack (1/m).
+    pub slack_linear: f64,
+    /// Δt used on the first tick and whenever the measured one is unusable, s.
+    pub nominal_dt: f64,
+    /// Measured Δt is clamped into [dt_min, dt_max], s.
+    pub dt_min: f64,
+    /// See `dt_min`.
+    pub dt_max: f64,
+    /// Iteration cap of the QP solver.
+    pub qp_max_iter: u32,
+    /// Eq. 10 weight μ_v on the linear-speed error of the PWM mapping.
+    pub mu_v: f64,
+    /// Eq. 10 weight μ_ω on the turn-rate error of the PWM mapping.
+    pub mu_omega: f64,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        ControlParams {
+            epsilon: 0.004,
+            connect_distance: 0.002,
+            connect_heading: 0.04,
+            break_distance: 0.012,
+            k_rho: 1.5,
+            k_alpha: 4.0,
+            k_beta: -1.5,
+            k_bias: 0.3,
+            staging_distance: 0.06,
+            place_distance: 0.0015,
+            place_heading: 0.02,
+            weight_v: 1.0,
+            weight_omega: 0.01,
+            slack_quadratic: 1e6,
+            slack_linear: 1e3,
+            nominal_dt: 0.01,
+            dt_min: 0.001,
+            dt_max: 0.2,
+            qp_max_iter: 50,
+            mu_v: 1.0,
+            mu_omega: 0.01,
+        }
+    }
+}
+
+impl ControlParams {
+    /// Checks every value is finite and in a sensible range; the error names
+    /// the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("epsilon", self.epsilon),
+            ("connect_distance", self.connect_distance),
+            ("connect_heading", self.connect_heading),
+            ("break_distance", self.break_distance),
+            ("k_rho", self.k_rho),
+            ("k_alpha", self.k_alpha),
+            ("place_distance", self.place_distance),
+            ("place_heading", self.place_heading),
+            ("weight_v", self.weight_v),
+            ("weight_omega", self.weight_omega),
+            ("slack_quadratic", self.slack_quadratic),
+            ("nominal_dt", self.nominal_dt),
+            ("dt_min", self.dt_min),
+            ("dt_max", self.dt_max),
+            ("mu_v", self.mu_v),
+            ("mu_omega", self.mu_omega),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("control.{key} = {v} must be a positive number"));
+            }
+        }
+        let non_negative = [
+            ("staging_distance", self.staging_distance),
+            ("slack_linear", self.slack_linear),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("control.{key} = {v} must be zero or positive"));
+            }
+        }
+        if !(self.k_beta.is_finite() && self.k_beta <= 0.0) {
+            return Err(format!("control.k_beta = {} must be zero or negative", self.k_beta));
+        }
+        if !(0.0..=1.0).contains(&self.k_bias) {
+            return Err(format!("control.k_bias = {} must be within [0, 1]", self.k_bias));
+        }
+        if self.dt_min > self.dt_max {
+            return Err("control.dt_min must not exceed control.dt_max".into());
+        }
+        if self.break_distance <= self.connect_distance {
+            return Err("control.break_distance must exceed control.connect_distance".into());
+        }
+        if self.qp_max_iter == 0 {
+            return Err("control.qp_max_iter must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_unknown_keys_rejected() {
+        ControlParams::default().validate().unwrap();
+        let p: ControlParams = toml::from_str("epsilon = 0.005").unwrap();
+        assert_eq!(p.epsilon, 0.005);
+        assert_eq!(p.k_rho, ControlParams::default().k_rho);
+        assert!(toml::from_str::<ControlParams>("epsilonn = 0.005").is_err());
+        let bad = ControlParams { k_bias: 2.0, ..Default::default() };
+        assert!(bad.validate().unwrap_err().contains("k_bias"));
+    }
+}

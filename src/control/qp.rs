@@ -1,0 +1,541 @@
+//! Connection pair maintenance (paper Sec. III-B, Eq. 5–8), solved with
+//! Clarabel every tick.
+//!
+//! Variables `x = [v₁, ω₁, …, v_N, ω_N, s₁, …, s_M]`: one (v, ω) per robot and
+//! one slack per maintained connection pair. Objective
+//! `Σ w_v(v−v̂)² + w_ω(ω−ω̂)² + Σ (ρ₂ s² + ρ₁ s)` (Eq. 7 with weights and
+//! slack penalties). Constraints (Eq. 8), all `Ax ≤ b`:
+//! - per robot, the half of its feasibility region chosen by the sign of v̂
+//!   (7 rows; a locked robot has its speed cap at 0, which forces u = 0);
+//! - per maintained pair, Eq. 6 on the linearised contact positions of Eq. 5
+//!   after Δt: `|c_i − c_j| ≤ ε + s` on x and y (4 rows), and `s ≥ 0`.
+//!
+//! The slack makes the problem feasible by construction (u = 0, large s);
+//! a pair whose slack is not zero is reported as violated. A solver failure
+//! gives the safe command (every robot still) and a status, never a panic.
+//! The CSC matrices are built column by column, and the solver is reused
+//! through `update_q/update_A/update_b` while the set of maintained pairs is
+//! unchanged.
+
+use crate::geometry::{Pose, Vec2};
+use crate::robot::{FeasibilityRegion, REGION_ROWS};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+};
+use serde::Serialize;
+
+/// One robot's data for the QP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpRobot {
+    /// Current pose.
+    pub pose: Pose,
+    /// Feasibility region.
+    pub region: FeasibilityRegion,
+    /// Target input û = (v̂, ω̂).
+    pub target: [f64; 2],
+    /// Hold the robot still (u = 0): pilots not yet coupled, robots that just
+    /// completed a pair.
+    pub locked: bool,
+}
+
+/// One maintained connection pair: a point on each of two robots that must
+/// stay together.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaintainedPair {
+    /// The two robots.
+    pub robots: [usize; 2],
+    /// The connection point on each robot, in that robot's frame, m.
+    pub offsets: [Vec2; 2],
+}
+
+/// Weights and limits of the QP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpSettings {
+    /// ε of Eq. 6, m.
+    pub epsilon: f64,
+    /// Weight on (v − v̂)².
+    pub weight_v: f64,
+    /// Weight on (ω − ω̂)².
+    pub weight_omega: f64,
+    /// Quadratic slack penalty.
+    pub slack_quadratic: f64,
+    /// Linear slack penalty.
+    pub slack_linear: f64,
+    /// Solver iteration cap.
+    pub max_iter: u32,
+}
+
+/// Outcome class of one QP solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpStatus {
+    /// Solved to the requested accuracy.
+    Solved,
+    /// Solved to reduced accuracy; the solution is used.
+    AlmostSolved,
+    /// Nothing to solve (no robots).
+    Empty,
+    /// Inputs contained NaN or infinity; nothing was solved.
+    InvalidInput,
+    /// Clarabel rejected the problem data.
+    SetupFailed,
+    /// Clarabel reported (near) infeasibility — should not happen thanks to
+    /// the slacks.
+    Infeasible,
+    /// Iteration limit reached.
+    MaxIterations,
+    /// Numerical trouble or lack of progress.
+    NumericalError,
+}
+
+impl QpStatus {
+    /// Whether the solution is used (otherwise the safe fallback is).
+    pub fn is_usable(self) -> bool {
+        matches!(self, QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Empty)
+    }
+}
+
+/// Result of one QP solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpOutcome {
+    /// The command (v, ω) per robot; all zero on a fallback.
+    pub u: Vec<[f64; 2]>,
+    /// Solver status.
+    pub status: QpStatus,
+    /// Whether the safe fallback (all still) replaced the solution.
+    pub fallback: bool,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Solve time reported by Clarabel, s (measurement only; no time limit
+    /// is set, so results do not depend on it).
+    pub solve_time_s: f64,
+    /// Per maintained pair, the predicted contact error after Δt under `u`
+    /// (max over x and y, m).
+    pub pair_error: Vec<f64>,
+    /// Per maintained pair, whether Eq. 6 holds (slack zero).
+    pub pair_satisfied: Vec<bool>,
+    /// Whether the solver was reused from the previous tick.
+    pub reused: bool,
+}
+
+/// Eq. 5: the linear map u ↦ Δt⁻¹·(c(u) − c₀) and the current contact
+/// position c₀ of the point `d` on a robot at `pose`.
+pub fn contact_linearisation(pose: &Pose, d: Vec2) -> ([[f64; 2]; 2], Vec2) {
+    let (s, c) = pose.theta.sin_cos();
+    let m = [[c, -d[0] * s - d[1] * c], [s, d[0] * c - d[1] * s]];
+    let c0 = [pose.x + d[0] * c - d[1] * s, pose.y + d[0] * s + d[1] * c];
+    (m, c0)
+}
+
+/// The maintenance QP with a reusable Clarabel solver.
+#[derive(Default)]
+pub struct MaintenanceQp {
+    solver: Option<DefaultSolver<f64>>,
+    key: Vec<usize>,
+    // Scratch buffers, kept to avoid allocation per tick.
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    nzval: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl std::fmt::Debug for MaintenanceQp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MaintenanceQp")
+            .field("built", &self.solver.is_some())
+            .finish()
+    }
+}
+
+fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
+    DefaultSettings {
+        max_iter,
+        verbose: false,
+        direct_solve_method: "qdldl".to_string(),
+        iterative_refinement_enable: false,
+        tol_gap_abs: 1e-6,
+        tol_gap_rel: 1e-6,
+        tol_feas: 1e-5,
+        tol_ktratio: 1e-5,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        equilibrate_enable: true,
+        ..DefaultSettings::default()
+    }
+}
+
+impl MaintenanceQp {
+    /// A QP with no solver built yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Forgets the cached solver (next solve rebuilds it).
+    pub fn reset(&mut self) {
+        self.solver = None;
+        self.key.clear();
+    }
+
+    /// Solves Eq. 7–8 for these robots and pairs over the step `dt` (s).
+    pub fn solve(
+        &mut self,
+        robots: &[QpRobot],
+        pairs: &[MaintainedPair],
+        dt: f64,
+        settings: &QpSettings,
+    ) -> QpOutcome {
+        let n = robots.len();
+        let m = pairs.len();
+        let fallback = |status: QpStatus| QpOutcome {
+            u: vec![[0.0; 2]; n],
+            status,
+            fallback: status != QpStatus::Empty,
+            iterations: 0,
+            solve_time_s: 0.0,
+            pair_error: pairs.iter().map(|p| predicted_error(robots, p, &vec![[0.0; 2]; n], dt)).collect(),
+            pair_satisfied: vec![false; m],
+            reused: false,
+        };
+        if n == 0 {
+            return fallback(QpStatus::Empty);
+        }
+        let finite = robots.iter().all(|r| {
+            r.target.iter().all(|x| x.is_finite())
+                && r.pose.x.is_finite()
+                && r.pose.y.is_finite()
+                && r.pose.theta.is_finite()
+        }) && dt.is_finite()
+            && dt > 0.0
+            && pairs.iter().all(|p| p.robots[0] < n && p.robots[1] < n && p.robots[0] != p.robots[1]);
+        if !finite {
+            return fallback(QpStatus::InvalidInput);
+        }
+
+        self.build(robots, pairs, dt, settings);
+        let nvar = 2 * n + m;
+        let nrow = REGION_ROWS * n + 5 * m;
+        let key: Vec<usize> = std::iter::once(n)
+            .chain(pairs.iter().flat_map(|p| p.robots))
+            .chain([settings.weight_v.to_bits() as usize, settings.weight_omega.to_bits() as usize, settings.slack_quadratic.to_bits() as usize, settings.max_iter as usize])
+            .collect();
+        let mut reused = false;
+        if self.solver.is_some() && key == self.key {
+            let solver = self.solver.as_mut().unwrap();
+            let ok = solver.update_q(&self.q).is_ok()
+                && solver.update_A(&self.nzval).is_ok()
+                && solver.update_b(&self.b).is_ok();
+            if ok {
+                reused = true;
+            } else {
+                self.solver = None;
+            }
+        }
+        if !reused {
+            let mut pdiag = Vec::with_capacity(nvar);
+            for _ in 0..n {
+                pdiag.push(2.0 * settings.weight_v);
+                pdiag.push(2.0 * settings.weight_omega);
+            }
+            pdiag.extend(std::iter::repeat_n(2.0 * settings.slack_quadratic, m));
+            let p = CscMatrix::new(nvar, nvar, (0..=nvar).collect(), (0..nvar).collect(), pdiag);
+            let a = CscMatrix::new(
+                nrow,
+                nvar,
+                self.colptr.clone(),
+                self.rowval.clone(),
+                self.nzval.clone(),
+            );
+            let cones = [NonnegativeConeT(nrow)];
+            match DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, clarabel_settings(settings.max_iter)) {
+                Ok(s) => {
+                    self.solver = Some(s);
+                    self.key = key;
+                }
+                Err(_) => {
+                    self.reset();
+                    return fallback(QpStatus::SetupFailed);
+                }
+            }
+        }
+        let solver = self.solver.as_mut().unwrap();
+        solver.solve();
+        let sol = &solver.solution;
+        let status = match sol.status {
+            SolverStatus::Solved => QpStatus::Solved,
+            SolverStatus::AlmostSolved => QpStatus::AlmostSolved,
+            SolverStatus::PrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::AlmostDualInfeasible => QpStatus::Infeasible,
+            SolverStatus::MaxIterations | SolverStatus::MaxTime => QpStatus::MaxIterations,
+            _ => QpStatus::NumericalError,
+        };
+        let iterations = sol.iterations;
+        let solve_time_s = sol.solve_time;
+        if !status.is_usable() || sol.x.iter().any(|x| !x.is_finite()) {
+            let mut out = fallback(if status.is_usable() { QpStatus::NumericalError } else { status });
+            out.iterations = iterations;
+            out.solve_time_s = solve_time_s;
+            out.reused = reused;
+            return out;
+        }
+        let u: Vec<[f64; 2]> = (0..n).map(|i| [sol.x[2 * i], sol.x[2 * i + 1]]).collect();
+        let pair_error: Vec<f64> = pairs.iter().map(|p| predicted_error(robots, p, &u, dt)).collect();
+        // A pair is satisfied when the solution keeps it within ε (up to the
+        // solver's feasibility tolerance, scaled to metres).
+        let tol = 1e-6;
+        let pair_satisfied = pair_error.iter().map(|e| *e <= settings.epsilon + tol).collect();
+        QpOutcome {
+            u,
+            status,
+            fallback: false,
+            iterations,
+            solve_time_s,
+            pair_error,
+            pair_satisfied,
+            reused,
+        }
+    }
+
+    /// Fills colptr/rowval/nzval (A in CSC), q and b.
+    fn build(&mut self, robots: &[QpRobot], pairs: &[MaintainedPair], dt: f64, st: &QpSettings) {
+        let n = robots.len();
+        let m = pairs.len();
+        let pair_row0 = REGION_ROWS * n;
+        let slack_row0 = pair_row0 + 4 * m;
+        // Which pairs touch each robot, in pair order (rows ascend with it).
+        let mut touching: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        for (k, p) in pairs.iter().enumerate() {
+            touching[p.robots[0]].push((k, 0));
+            touching[p.robots[1]].push((k, 1));
+        }
+        let lin: Vec<[([[f64; 2]; 2], Vec2); 2]> = pairs
+            .iter()
+            .map(|p| {
+                [
+                    contact_linearisation(&robots[p.robots[0]].pose, p.offsets[0]),
+                    contact_linearisation(&robots[p.robots[1]].pose, p.offsets[1]),
+                ]
+            })
+            .collect();
+        let sign = |r: &QpRobot| if r.target[0] < 0.0 { -1.0 } else { 1.0 };
+
+        self.colptr.clear();
+        self.rowval.clear();
+        self.nzval.clear();
+        self.q.clear();
+        self.b.clear();
+        self.colptr.push(0);
+        for (i, r) in robots.iter().enumerate() {
+            let cap = if r.locked { 0.0 } else { r.region.v_max };
+            let hp = r.region.half_planes(sign(r), cap);
+            for var in 0..2 {
+                for (row, h) in hp.iter().enumerate() {
+                    let coef = if var == 0 { h.c_v } else { h.c_omega };
+                    // rows 0..4 carry v (row 4 is the speed cap), rows 0..3 and 5..6 carry ω
+                    let structural = if var == 0 { row <= 4 } else { row != 4 };
+                    if structural {
+                        self.rowval.push(REGION_ROWS * i + row);
+                        self.nzval.push(coef);
+                    }
+                }
+                for &(k, side) in &touching[i] {
+                    let (mat, _) = lin[k][side];
+                    let sgn = if side == 0 { dt } else { -dt };
+                    for axis in 0..2 {
+                        let a = sgn * mat[axis][var];
+                        self.rowval.push(pair_row0 + 4 * k + 2 * axis);
+                        self.nzval.push(a);
+                        self.rowval.push(pair_row0 + 4 * k + 2 * axis + 1);
+                        self.nzval.push(-a);
+                    }
+                }
+                self.colptr.push(self.rowval.len());
+            }
+            self.q.push(-2.0 * st.weight_v * r.target[0]);
+            self.q.push(-2.0 * st.weight_omega * r.target[1]);
+        }
+        for k in 0..m {
+            for r in 0..4 {
+                self.rowval.push(pair_row0 + 4 * k + r);
+                self.nzval.push(-1.0);
+            }
+            self.rowval.push(slack_row0 + k);
+            self.nzval.push(-1.0);
+            self.colptr.push(self.rowval.len());
+            self.q.push(st.slack_linear);
+        }
+        for r in robots {
+            let cap = if r.locked { 0.0 } else { r.region.v_max };
+            self.b.extend(r.region.half_planes(sign(r), cap).iter().map(|h| h.rhs));
+        }
+        for l in &lin {
+            let e0 = [l[0].1[0] - l[1].1[0], l[0].1[1] - l[1].1[1]];
+            for e in e0 {
+                self.b.push(st.epsilon - e);
+                self.b.push(st.epsilon + e);
+            }
+        }
+        self.b.extend(std::iter::repeat_n(0.0, m));
+    }
+}
+
+/// Predicted contact error (max over x and y) after `dt` under `u` (Eq. 5).
+pub fn predicted_error(robots: &[QpRobot], p: &MaintainedPair, u: &[[f64; 2]], dt: f64) -> f64 {
+    let [i, j] = p.robots;
+    if i >= robots.len() || j >= robots.len() {
+        return f64::INFINITY;
+    }
+    let (mi, ci) = contact_linearisation(&robots[i].pose, p.offsets[0]);
+    let (mj, cj) = contact_linearisation(&robots[j].pose, p.offsets[1]);
+    let mut worst: f64 = 0.0;
+    for axis in 0..2 {
+        let a = ci[axis] + dt * (mi[axis][0] * u[i][0] + mi[axis][1] * u[i][1]);
+        let b = cj[axis] + dt * (mj[axis][0] * u[j][0] + mj[axis][1] * u[j][1]);
+        worst = worst.max((a - b).abs());
+    }
+    worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::RobotKind;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    fn settings() -> QpSettings {
+        QpSettings {
+            epsilon: 0.004,
+            weight_v: 1.0,
+            weight_omega: 0.01,
+            slack_quadratic: 1e6,
+            slack_linear: 1e3,
+            max_iter: 50,
+        }
+    }
+
+    /// Eq. 5 against the exact g_wc = g_wo·g_oc for a small Δt.
+    #[test]
+    fn linearisation_matches_exact_transform_for_small_dt() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        for _ in 0..200 {
+            let pose = Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-3.1..3.1));
+            let d = [rng.random_range(-0.025..0.025), rng.random_range(-0.025..0.025)];
+            let u = [rng.random_range(-0.2..0.2), rng.random_range(-1.5..1.5)];
+            for dt in [1e-2, 1e-3] {
+                // paper's g_wo after Δt: translation along the old heading, rotation by ωΔt
+                let th = pose.theta + u[1] * dt;
+                let exact = [
+                    pose.x + u[0] * dt * pose.theta.cos() + d[0] * th.cos() - d[1] * th.sin(),
+                    pose.y + u[0] * dt * pose.theta.sin() + d[0] * th.sin() + d[1] * th.cos(),
+                ];
+                let (m, c0) = contact_linearisation(&pose, d);
+                let lin = [
+                    c0[0] + dt * (m[0][0] * u[0] + m[0][1] * u[1]),
+                    c0[1] + dt * (m[1][0] * u[0] + m[1][1] * u[1]),
+                ];
+                let err = (exact[0] - lin[0]).hypot(exact[1] - lin[1]);
+                // second order in ωΔt: |d|·(ωΔt)²/2
+                let bound = 0.036 * (u[1] * dt).powi(2) / 2.0 + 1e-15;
+                assert!(err <= bound * 1.01, "dt={dt} err={err} bound={bound}");
+            }
+        }
+    }
+
+    fn random_case(rng: &mut Pcg64, n: usize) -> (Vec<QpRobot>, Vec<MaintainedPair>) {
+        let robots: Vec<QpRobot> = (0..n)
+            .map(|k| {
+                let kind = if k % 3 == 0 { RobotKind::Pilot } else { RobotKind::NonPilot };
+                QpRobot {
+                    pose: Pose::new(-0.05 * k as f64, rng.random_range(-0.001..0.001), rng.random_range(-0.02..0.02)),
+                    region: FeasibilityRegion::for_kind(kind),
+                    target: [rng.random_range(-0.2..0.2), rng.random_range(-2.0..2.0)],
+                    locked: rng.random_bool(0.1),
+                }
+            })
+            .collect();
+        let pairs = (1..n)
+            .map(|k| MaintainedPair { robots: [k - 1, k], offsets: [[-0.025, 0.0], [0.025, 0.0]] })
+            .collect();
+        (robots, pairs)
+    }
+
+    /// Every constraint the QP reports as satisfied holds for its solution,
+    /// and every robot's command lies in its region half.
+    #[test]
+    fn solution_satisfies_what_it_reports() {
+        let mut rng = Pcg64::seed_from_u64(9);
+        let mut qp = MaintenanceQp::new();
+        let st = settings();
+        let mut solved = 0;
+        for case in 0..60 {
+            let n = 2 + case % 7;
+            let (robots, pairs) = random_case(&mut rng, n);
+            let out = qp.solve(&robots, &pairs, 0.01, &st);
+            assert!(out.status.is_usable(), "{:?}", out.status);
+            solved += 1;
+            for (r, u) in robots.iter().zip(&out.u) {
+                let sign = if r.target[0] < 0.0 { -1.0 } else { 1.0 };
+                let cap = if r.locked { 0.0 } else { r.region.v_max };
+                assert!(r.region.contains(sign, cap, u[0], u[1], 1e-5), "{r:?} {u:?}");
+            }
+            for (k, p) in pairs.iter().enumerate() {
+                let e = predicted_error(&robots, p, &out.u, 0.01);
+                assert!((e - out.pair_error[k]).abs() < 1e-12);
+                if out.pair_satisfied[k] {
+                    assert!(e <= st.epsilon + 1e-6, "pair {k}: {e}");
+                }
+            }
+            // pairs that start within ε can always be kept (u = 0 keeps them)
+            assert!(out.pair_satisfied.iter().all(|s| *s));
+        }
+        assert_eq!(solved, 60);
+    }
+
+    /// A pair already drifted far past ε cannot be closed within one tick:
+    /// the QP still answers, with the pair flagged, not a panic.
+    #[test]
+    fn infeasible_pair_yields_safe_command_and_status() {
+        let region = FeasibilityRegion::for_kind(RobotKind::NonPilot);
+        let robots = vec![
+            QpRobot { pose: Pose::new(0.0, 0.0, 0.0), region, target: [0.1, 0.0], locked: false },
+            QpRobot { pose: Pose::new(-0.09, 0.0, 0.0), region, target: [-0.1, 0.0], locked: false },
+        ];
+        let pairs = vec![MaintainedPair { robots: [0, 1], offsets: [[-0.025, 0.0], [0.025, 0.0]] }];
+        let mut qp = MaintenanceQp::new();
+        let out = qp.solve(&robots, &pairs, 0.01, &settings());
+        assert!(out.status.is_usable());
+        assert!(!out.pair_satisfied[0]);
+        // the robots are not driven further apart
+        assert!(out.u[0][0] <= 1e-6 && out.u[1][0] >= -1e-6, "{:?}", out.u);
+        for (r, u) in robots.iter().zip(&out.u) {
+            assert!(r.region.contains(if r.target[0] < 0.0 { -1.0 } else { 1.0 }, 1.0, u[0], u[1], 1e-5));
+        }
+        // garbage in: a status, all still
+        let mut bad = robots.clone();
+        bad[0].target[0] = f64::NAN;
+        let out = qp.solve(&bad, &pairs, 0.01, &settings());
+        assert_eq!(out.status, QpStatus::InvalidInput);
+        assert!(out.fallback && out.u.iter().all(|u| *u == [0.0, 0.0]));
+        let out = qp.solve(&robots, &[MaintainedPair { robots: [0, 5], offsets: [[0.0; 2]; 2] }], 0.01, &settings());
+        assert_eq!(out.status, QpStatus::InvalidInput);
+    }
+
+    #[test]
+    fn reuse_gives_the_same_answer_as_a_fresh_build() {
+        let mut rng = Pcg64::seed_from_u64(21);
+        let (robots, pairs) = random_case(&mut rng, 6);
+        let (robots2, _) = random_case(&mut rng, 6);
+        let mut a = MaintenanceQp::new();
+        a.solve(&robots, &pairs, 0.01, &settings());
+        let reused = a.solve(&robots2, &pairs, 0.01, &settings());
+        assert!(reused.reused);
+        let fresh = MaintenanceQp::new().solve(&robots2, &pairs, 0.01, &settings());
+        for (x, y) in reused.u.iter().zip(&fresh.u) {
+            assert!((x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-4, "{x:?} {y:?}");
+        }
+    }
+}

@@ -1,0 +1,5 @@
+//! From (v, ω) to wheel commands: the PWM mapping of Eq. 10.
+
+pub mod pwm;
+
+pub use pwm::{map_twist, to_wire, PwmWeights, WheelCommand};

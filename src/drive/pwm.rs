@@ -1,0 +1,162 @@
+//! Paper Eq. 10: from a commanded (v, ω) to integer left/right PWM.
+//!
+//! `v = k_v (M_r + M_l)/2`, `ω = k_ω (M_r − M_l)`. We pick the integer pair
+//! minimising `μ_v (v(M) − v*)² + μ_ω (ω(M) − ω*)²` subject to
+//! `M_min ≤ |M_l|, |M_r| ≤ M_max`, or the stop (0, 0). The feasible set is
+//! four boxes, one per sign case, plus the stop; for a fixed M_l the
+//! objective is a convex parabola in M_r, so the best M_r in each sign range
+//! is the clamped floor or ceiling of its vertex. Enumerating M_l over both
+//! sign ranges therefore gives the exact optimum in O(M_max) work.
+
+use crate::robot::Calibration;
+use serde::{Deserialize, Serialize};
+
+/// One wheel command as sent to the firmware: signed PWM, left and right.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub struct WheelCommand {
+    /// Left motor PWM.
+    pub left: i32,
+    /// Right motor PWM.
+    pub right: i32,
+}
+
+impl WheelCommand {
+    /// The stop command `0,0` (the firmware brakes).
+    pub const STOP: WheelCommand = WheelCommand { left: 0, right: 0 };
+
+    /// Whether this is the stop command.
+    pub fn is_stop(&self) -> bool {
+        *self == Self::STOP
+    }
+}
+
+/// Weights of Eq. 10's objective.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PwmWeights {
+    /// μ_v, on the linear-speed error.
+    pub mu_v: f64,
+    /// μ_ω, on the turn-rate error.
+    pub mu_omega: f64,
+}
+
+/// The objective of Eq. 10 for one wheel pair (in the robot's own left/right,
+/// before any wiring swap).
+pub fn objective(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64, left: i32, right: i32) -> f64 {
+    let (l, r) = (left as f64, right as f64);
+    let ev = cal.k_v * (r + l) / 2.0 - v;
+    let ew = cal.k_omega * (r - l) - omega;
+    w.mu_v * ev * ev + w.mu_omega * ew * ew
+}
+
+/// The (v, ω) that Eq. 10 predicts for a wheel pair.
+pub fn predicted_twist(cal: &Calibration, cmd: WheelCommand) -> [f64; 2] {
+    let (l, r) = (cmd.left as f64, cmd.right as f64);
+    [cal.k_v * (r + l) / 2.0, cal.k_omega * (r - l)]
+}
+
+/// Eq. 10's exact integer optimum for (v, ω), in the robot's own left/right
+/// (use [`to_wire`] to apply a wiring swap). Non-finite input gives the stop.
+pub fn map_twist(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64) -> WheelCommand {
+    if !(v.is_finite() && omega.is_finite()) {
+        return WheelCommand::STOP;
+    }
+    let lo = cal.m_min.max(1);
+    let hi = cal.m_max.max(lo);
+    let mut best = WheelCommand::STOP;
+    let mut best_cost = objective(cal, w, v, omega, 0, 0);
+    // f(M_r) = a·M_r² + b·M_r + c for fixed M_l; vertex at −b/2a.
+    let a = w.mu_v * cal.k_v * cal.k_v / 4.0 + w.mu_omega * cal.k_omega * cal.k_omega;
+    let ranges = [(lo, hi), (-hi, -lo)];
+    for &(l_lo, l_hi) in &ranges {
+        for left in l_lo..=l_hi {
+            let l = left as f64;
+            // d/dM_r of the objective = 0
+            let b = w.mu_v * cal.k_v * (cal.k_v * l / 2.0 - v) + 2.0 * w.mu_omega * cal.k_omega * (-cal.k_omega * l - omega);
+            let vertex = -b / (2.0 * a);
+            for &(r_lo, r_hi) in &ranges {
+                let c = vertex.clamp(r_lo as f64, r_hi as f64);
+                for right in [c.floor() as i32, c.ceil() as i32] {
+                    let right = right.clamp(r_lo, r_hi);
+                    let cost = objective(cal, w, v, omega, left, right);
+                    if cost < best_cost - 1e-18 {
+                        best_cost = cost;
+                        best = WheelCommand { left, right };
+                    }
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Applies the robot's wiring: swaps left and right when `swap_wheels`.
+pub fn to_wire(cal: &Calibration, cmd: WheelCommand) -> WheelCommand {
+    if cal.swap_wheels {
+        WheelCommand {
+            left: cmd.right,
+            right: cmd.left,
+        }
+    } else {
+        cmd
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::RobotKind;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    fn brute_force(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64) -> f64 {
+        let mut best = objective(cal, w, v, omega, 0, 0);
+        let allowed = |m: i32| (cal.m_min..=cal.m_max).contains(&m.abs());
+        for l in -cal.m_max..=cal.m_max {
+            if !allowed(l) {
+                continue;
+            }
+            for r in -cal.m_max..=cal.m_max {
+                if allowed(r) {
+                    best = best.min(objective(cal, w, v, omega, l, r));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn matches_brute_force_over_every_integer_pair() {
+        let mut rng = Pcg64::seed_from_u64(1);
+        for kind in [RobotKind::NonPilot, RobotKind::Pilot] {
+            let cal = Calibration { m_max: 120, ..Calibration::for_kind(kind) };
+            for _ in 0..40 {
+                let w = PwmWeights { mu_v: rng.random_range(0.1..2.0), mu_omega: rng.random_range(0.001..1.0) };
+                let v = rng.random_range(-0.12..0.12);
+                let omega = rng.random_range(-2.0..2.0);
+                let cmd = map_twist(&cal, &w, v, omega);
+                let got = objective(&cal, &w, v, omega, cmd.left, cmd.right);
+                let best = brute_force(&cal, &w, v, omega);
+                assert!(got <= best + 1e-15, "{kind:?} v={v} ω={omega}: {got} vs {best}");
+                assert!(cmd.is_stop() || (cal.m_min..=cal.m_max).contains(&cmd.left.abs()));
+                assert!(cmd.is_stop() || (cal.m_min..=cal.m_max).contains(&cmd.right.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn small_twists_stop_and_swap_applies() {
+        let cal = Calibration::for_kind(RobotKind::NonPilot);
+        let w = PwmWeights { mu_v: 1.0, mu_omega: 0.01 };
+        assert!(map_twist(&cal, &w, 0.0, 0.0).is_stop());
+        assert!(map_twist(&cal, &w, 0.001, 0.0).is_stop());
+        assert!(map_twist(&cal, &w, f64::NAN, 0.0).is_stop());
+        let fwd = map_twist(&cal, &w, 0.06, 0.0);
+        assert_eq!(fwd, WheelCommand { left: 100, right: 100 });
+        let pilot = Calibration::for_kind(RobotKind::Pilot);
+        let c = WheelCommand { left: 80, right: 120 };
+        assert_eq!(to_wire(&pilot, c), WheelCommand { left: 120, right: 80 });
+        assert_eq!(to_wire(&cal, c), c);
+        let back = predicted_twist(&cal, fwd);
+        assert!((back[0] - 0.06).abs() < 1e-12 && back[1] == 0.0);
+    }
+}

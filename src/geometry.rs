@@ -1,0 +1,263 @@
+//! SE(2) poses, angle wrapping and the square PuzzleBot body with its eight
+//! connection points (paper Sec. II, Fig. 2a; REFERENCE §1).
+//!
+//! Everything here is in SI units: metres and radians.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// A planar pose `(x, y, θ)` in metres and radians: an element of SE(2).
+///
+/// Serialised as the array `[x, y, theta]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(from = "[f64; 3]", into = "[f64; 3]")]
+pub struct Pose {
+    /// Position along the world x axis, m.
+    pub x: f64,
+    /// Position along the world y axis, m.
+    pub y: f64,
+    /// Heading, rad (0 = +x, counter-clockwise positive).
+    pub theta: f64,
+}
+
+impl From<[f64; 3]> for Pose {
+    fn from(a: [f64; 3]) -> Self {
+        Pose::new(a[0], a[1], a[2])
+    }
+}
+
+impl From<Pose> for [f64; 3] {
+    fn from(p: Pose) -> Self {
+        [p.x, p.y, p.theta]
+    }
+}
+
+/// A point or vector in the plane, metres.
+pub type Vec2 = [f64; 2];
+
+impl Pose {
+    /// A pose from its components (m, m, rad).
+    pub const fn new(x: f64, y: f64, theta: f64) -> Self {
+        Pose { x, y, theta }
+    }
+
+    /// The identity transform.
+    pub const IDENTITY: Pose = Pose::new(0.0, 0.0, 0.0);
+
+    /// Position as a vector.
+    pub fn position(&self) -> Vec2 {
+        [self.x, self.y]
+    }
+
+    /// Group product `self ⊕ other`: `other` expressed in `self`'s frame, mapped to the world.
+    pub fn compose(&self, other: &Pose) -> Pose {
+        let (s, c) = self.theta.sin_cos();
+        Pose::new(
+            self.x + c * other.x - s * other.y,
+            self.y + s * other.x + c * other.y,
+            wrap_angle(self.theta + other.theta),
+        )
+    }
+
+    /// Group inverse.
+    pub fn inverse(&self) -> Pose {
+        let (s, c) = self.theta.sin_cos();
+        Pose::new(
+            -(c * self.x + s * self.y),
+            s * self.x - c * self.y,
+            wrap_angle(-self.theta),
+        )
+    }
+
+    /// `self⁻¹ ⊕ other`: the pose of `other` seen from `self`'s frame.
+    pub fn relative(&self, other: &Pose) -> Pose {
+        self.inverse().compose(other)
+    }
+
+    /// Maps a point given in this pose's frame to the world frame.
+    pub fn transform_point(&self, p: Vec2) -> Vec2 {
+        let (s, c) = self.theta.sin_cos();
+        [self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]]
+    }
+
+    /// Euclidean distance between the two positions.
+    pub fn distance(&self, other: &Pose) -> f64 {
+        dist(self.position(), other.position())
+    }
+}
+
+/// Euclidean distance between two points.
+pub fn dist(a: Vec2, b: Vec2) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Wraps an angle into (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut r = a.rem_euclid(2.0 * PI);
+    if r > PI {
+        r -= 2.0 * PI;
+    }
+    r
+}
+
+/// Wraps an angle into (−π/2, π/2] by adding a multiple of π (paper Eq. 2:
+/// a robot may reach a direction by backing up instead of turning round).
+pub fn wrap_half(a: f64) -> f64 {
+    let mut r = a.rem_euclid(PI);
+    if r > FRAC_PI_2 {
+        r -= PI;
+    }
+    r
+}
+
+/// Wraps an angle into (−π/4, π/4] by adding a multiple of π/2: the heading
+/// difference between two square bodies that matters for coupling.
+pub fn wrap_quarter(a: f64) -> f64 {
+    let q = FRAC_PI_2;
+    let mut r = a.rem_euclid(q);
+    if r > q / 2.0 {
+        r -= q;
+    }
+    r
+}
+
+/// Default body side L, m (REFERENCE §1: 50 mm in the lab code).
+pub const DEFAULT_BODY_SIDE: f64 = 0.05;
+
+/// The square PuzzleBot body of side `L` (paper Fig. 2a).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotBody {
+    /// Side length L, m.
+    pub side: f64,
+}
+
+impl Default for RobotBody {
+    fn default() -> Self {
+        RobotBody {
+            side: DEFAULT_BODY_SIDE,
+        }
+    }
+}
+
+/// Number of connection points on one body.
+pub const CONNECTION_POINTS: usize = 8;
+
+impl RobotBody {
+    /// A body of side `side` metres.
+    pub fn new(side: f64) -> Self {
+        RobotBody { side }
+    }
+
+    /// The eight connection points in the robot frame O (x forward, y left):
+    /// index 0 front-left corner, then clockwise-from-front order
+    /// 1 front mid-point, 2 front-right corner, 3 right mid-point,
+    /// 4 rear-right corner, 5 rear mid-point, 6 rear-left corner, 7 left mid-point.
+    pub fn connection_points(&self) -> [Vec2; CONNECTION_POINTS] {
+        let h = self.side / 2.0;
+        [
+            [h, h],
+            [h, 0.0],
+            [h, -h],
+            [0.0, -h],
+            [-h, -h],
+            [-h, 0.0],
+            [-h, h],
+            [0.0, h],
+        ]
+    }
+
+    /// Connection point `k` (0..8) in the robot frame.
+    pub fn connection_point(&self, k: usize) -> Vec2 {
+        self.connection_points()[k % CONNECTION_POINTS]
+    }
+
+    /// Whether two bodies at these poses overlap by more than `tol` metres
+    /// (separating-axis test on the two squares).
+    pub fn overlaps(&self, a: &Pose, b: &Pose, tol: f64) -> bool {
+        penetration_depth(self.side, a, b) > tol
+    }
+}
+
+/// Penetration depth of two squares of side `side` (0 when apart or touching):
+/// the smallest overlap over the four separating axes.
+pub fn penetration_depth(side: f64, a: &Pose, b: &Pose) -> f64 {
+    let h = side / 2.0;
+    let corners = |p: &Pose| -> [Vec2; 4] {
+        [
+            p.transform_point([h, h]),
+            p.transform_point([h, -h]),
+            p.transform_point([-h, -h]),
+            p.transform_point([-h, h]),
+        ]
+    };
+    let ca = corners(a);
+    let cb = corners(b);
+    let mut min_overlap = f64::INFINITY;
+    for p in [a, b] {
+        let (s, c) = p.theta.sin_cos();
+        for axis in [[c, s], [-s, c]] {
+            let proj = |pts: &[Vec2; 4]| {
+                let mut lo = f64::INFINITY;
+                let mut hi = f64::NEG_INFINITY;
+                for q in pts {
+                    let d = q[0] * axis[0] + q[1] * axis[1];
+                    lo = lo.min(d);
+                    hi = hi.max(d);
+                }
+                (lo, hi)
+            };
+            let (alo, ahi) = proj(&ca);
+            let (blo, bhi) = proj(&cb);
+            let overlap = ahi.min(bhi) - alo.max(blo);
+            if overlap <= 0.0 {
+                return 0.0;
+            }
+            min_overlap = min_overlap.min(overlap);
+        }
+    }
+    min_overlap
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compose_inverse_is_identity() {
+        let p = Pose::new(0.3, -1.2, 2.5);
+        let q = p.compose(&p.inverse());
+        assert!(q.x.abs() < 1e-12 && q.y.abs() < 1e-12 && q.theta.abs() < 1e-12);
+        let r = Pose::new(-0.1, 0.4, -0.7);
+        let back = p.compose(&p.relative(&r));
+        assert!((back.x - r.x).abs() < 1e-12 && (back.y - r.y).abs() < 1e-12);
+        assert!(wrap_angle(back.theta - r.theta).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrapping_ranges() {
+        for k in -40..40 {
+            let a = k as f64 * 0.37;
+            let w = wrap_angle(a);
+            assert!(w > -PI && w <= PI);
+            assert!(wrap_angle(w - a).abs() < 1e-9);
+            let h = wrap_half(a);
+            assert!(h > -FRAC_PI_2 && h <= FRAC_PI_2);
+            assert!(wrap_half(h - a).abs() < 1e-9);
+            let q = wrap_quarter(a);
+            assert!(q > -PI / 4.0 - 1e-12 && q <= PI / 4.0);
+        }
+        assert_eq!(wrap_half(FRAC_PI_2), FRAC_PI_2);
+        assert!((wrap_half(-FRAC_PI_2) - FRAC_PI_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn line_neighbours_touch_without_overlap() {
+        let body = RobotBody::default();
+        let a = Pose::new(0.0, 0.0, 0.3);
+        let b = a.compose(&Pose::new(-body.side, 0.0, 0.0));
+        assert!(!body.overlaps(&a, &b, 1e-9));
+        let c = a.compose(&Pose::new(-body.side * 0.9, 0.0, 0.0));
+        assert!(body.overlaps(&a, &c, 1e-9));
+        assert!((penetration_depth(body.side, &a, &c) - 0.1 * body.side).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,28 @@
+//! `puzzleswarm`: a ground station that makes a swarm of PuzzleBots couple
+//! into lines and meshes, after Yi, Temel and Sycara, "Configuration Control
+//! for Physical Coupling of Heterogeneous Robot Swarms" (ICRA 2022).
+//!
+//! # Layout (data flow)
+//!
+//! ```text
+//! poses ──► plan (Alg. 1–2, once per stage) ──► control (Eq. 2, Eq. 5–8, Alg. 3)
+//!                                                    │ (v, ω) per robot
+//!                                                    ▼
+//!                                         drive::pwm (Eq. 10) ──► WheelCommand
+//! ```
+//!
+//! - [`geometry`]: SE(2) poses, angle wrapping, the body and its 8 connection points.
+//! - [`robot`]: robot kinds, calibration, feasibility regions.
+//! - [`plan`]: goal shapes, Alg. 1 (MST connection pairs), Alg. 2 (assignment).
+//! - [`control`]: Eq. 2 alignment, the Eq. 5–8 QP (Clarabel), Alg. 3.
+//! - [`drive`]: Eq. 10 PWM mapping.
+//! - [`dryrun`]: the `plan` command's input and output formats.
+//!
+//! The core is pure: no sockets and no clocks; time is passed in as a value.
+
+pub mod control;
+pub mod drive;
+pub mod dryrun;
+pub mod geometry;
+pub mod plan;
+pub mod robot;

@@ -1,0 +1,411 @@
+//! Planning, once per stage: goal shapes, Alg. 1 (spanning-tree connection
+//! pairs) and Alg. 2 (centre alignment and assignment of robots to slots).
+//!
+//! [`make_plan`] turns a goal and the robots' current poses into a [`Plan`]:
+//! which robot takes which slot, and the goal connection pairs in execution
+//! order, each oriented from the robot that waits (parent) to the robot that
+//! moves in to couple (child).
+
+pub mod assign;
+pub mod goal;
+pub mod pairs;
+
+pub use goal::{Goal, GoalSlot, PilotPins};
+
+use crate::geometry::{Pose, RobotBody, Vec2};
+use crate::robot::RobotKind;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Errors of the planning layer.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PlanError {
+    /// The goal text or file could not be understood.
+    #[error("bad goal: {0}")]
+    BadGoalSpec(String),
+    /// Some goal robots would not be coupled (paper Sec. II) or would overlap.
+    #[error("goal is not a coupled configuration: {0}")]
+    NotCoupled(String),
+    /// The goal's kind pins cannot be met by the roster.
+    #[error("goal pins cannot be satisfied: {0}")]
+    UnsatisfiablePins(String),
+    /// Goal and roster sizes differ.
+    #[error("the goal has {slots} slot(s) but there are {robots} robot(s)")]
+    SizeMismatch {
+        /// Slots in the goal.
+        slots: usize,
+        /// Robots given.
+        robots: usize,
+    },
+    /// A robot pose is unusable.
+    #[error("bad robot poses: {0}")]
+    BadPoses(String),
+    /// The assignment solver failed.
+    #[error("assignment failed: {0}")]
+    Assignment(String),
+}
+
+/// How the goal frame is turned before centre alignment (Eq. 9 itself only
+/// translates). Serialised as a number (rad) or the string `"auto"`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GoalHeading {
+    /// The goal's +x (its front) points along this world heading, rad.
+    Fixed(f64),
+    /// The goal's +x points along the circular mean of the robots' headings,
+    /// which makes the plan equivariant under any rigid motion of the robots.
+    Auto(AutoHeading),
+}
+
+/// The literal `"auto"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AutoHeading {
+    /// See [`GoalHeading::Auto`].
+    Auto,
+}
+
+impl Default for GoalHeading {
+    fn default() -> Self {
+        GoalHeading::Fixed(0.0)
+    }
+}
+
+impl std::str::FromStr for GoalHeading {
+    type Err = PlanError;
+    fn from_str(s: &str) -> Result<Self, PlanError> {
+        if s == "auto" {
+            return Ok(GoalHeading::Auto(AutoHeading::Auto));
+        }
+        s.parse::<f64>()
+            .ok()
+            .filter(|h| h.is_finite())
+            .map(GoalHeading::Fixed)
+            .ok_or_else(|| PlanError::BadGoalSpec(format!("heading `{s}` is neither a number (rad) nor `auto`")))
+    }
+}
+
+/// One goal connection pair, oriented for execution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GoalPair {
+    /// `[parent, child]` robot indices: the parent is nearer the plan's root
+    /// along the goal tree and waits; the child (and its assembly) moves in.
+    pub robots: [usize; 2],
+    /// The slots the two robots take.
+    pub slots: [usize; 2],
+    /// Connection point index on each robot (Alg. 1 line 5).
+    pub points: [usize; 2],
+    /// Connection point positions in each robot's own frame, m.
+    pub point_offsets: [Vec2; 2],
+    /// Distance between the two slot centres in the goal, m (the sort key).
+    pub goal_distance: f64,
+    /// Goal pose of the child in the parent's frame.
+    pub relative: Pose,
+    /// Indices (into [`Plan::pairs`]) of the shorter pairs that must be
+    /// connected first ("convex first", paper Sec. III-C).
+    pub depends_on: Vec<usize>,
+}
+
+/// The result of Alg. 2 for one goal and one set of robot poses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Body geometry used throughout.
+    pub body: RobotBody,
+    /// Pose of the goal frame in the world after Eq. 9.
+    pub goal_frame: Pose,
+    /// Slot poses in the goal frame.
+    pub slot_poses: Vec<Pose>,
+    /// Centre-aligned slot poses p'_g in the world (Eq. 9).
+    pub aligned: Vec<Pose>,
+    /// `robot_slot[robot] = slot`.
+    pub robot_slot: Vec<usize>,
+    /// `slot_robot[slot] = robot`.
+    pub slot_robot: Vec<usize>,
+    /// Goal pairs in execution order (sorted by goal distance).
+    pub pairs: Vec<GoalPair>,
+    /// The robot the formation grows from: it never moves during formation.
+    pub root: usize,
+    /// Per robot: how many non-shortest ("cross") pairs lie between it and
+    /// the root along the goal tree. A robot is pre-positioned that many
+    /// staging distances behind its slot so that its assembly can join by
+    /// driving straight ahead (assemblies cannot turn).
+    pub stage_depth: Vec<usize>,
+}
+
+impl Plan {
+    /// Goal pose of `robot` relative to the root robot's goal pose.
+    pub fn relative_to_root(&self, robot: usize) -> Pose {
+        let root_slot = self.robot_slot[self.root];
+        self.slot_poses[root_slot].relative(&self.slot_poses[self.robot_slot[robot]])
+    }
+}
+
+/// Builds the plan: validates the goal, aligns it (Eq. 9), finds its
+/// connection pairs (Alg. 1), assigns robots to slots (Alg. 2), sorts the
+/// pairs and orients them away from the root.
+///
+/// The root is a pilot when there is one (pinned slots first, front before
+/// back), because a pilot may not move before it is coupled (paper Sec. V-B);
+/// otherwise the robot in the slot nearest the goal's centre.
+pub fn make_plan(
+    goal: &Goal,
+    kinds: &[RobotKind],
+    poses: &[Pose],
+    body: &RobotBody,
+    heading: GoalHeading,
+) -> Result<Plan, PlanError> {
+    if goal.len() != poses.len() || kinds.len() != poses.len() {
+        return Err(PlanError::SizeMismatch {
+            slots: goal.len(),
+            robots: poses.len(),
+        });
+    }
+    goal.validate(body)?;
+    if let Some(k) = poses
+        .iter()
+        .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()))
+    {
+        return Err(PlanError::BadPoses(format!("robot {k} has a non-finite pose")));
+    }
+    let slot_poses = goal.poses();
+    let heading = match heading {
+        GoalHeading::Fixed(h) => h,
+        GoalHeading::Auto(_) => assign::mean_heading(poses),
+    };
+    let (aligned, goal_frame) = assign::align_center(&slot_poses, poses, heading);
+    let pins: Vec<Option<RobotKind>> = goal.slots.iter().map(|s| s.kind).collect();
+    let slot_robot = assign::assign_slots(&aligned, &pins, poses, kinds)?;
+    let n = poses.len();
+    let mut robot_slot = vec![0; n];
+    for (s, &r) in slot_robot.iter().enumerate() {
+        robot_slot[r] = s;
+    }
+
+    // Root slot.
+    let pilot_slots: Vec<usize> = {
+        let mut pinned: Vec<usize> = [goal.front_slot(), goal.back_slot()]
+            .into_iter()
+            .flatten()
+            .filter(|&s| pins[s] == Some(RobotKind::Pilot))
+            .collect();
+        pinned.extend((0..n).filter(|&s| pins[s] == Some(RobotKind::Pilot)));
+        pinned.extend((0..n).filter(|&s| kinds[slot_robot[s]] == RobotKind::Pilot));
+        pinned
+    };
+    let root_slot = pilot_slots.first().copied().unwrap_or_else(|| {
+        let (cx, cy) = (
+            slot_poses.iter().map(|p| p.x).sum::<f64>() / n as f64,
+            slot_poses.iter().map(|p| p.y).sum::<f64>() / n as f64,
+        );
+        let centre = Pose::new(cx, cy, 0.0);
+        (0..n)
+            .min_by(|&a, &b| {
+                let da = slot_poses[a].distance(&centre);
+                let db = slot_poses[b].distance(&centre);
+                da.partial_cmp(&db).unwrap().then(a.cmp(&b))
+            })
+            .unwrap_or(0)
+    });
+
+    // Alg. 1 on the goal; sort by goal distance (stable: ties keep tree order).
+    let tree = pairs::find_exist_pairs(body, &slot_poses);
+    let mut edges: Vec<([usize; 2], [usize; 2], f64)> = tree
+        .iter()
+        .map(|p| {
+            (
+                p.robots,
+                p.points,
+                slot_poses[p.robots[0]].distance(&slot_poses[p.robots[1]]),
+            )
+        })
+        .collect();
+    edges.sort_by(|a, b| a.2.partial_cmp(&b.2).unwrap());
+    let tol = 1e-6 * body.side.max(1e-3);
+    let shortest = edges.first().map_or(0.0, |e| e.2);
+
+    // Orient the tree away from the root: BFS over slots.
+    let mut adjacency = vec![Vec::new(); n];
+    for (k, e) in edges.iter().enumerate() {
+        adjacency[e.0[0]].push(k);
+        adjacency[e.0[1]].push(k);
+    }
+    let mut depth = vec![usize::MAX; n];
+    let mut parent_of_edge = vec![usize::MAX; edges.len()];
+    depth[root_slot] = 0;
+    let mut queue = std::collections::VecDeque::from([root_slot]);
+    while let Some(s) = queue.pop_front() {
+        for &k in &adjacency[s] {
+            let e = &edges[k];
+            let other = if e.0[0] == s { e.0[1] } else { e.0[0] };
+            if depth[other] == usize::MAX {
+                let cross = usize::from(e.2 > shortest + tol);
+                depth[other] = depth[s] + cross;
+                parent_of_edge[k] = s;
+                queue.push_back(other);
+            }
+        }
+    }
+
+    let points = body.connection_points();
+    let mut goal_pairs: Vec<GoalPair> = edges
+        .iter()
+        .enumerate()
+        .map(|(k, (slots, pts, d))| {
+            let (ps, cs, pp, cp) = if parent_of_edge[k] == slots[0] {
+                (slots[0], slots[1], pts[0], pts[1])
+            } else {
+                (slots[1], slots[0], pts[1], pts[0])
+            };
+            GoalPair {
+                robots: [slot_robot[ps], slot_robot[cs]],
+                slots: [ps, cs],
+                points: [pp, cp],
+                point_offsets: [points[pp], points[cp]],
+                goal_distance: *d,
+                relative: slot_poses[ps].relative(&slot_poses[cs]),
+                depends_on: Vec::new(),
+            }
+        })
+        .collect();
+
+    // Convex first: a pair depends on the strictly shorter pairs in the
+    // components (under shorter pairs) of its two robots.
+    for k in 0..goal_pairs.len() {
+        let d = goal_pairs[k].goal_distance;
+        let mut comp: Vec<usize> = (0..n).collect();
+        fn find(c: &mut [usize], x: usize) -> usize {
+            if c[x] != x {
+                let r = find(c, c[x]);
+                c[x] = r;
+            }
+            c[x]
+        }
+        let shorter: Vec<usize> = (0..goal_pairs.len())
+            .filter(|&q| goal_pairs[q].goal_distance < d - tol)
+            .collect();
+        for &q in &shorter {
+            let [a, b] = goal_pairs[q].slots;
+            let (ra, rb) = (find(&mut comp, a), find(&mut comp, b));
+            comp[ra] = rb;
+        }
+        let [a, b] = goal_pairs[k].slots;
+        let (ra, rb) = (find(&mut comp, a), find(&mut comp, b));
+        goal_pairs[k].depends_on = shorter
+            .into_iter()
+            .filter(|&q| {
+                let r = find(&mut comp, goal_pairs[q].slots[0]);
+                r == ra || r == rb
+            })
+            .collect();
+    }
+
+    let stage_depth = (0..n).map(|r| depth[robot_slot[r]]).collect();
+    let root = slot_robot[root_slot];
+    Ok(Plan {
+        body: *body,
+        goal_frame,
+        slot_poses,
+        aligned,
+        robot_slot,
+        slot_robot,
+        pairs: goal_pairs,
+        root,
+        stage_depth,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::wrap_angle;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    fn kinds(n: usize, pilots: usize) -> Vec<RobotKind> {
+        (0..n)
+            .map(|k| if k < pilots { RobotKind::Pilot } else { RobotKind::NonPilot })
+            .collect()
+    }
+
+    #[test]
+    fn mesh_pairs_are_sorted_and_cross_pairs_depend_on_columns() {
+        let body = RobotBody::default();
+        let goal = Goal::parse("mesh:2,2", &body).unwrap();
+        let poses: Vec<Pose> = (0..4)
+            .map(|k| Pose::new(0.1 * k as f64, 0.05 * (k % 2) as f64, 0.3 * k as f64))
+            .collect();
+        let plan = make_plan(&goal, &kinds(4, 0), &poses, &body, GoalHeading::default()).unwrap();
+        assert_eq!(plan.pairs.len(), 3);
+        let l = body.side;
+        assert!((plan.pairs[0].goal_distance - l).abs() < 1e-12);
+        assert!((plan.pairs[1].goal_distance - l).abs() < 1e-12);
+        assert!((plan.pairs[2].goal_distance - 1.25f64.sqrt() * l).abs() < 1e-12);
+        assert_eq!(plan.pairs[2].depends_on, vec![0, 1]);
+        assert!(plan.pairs[0].depends_on.is_empty());
+        // the root is never a child
+        assert!(plan.pairs.iter().all(|p| p.robots[1] != plan.root));
+        // exactly one column is staged behind the other
+        let staged = plan.stage_depth.iter().filter(|&&d| d == 1).count();
+        assert_eq!(staged, 2);
+    }
+
+    #[test]
+    fn pinned_pilot_takes_the_front_and_is_root() {
+        let body = RobotBody::default();
+        let mut goal = Goal::parse("line:4", &body).unwrap();
+        goal.pin_pilots("front".parse().unwrap()).unwrap();
+        let poses: Vec<Pose> = (0..4).map(|k| Pose::new(-0.1 * k as f64, 0.0, 0.0)).collect();
+        // robot 3 (the rearmost) is the pilot: it must still get slot 0
+        let mut k = kinds(4, 0);
+        k[3] = RobotKind::Pilot;
+        let plan = make_plan(&goal, &k, &poses, &body, GoalHeading::default()).unwrap();
+        assert_eq!(plan.slot_robot[0], 3);
+        assert_eq!(plan.root, 3);
+    }
+
+    /// Applying a rigid motion G to every robot (and turning the goal heading
+    /// with it) leaves the assignment and pairs unchanged and moves the
+    /// aligned goal by G.
+    #[test]
+    fn plan_is_se2_equivariant() {
+        let body = RobotBody::default();
+        let mut rng = Pcg64::seed_from_u64(3);
+        for spec in ["line:3", "mesh:2,2", "mesh:3,3", "mesh:2,3,2"] {
+            for _ in 0..10 {
+                let goal = Goal::parse(spec, &body).unwrap();
+                let n = goal.len();
+                let poses: Vec<Pose> = (0..n)
+                    .map(|_| {
+                        Pose::new(
+                            rng.random_range(-0.2..0.2),
+                            rng.random_range(-0.2..0.2),
+                            rng.random_range(-3.0..3.0),
+                        )
+                    })
+                    .collect();
+                let g = Pose::new(
+                    rng.random_range(-2.0..2.0),
+                    rng.random_range(-2.0..2.0),
+                    rng.random_range(-3.0..3.0),
+                );
+                let h = rng.random_range(-3.0..3.0);
+                let k = kinds(n, 1);
+                let moved: Vec<Pose> = poses.iter().map(|p| g.compose(p)).collect();
+                let a = make_plan(&goal, &k, &poses, &body, GoalHeading::Fixed(h)).unwrap();
+                let b = make_plan(&goal, &k, &moved, &body, GoalHeading::Fixed(h + g.theta)).unwrap();
+                assert_eq!(a.slot_robot, b.slot_robot);
+                assert_eq!(a.root, b.root);
+                assert_eq!(a.pairs, b.pairs);
+                for (pa, pb) in a.aligned.iter().zip(&b.aligned) {
+                    let ga = g.compose(pa);
+                    assert!(ga.distance(pb) < 1e-9);
+                    assert!(wrap_angle(ga.theta - pb.theta).abs() < 1e-9);
+                }
+                // auto heading is equivariant without being told G
+                let c = make_plan(&goal, &k, &poses, &body, "auto".parse().unwrap()).unwrap();
+                let d = make_plan(&goal, &k, &moved, &body, "auto".parse().unwrap()).unwrap();
+                assert_eq!(c.slot_robot, d.slot_robot);
+            }
+        }
+    }
+}
