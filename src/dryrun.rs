@@ -71,7 +71,10 @@ pub fn parse_poses(text: &str) -> Result<Vec<RobotPose>, DryRunError> {
     let mut names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
     names.sort_unstable();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(DryRunError::BadPoses(format!("robot `{}` appears twice", w[0])));
+        return Err(DryRunError::BadPoses(format!(
+            "robot `{}` appears twice",
+            w[0]
+        )));
     }
     Ok(robots)
 }
@@ -100,7 +103,10 @@ pub fn dry_run(
         .pairs
         .iter()
         .map(|p| PairRow {
-            robots: [robots[p.robots[0]].name.clone(), robots[p.robots[1]].name.clone()],
+            robots: [
+                robots[p.robots[0]].name.clone(),
+                robots[p.robots[1]].name.clone(),
+            ],
             points: p.point_offsets,
             goal_distance: p.goal_distance,
         })
@@ -112,7 +118,11 @@ pub fn dry_run(
 pub fn render_table(run: &DryRun, plan: &Plan, robots: &[RobotPose]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "assignment (root: {})", robots[plan.root].name);
-    let _ = writeln!(s, "  {:<12} {:>4}  {:>9} {:>9} {:>8}", "robot", "slot", "x [m]", "y [m]", "θ [rad]");
+    let _ = writeln!(
+        s,
+        "  {:<12} {:>4}  {:>9} {:>9} {:>8}",
+        "robot", "slot", "x [m]", "y [m]", "θ [rad]"
+    );
     let mut rows: Vec<&AssignmentRow> = run.assignment.iter().collect();
     rows.sort_by_key(|r| r.slot);
     for r in rows {

@@ -20,6 +20,8 @@
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
+#![allow(clippy::needless_range_loop)] // index loops read closer to the paper's maths
+
 pub mod control;
 pub mod drive;
 pub mod dryrun;

@@ -58,8 +58,8 @@ fn main() -> Result<()> {
             );
             let text = std::fs::read_to_string(&poses)
                 .with_context(|| format!("cannot read poses file {}", poses.display()))?;
-            let robots = dryrun::parse_poses(&text)
-                .with_context(|| format!("in {}", poses.display()))?;
+            let robots =
+                dryrun::parse_poses(&text).with_context(|| format!("in {}", poses.display()))?;
             let pins: PilotPins = pin_pilots.as_deref().unwrap_or("none").parse()?;
             let heading: GoalHeading = heading.parse()?;
             let body = RobotBody::new(body_side);

@@ -132,14 +132,109 @@ impl FeasibilityRegion {
         let kb = self.slope_end();
         let cap = v_cap.clamp(0.0, self.v_max.min(self.b_v));
         [
-            HalfPlane { c_v: -ka * s, c_omega: 1.0, rhs: 0.0 },
-            HalfPlane { c_v: -ka * s, c_omega: -1.0, rhs: 0.0 },
-            HalfPlane { c_v: kb * s, c_omega: 1.0, rhs: kb * self.b_v },
-            HalfPlane { c_v: kb * s, c_omega: -1.0, rhs: kb * self.b_v },
-            HalfPlane { c_v: s, c_omega: 0.0, rhs: cap },
-            HalfPlane { c_v: 0.0, c_omega: 1.0, rhs: self.omega_max },
-            HalfPlane { c_v: 0.0, c_omega: -1.0, rhs: self.omega_max },
+            HalfPlane {
+                c_v: -ka * s,
+                c_omega: 1.0,
+                rhs: 0.0,
+            },
+            HalfPlane {
+                c_v: -ka * s,
+                c_omega: -1.0,
+                rhs: 0.0,
+            },
+            HalfPlane {
+                c_v: kb * s,
+                c_omega: 1.0,
+                rhs: kb * self.b_v,
+            },
+            HalfPlane {
+                c_v: kb * s,
+                c_omega: -1.0,
+                rhs: kb * self.b_v,
+            },
+            HalfPlane {
+                c_v: s,
+                c_omega: 0.0,
+                rhs: cap,
+            },
+            HalfPlane {
+                c_v: 0.0,
+                c_omega: 1.0,
+                rhs: self.omega_max,
+            },
+            HalfPlane {
+                c_v: 0.0,
+                c_omega: -1.0,
+                rhs: self.omega_max,
+            },
         ]
+    }
+
+    /// Vertices (counter-clockwise) of the half chosen by `sign` with speed
+    /// cap `v_cap`, in the (v, ω) plane.
+    pub fn polygon(&self, sign: f64, v_cap: f64) -> Vec<[f64; 2]> {
+        let big = 1e3;
+        let mut poly = vec![[-big, -big], [big, -big], [big, big], [-big, big]];
+        for h in self.half_planes(sign, v_cap) {
+            let f = |p: &[f64; 2]| h.c_v * p[0] + h.c_omega * p[1] - h.rhs;
+            let mut out = Vec::with_capacity(poly.len() + 1);
+            for k in 0..poly.len() {
+                let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+                let (fa, fb) = (f(&a), f(&b));
+                if fa <= 0.0 {
+                    out.push(a);
+                }
+                if (fa <= 0.0) != (fb <= 0.0) {
+                    let t = fa / (fa - fb);
+                    out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+                }
+            }
+            poly = out;
+        }
+        poly
+    }
+
+    /// The point of the half chosen by `sign` (speed cap `v_cap`) nearest to
+    /// `target` in the weighted norm `w_v·dv² + w_ω·dω²`: the exact solution
+    /// of the maintenance QP for a robot that maintains no pair.
+    pub fn project(
+        &self,
+        sign: f64,
+        v_cap: f64,
+        target: [f64; 2],
+        w_v: f64,
+        w_omega: f64,
+    ) -> [f64; 2] {
+        if self.contains(sign, v_cap, target[0], target[1], 0.0) {
+            return target;
+        }
+        // Scale to a Euclidean problem, project onto the polygon's boundary.
+        let (sv, sw) = (w_v.sqrt(), w_omega.sqrt());
+        let poly: Vec<[f64; 2]> = self
+            .polygon(sign, v_cap)
+            .iter()
+            .map(|p| [p[0] * sv, p[1] * sw])
+            .collect();
+        let t = [target[0] * sv, target[1] * sw];
+        let mut best = [0.0, 0.0];
+        let mut best_d = f64::INFINITY;
+        for k in 0..poly.len() {
+            let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+            let ab = [b[0] - a[0], b[1] - a[1]];
+            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+            let s = if len2 > 0.0 {
+                (((t[0] - a[0]) * ab[0] + (t[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let q = [a[0] + s * ab[0], a[1] + s * ab[1]];
+            let d = (q[0] - t[0]).powi(2) + (q[1] - t[1]).powi(2);
+            if d < best_d {
+                best_d = d;
+                best = q;
+            }
+        }
+        [best[0] / sv, best[1] / sw]
     }
 
     /// Whether (v, ω) lies in the half chosen by `sign`, up to `tol`.
@@ -266,6 +361,44 @@ mod tests {
                 // the other half is excluded
                 assert!(!r.contains(s, 10.0, -s * 0.01, 0.0, 1e-9));
             }
+        }
+    }
+
+    /// The closed-form projection is the minimiser over a fine grid.
+    #[test]
+    fn projection_matches_grid_search() {
+        for kind in [RobotKind::Pilot, RobotKind::NonPilot] {
+            let r = FeasibilityRegion::for_kind(kind);
+            for (t, s, cap) in [
+                ([0.0, 1.0], 1.0, 1.0),
+                ([0.3, 0.5], 1.0, 1.0),
+                ([-0.02, 2.0], -1.0, 1.0),
+                ([0.05, -0.3], 1.0, 0.0),
+                ([0.01, 0.0], 1.0, 1.0),
+            ] {
+                let (wv, ww) = (1.0, 0.01);
+                let p = r.project(s, cap, t, wv, ww);
+                assert!(
+                    r.contains(s, cap, p[0], p[1], 1e-9),
+                    "{kind:?} {t:?} -> {p:?}"
+                );
+                let cost = |q: [f64; 2]| wv * (q[0] - t[0]).powi(2) + ww * (q[1] - t[1]).powi(2);
+                let mut best = f64::INFINITY;
+                for i in 0..=400 {
+                    for j in 0..=400 {
+                        let q = [s * r.b_v * i as f64 / 400.0, -2.5 + 5.0 * j as f64 / 400.0];
+                        if r.contains(s, cap, q[0], q[1], 0.0) {
+                            best = best.min(cost(q));
+                        }
+                    }
+                }
+                assert!(
+                    cost(p) <= best + 1e-9,
+                    "{kind:?} {t:?}: {} > {best}",
+                    cost(p)
+                );
+            }
+            assert_eq!(r.project(1.0, 1.0, [0.0, 0.0], 1.0, 1.0), [0.0, 0.0]);
         }
     }
 

@@ -25,7 +25,7 @@
 //! which its connection point meets its partner's; reaching that pose and
 //! meeting the connection point are the same thing once the heading matches.
 
-use crate::geometry::{wrap_angle, wrap_half, Pose};
+use crate::geometry::{dist, wrap_angle, wrap_half, Pose};
 
 /// Gains of the alignment law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,7 +55,11 @@ pub fn theta_bias(robot: &Pose, target: &Pose, gains: &AlignGains) -> f64 {
     // Backing up, the robot's effective heading and the one it must arrive
     // with both turn by π; the direction towards the target does not.
     let forward = wrap_angle(gamma - robot.theta).abs() <= std::f64::consts::FRAC_PI_2;
-    let phi = if forward { target.theta } else { target.theta + std::f64::consts::PI };
+    let phi = if forward {
+        target.theta
+    } else {
+        target.theta + std::f64::consts::PI
+    };
     let beta = wrap_angle(phi - gamma);
     (gains.k_beta / gains.k_alpha) * beta
 }
@@ -81,6 +85,179 @@ pub fn align_to_pose(robot: &Pose, target: &Pose, gains: &AlignGains) -> [f64; 2
     [gains.k_rho * u[0], gains.k_alpha * u[1]]
 }
 
+/// Phase of a docking approach.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ApproachPhase {
+    /// Get onto the target's axis on the approach side, by pure pursuit of a
+    /// point on that axis (curvature ≤ 2/ℓ_look, inside the feasibility
+    /// region), backing out along the axis when too close to finish.
+    Predock,
+    /// Drive along the target's axis into the target pose, steering onto the
+    /// axis with a curvature that stays inside the feasibility region.
+    Insert,
+}
+
+/// Gains of a docking approach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ApproachGains {
+    /// Eq. 2 gains: `k_rho` sets speeds (v = k_ρ·distance).
+    pub align: AlignGains,
+    /// Where along the axis (m from the target) the pre-dock phase leads the
+    /// robot; closer than half of it outside the corridor, it backs out.
+    pub predock_distance: f64,
+    /// Pure-pursuit look-ahead ℓ_look, m.
+    pub lookahead: f64,
+    /// Length scale ℓ of the insert phase's path following, m: lateral and
+    /// heading errors decay over a few ℓ of travel.
+    pub insert_length: f64,
+    /// Half-width of the insert corridor at the target, m.
+    pub corridor_width: f64,
+    /// Growth of the corridor's half-width per metre from the target.
+    pub corridor_slope: f64,
+    /// Largest heading error allowed on entering the insert phase, rad.
+    pub corridor_heading: f64,
+    /// Insert ticks spent at the target without completing before the
+    /// approach is retried.
+    pub settle_ticks: u32,
+    /// Along-axis distance that counts as "at the target", m.
+    pub settle_distance: f64,
+}
+
+/// A docking approach of one robot (or assembly) to a target pose.
+///
+/// Eq. 2 (with θ_bias) steers a unicycle to a point, but the feasibility
+/// region allows no turning on the spot, so near the target it cannot fix the
+/// heading and chatters (seen in the plain-kinematics tests). The approach
+/// therefore keeps the robot on a path of bounded curvature: pure pursuit
+/// onto the target's axis, then path following along it (`v = −k_ρ·e_x`,
+/// `ω = −v·e_y/ℓ² − 2|v|·e_θ/ℓ`: critically damped in arc length) into the
+/// target pose, with the target's own heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Approach {
+    /// Current phase.
+    pub phase: ApproachPhase,
+    /// Side of the target the approach comes from, along its axis: −1 from
+    /// behind (the robot drives forward into place), +1 from in front (it
+    /// backs into place).
+    pub side: f64,
+    /// Times the approach gave up inserting and went back to pre-dock.
+    pub retries: u32,
+    retreating: bool,
+    settle: u32,
+}
+
+impl Approach {
+    /// An approach from `side` (−1 behind the target, +1 in front).
+    pub fn new(side: f64) -> Self {
+        Approach {
+            phase: ApproachPhase::Predock,
+            side: if side > 0.0 { 1.0 } else { -1.0 },
+            retries: 0,
+            retreating: false,
+            settle: 0,
+        }
+    }
+
+    /// Target input for this tick. `can_steer` is false for an assembly of
+    /// several robots, which can only drive straight: it goes straight to
+    /// the insert phase and never retries.
+    pub fn command(
+        &mut self,
+        robot: &Pose,
+        target: &Pose,
+        can_steer: bool,
+        g: &ApproachGains,
+    ) -> [f64; 2] {
+        let e = target.relative(robot);
+        let along = e.x * self.side; // > 0 on the approach side
+        let heading_err = wrap_angle(e.theta);
+        let width = g.corridor_width + g.corridor_slope * along.max(0.0);
+        let in_corridor = along >= -g.settle_distance
+            && e.y.abs() <= width
+            && heading_err.abs() <= g.corridor_heading;
+        if !can_steer {
+            self.phase = ApproachPhase::Insert;
+        }
+        if self.phase == ApproachPhase::Predock && in_corridor && !self.retreating {
+            self.phase = ApproachPhase::Insert;
+            self.settle = 0;
+        }
+        if self.phase == ApproachPhase::Insert && can_steer {
+            let lost = along < -4.0 * g.settle_distance
+                || e.y.abs() > 2.0 * width
+                || heading_err.abs() > 2.0 * g.corridor_heading;
+            if e.x.abs() < g.settle_distance {
+                self.settle += 1;
+            } else {
+                self.settle = 0;
+            }
+            if lost || self.settle > g.settle_ticks {
+                self.phase = ApproachPhase::Predock;
+                self.retries += 1;
+                self.settle = 0;
+                self.retreating = true;
+            }
+        }
+        match self.phase {
+            ApproachPhase::Predock => {
+                let predock = target.transform_point([self.side * g.predock_distance, 0.0]);
+                let to_predock = dist(robot.position(), predock);
+                if to_predock <= g.lookahead {
+                    self.retreating = false; // near the pre-dock point: follow the axis
+                } else if along < 0.5 * g.predock_distance && !in_corridor {
+                    self.retreating = true; // too close to finish: back out to it
+                }
+                let speed = g.align.k_rho * 2.0 * g.lookahead;
+                if self.retreating
+                    || (to_predock > g.lookahead && along > g.predock_distance + g.lookahead)
+                    || (to_predock > g.lookahead && e.y.abs() > g.lookahead)
+                {
+                    // Pure pursuit of the pre-dock point itself, forward or
+                    // backward, whichever faces it (the Eq. 2 wrap).
+                    let local = robot.inverse().transform_point(predock);
+                    let dir = if local[0] >= 0.0 { 1.0 } else { -1.0 };
+                    pure_pursuit(robot, predock, dir, speed, g.lookahead)
+                } else {
+                    // On the axis: pursue a point one look-ahead closer to the
+                    // target, driving the way the robot must finally face.
+                    let reach = (g.lookahead * g.lookahead - e.y * e.y).max(0.0).sqrt();
+                    let carrot = target.transform_point([self.side * (along - reach), 0.0]);
+                    pure_pursuit(robot, carrot, -self.side, speed, g.lookahead)
+                }
+            }
+            ApproachPhase::Insert => {
+                let v = -g.align.k_rho * e.x;
+                let l = g.insert_length;
+                let omega = -v * e.y / (l * l) - 2.0 * v.abs() * heading_err / l;
+                [v, omega]
+            }
+        }
+    }
+}
+
+/// Pure pursuit of `carrot` at `speed`, driving forward (`dir` = +1) or
+/// backward (−1); a carrot behind the direction of travel gets the tightest
+/// turn, 2/`lookahead`.
+pub fn pure_pursuit(
+    robot: &Pose,
+    carrot: [f64; 2],
+    dir: f64,
+    speed: f64,
+    lookahead: f64,
+) -> [f64; 2] {
+    let local = robot.inverse().transform_point(carrot);
+    let (cx, cy) = (dir * local[0], dir * local[1]);
+    let d2 = (cx * cx + cy * cy).max(1e-12);
+    let kappa_max = 2.0 / lookahead;
+    let (kappa, speed) = if cx <= 0.0 {
+        (if cy >= 0.0 { kappa_max } else { -kappa_max }, 0.5 * speed)
+    } else {
+        ((2.0 * cy / d2).clamp(-kappa_max, kappa_max), speed)
+    };
+    [dir * speed, speed * kappa]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,7 +278,11 @@ mod tests {
     }
 
     fn gains() -> AlignGains {
-        AlignGains { k_rho: 1.0, k_alpha: 3.0, k_beta: -1.0 }
+        AlignGains {
+            k_rho: 1.0,
+            k_alpha: 3.0,
+            k_beta: -1.0,
+        }
     }
 
     #[test]
@@ -123,6 +304,65 @@ mod tests {
         let right_of_line = Pose::new(-0.2, -0.05, 0.0);
         let b = theta_bias(&right_of_line, &target, &gains());
         assert!(b > 0.0, "{b}");
+    }
+
+    fn approach_gains() -> ApproachGains {
+        ApproachGains {
+            align: gains(),
+            predock_distance: 0.1,
+            lookahead: 0.025,
+            insert_length: 0.012,
+            corridor_width: 0.004,
+            corridor_slope: 0.15,
+            corridor_heading: 0.25,
+            settle_ticks: 50,
+            settle_distance: 0.0005,
+        }
+    }
+
+    /// Plain unicycle integration inside the feasibility region: the
+    /// approach ends at the target pose, heading included.
+    #[test]
+    fn approach_reaches_the_pose_inside_the_region() {
+        use crate::robot::{FeasibilityRegion, RobotKind};
+        let region = FeasibilityRegion::for_kind(RobotKind::NonPilot);
+        let target = Pose::new(0.0, 0.0, 0.3);
+        for start in [
+            Pose::new(-0.3, 0.1, 0.5),
+            Pose::new(-0.2, -0.15, -1.0),
+            Pose::new(0.2, 0.1, 0.0),
+            Pose::new(-0.1, 0.2, 2.5),
+            Pose::new(-0.05, 0.001, 0.31),
+        ] {
+            let mut p = start;
+            let mut a = Approach::new(-1.0);
+            let dt = 0.01;
+            for _ in 0..6000 {
+                // what the controller's completion check would do
+                if p.distance(&target) < 1e-3 && wrap_angle(p.theta - target.theta).abs() < 0.02 {
+                    break;
+                }
+                let u = a.command(&p, &target, true, &approach_gains());
+                // crude projection into the forward/backward half of the region
+                let s = if u[0] < 0.0 { -1.0 } else { 1.0 };
+                let v = u[0].clamp(-region.b_v, region.b_v);
+                let wmax = (region.slope_start() * v.abs())
+                    .min(region.slope_end() * (region.b_v - v.abs()))
+                    .min(region.omega_max);
+                let w = u[1].clamp(-wmax, wmax);
+                assert!(region.contains(s, 1.0, v, w, 1e-9));
+                p = Pose::new(
+                    p.x + v * dt * p.theta.cos(),
+                    p.y + v * dt * p.theta.sin(),
+                    wrap_angle(p.theta + w * dt),
+                );
+            }
+            assert!(p.distance(&target) < 1e-3, "{start:?} -> {p:?} {a:?}");
+            assert!(
+                wrap_angle(p.theta - target.theta).abs() < 0.02,
+                "{start:?} -> {p:?}"
+            );
+        }
     }
 
     /// Plain unicycle integration: the law reaches the pose from the side.

@@ -32,7 +32,7 @@
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
 
-use super::align::{align_to_pose, jacobian_pinv, AlignGains};
+use super::align::{jacobian_pinv, AlignGains, Approach, ApproachGains};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use crate::geometry::{dist, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
@@ -143,6 +143,10 @@ pub struct ConfigurationController {
     busy: Vec<bool>,
     placed: Vec<bool>,
     qp: MaintenanceQp,
+    /// Per goal pair: the child's docking approach.
+    approach: Vec<Approach>,
+    /// Per goal pair: the parent's approach to its staging pose.
+    pre_approach: Vec<Approach>,
     last_now: Option<f64>,
     /// Total QP fallbacks since the start.
     pub fallbacks: u64,
@@ -182,14 +186,17 @@ impl ConfigurationController {
             });
         }
         let n = robots.len();
+        let pair_count = plan.pairs.len();
         let mut c = ConfigurationController {
-            phase: vec![PairPhase::Pending; plan.pairs.len()],
+            phase: vec![PairPhase::Pending; pair_count],
             busy: vec![false; n],
             placed: vec![false; n],
             params,
             robots,
             plan,
             qp: MaintenanceQp::new(),
+            approach: vec![Approach::new(-1.0); pair_count],
+            pre_approach: vec![Approach::new(-1.0); pair_count],
             last_now: None,
             fallbacks: 0,
             pop_outs: 0,
@@ -268,11 +275,22 @@ impl ConfigurationController {
         poses[root].compose(&g_root.relative(&g))
     }
 
-    fn gains(&self) -> AlignGains {
-        AlignGains {
-            k_rho: self.params.k_rho,
-            k_alpha: self.params.k_alpha,
-            k_beta: self.params.k_beta,
+    fn approach_gains(&self) -> ApproachGains {
+        let p = &self.params;
+        ApproachGains {
+            align: AlignGains {
+                k_rho: p.k_rho,
+                k_alpha: p.k_alpha,
+                k_beta: p.k_beta,
+            },
+            predock_distance: p.predock_distance,
+            lookahead: p.lookahead,
+            insert_length: p.insert_length,
+            corridor_width: p.corridor_width,
+            corridor_slope: p.corridor_slope,
+            corridor_heading: p.corridor_heading,
+            settle_ticks: p.settle_ticks,
+            settle_distance: p.settle_distance,
         }
     }
 
@@ -320,7 +338,9 @@ impl ConfigurationController {
         let n = self.robots.len();
         let prm = self.params.clone();
         let dt = match self.last_now {
-            Some(t) if (now_s - t).is_finite() && now_s > t => (now_s - t).clamp(prm.dt_min, prm.dt_max),
+            Some(t) if (now_s - t).is_finite() && now_s > t => {
+                (now_s - t).clamp(prm.dt_min, prm.dt_max)
+            }
             _ => prm.nominal_dt,
         };
         self.last_now = Some(now_s);
@@ -397,7 +417,11 @@ impl ConfigurationController {
             if self.phase[k] != PairPhase::Pending {
                 continue;
             }
-            if !pairs[k].depends_on.iter().all(|&q| self.phase[q] == PairPhase::Connected) {
+            if !pairs[k]
+                .depends_on
+                .iter()
+                .all(|&q| self.phase[q] == PairPhase::Connected)
+            {
                 continue;
             }
             let [parent, child] = pairs[k].robots;
@@ -405,6 +429,10 @@ impl ConfigurationController {
                 continue;
             }
             self.phase[k] = PairPhase::Executing;
+            // Come in from the side of the target away from the parent.
+            let parent_seen_from_target = pairs[k].relative.inverse();
+            self.approach[k] = Approach::new(-parent_seen_from_target.x.signum());
+            self.pre_approach[k] = Approach::new(-1.0);
             self.busy[parent] = true;
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;
@@ -413,7 +441,11 @@ impl ConfigurationController {
         }
 
         // 4. Target inputs û.
-        let gains = self.gains();
+        let gains = self.approach_gains();
+        let mut comp_size = vec![0usize; n];
+        for r in 0..n {
+            comp_size[comp[r]] += 1;
+        }
         let mut target = vec![[0.0f64; 2]; n];
         let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
         for (k, p) in pairs.iter().enumerate() {
@@ -423,12 +455,12 @@ impl ConfigurationController {
             let [parent, child] = p.robots;
             if self.placed[parent] {
                 let goal = poses[parent].compose(&p.relative);
-                target[child] = align_to_pose(&poses[child], &goal, &gains);
+                let can_steer = comp_size[comp[child]] == 1;
+                target[child] = self.approach[k].command(&poses[child], &goal, can_steer, &gains);
             } else {
+                // The parent first drives to its staging pose; the child waits.
                 let tp = self.staged_target(parent, poses);
-                target[parent] = align_to_pose(&poses[parent], &tp, &gains);
-                let tc = self.staged_target(child, poses);
-                target[child] = align_to_pose(&poses[child], &tc, &gains);
+                target[parent] = self.pre_approach[k].command(&poses[parent], &tp, true, &gains);
             }
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;

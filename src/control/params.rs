@@ -29,6 +29,26 @@ pub struct ControlParams {
     pub k_beta: f64,
     /// Alg. 3 line 11: weight of the connection bias in the target input.
     pub k_bias: f64,
+    /// Docking: distance from the target, along its axis, to which the
+    /// pre-dock phase leads a robot (m).
+    pub predock_distance: f64,
+    /// Docking: pure-pursuit look-ahead of the pre-dock phase (m); the
+    /// tightest turn has radius `lookahead / 2`.
+    pub lookahead: f64,
+    /// Docking: length scale of the insert phase (m): lateral and heading
+    /// errors decay over a few of these of travel.
+    pub insert_length: f64,
+    /// Docking: half-width of the insert corridor at the target (m) ...
+    pub corridor_width: f64,
+    /// ... growing by this much per metre from the target ...
+    pub corridor_slope: f64,
+    /// ... for robots within this heading error of the target (rad).
+    pub corridor_heading: f64,
+    /// Docking: ticks a robot may sit at its target without the pair
+    /// completing before it backs out and tries again.
+    pub settle_ticks: u32,
+    /// Docking: along-axis distance that counts as "at the target" (m).
+    pub settle_distance: f64,
     /// How far (m) behind its slot, per staging level, a robot of a column
     /// that will later join the root's assembly side by side is
     /// pre-positioned.
@@ -70,13 +90,21 @@ impl Default for ControlParams {
             k_alpha: 4.0,
             k_beta: -1.5,
             k_bias: 0.3,
-            staging_distance: 0.06,
+            predock_distance: 0.1,
+            lookahead: 0.025,
+            insert_length: 0.012,
+            corridor_width: 0.004,
+            corridor_slope: 0.15,
+            corridor_heading: 0.25,
+            settle_ticks: 100,
+            settle_distance: 0.0005,
+            staging_distance: 0.08,
             place_distance: 0.0015,
             place_heading: 0.02,
             weight_v: 1.0,
             weight_omega: 0.01,
-            slack_quadratic: 1e6,
-            slack_linear: 1e3,
+            slack_quadratic: 1e8,
+            slack_linear: 1e5,
             nominal_dt: 0.01,
             dt_min: 0.001,
             dt_max: 0.2,
@@ -99,6 +127,12 @@ impl ControlParams {
             ("k_rho", self.k_rho),
             ("k_alpha", self.k_alpha),
             ("place_distance", self.place_distance),
+            ("predock_distance", self.predock_distance),
+            ("lookahead", self.lookahead),
+            ("insert_length", self.insert_length),
+            ("corridor_width", self.corridor_width),
+            ("corridor_heading", self.corridor_heading),
+            ("settle_distance", self.settle_distance),
             ("place_heading", self.place_heading),
             ("weight_v", self.weight_v),
             ("weight_omega", self.weight_omega),
@@ -117,6 +151,7 @@ impl ControlParams {
         let non_negative = [
             ("staging_distance", self.staging_distance),
             ("slack_linear", self.slack_linear),
+            ("corridor_slope", self.corridor_slope),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -124,10 +159,16 @@ impl ControlParams {
             }
         }
         if !(self.k_beta.is_finite() && self.k_beta <= 0.0) {
-            return Err(format!("control.k_beta = {} must be zero or negative", self.k_beta));
+            return Err(format!(
+                "control.k_beta = {} must be zero or negative",
+                self.k_beta
+            ));
         }
         if !(0.0..=1.0).contains(&self.k_bias) {
-            return Err(format!("control.k_bias = {} must be within [0, 1]", self.k_bias));
+            return Err(format!(
+                "control.k_bias = {} must be within [0, 1]",
+                self.k_bias
+            ));
         }
         if self.dt_min > self.dt_max {
             return Err("control.dt_min must not exceed control.dt_max".into());
@@ -153,7 +194,10 @@ mod tests {
         assert_eq!(p.epsilon, 0.005);
         assert_eq!(p.k_rho, ControlParams::default().k_rho);
         assert!(toml::from_str::<ControlParams>("epsilonn = 0.005").is_err());
-        let bad = ControlParams { k_bias: 2.0, ..Default::default() };
+        let bad = ControlParams {
+            k_bias: 2.0,
+            ..Default::default()
+        };
         assert!(bad.validate().unwrap_err().contains("k_bias"));
     }
 }

@@ -20,10 +20,13 @@
 use crate::geometry::{Pose, Vec2};
 use crate::robot::{FeasibilityRegion, REGION_ROWS};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-};
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use serde::Serialize;
+
+/// The velocity part of the objective is measured in (cm/s)², not (m/s)²:
+/// errors of a few mm/s then weigh about 1 against the solver's absolute
+/// tolerances, instead of disappearing below them.
+pub const OBJECTIVE_SCALE: f64 = 1e4;
 
 /// One robot's data for the QP.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,8 +77,9 @@ pub enum QpStatus {
     Solved,
     /// Solved to reduced accuracy; the solution is used.
     AlmostSolved,
-    /// Nothing to solve (no robots).
-    Empty,
+    /// No maintained pairs: every command is the exact projection of its
+    /// target onto the robot's region; no solver ran.
+    Trivial,
     /// Inputs contained NaN or infinity; nothing was solved.
     InvalidInput,
     /// Clarabel rejected the problem data.
@@ -92,7 +96,10 @@ pub enum QpStatus {
 impl QpStatus {
     /// Whether the solution is used (otherwise the safe fallback is).
     pub fn is_usable(self) -> bool {
-        matches!(self, QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Empty)
+        matches!(
+            self,
+            QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Trivial
+        )
     }
 }
 
@@ -191,15 +198,18 @@ impl MaintenanceQp {
         let fallback = |status: QpStatus| QpOutcome {
             u: vec![[0.0; 2]; n],
             status,
-            fallback: status != QpStatus::Empty,
+            fallback: status != QpStatus::Trivial,
             iterations: 0,
             solve_time_s: 0.0,
-            pair_error: pairs.iter().map(|p| predicted_error(robots, p, &vec![[0.0; 2]; n], dt)).collect(),
+            pair_error: pairs
+                .iter()
+                .map(|p| predicted_error(robots, p, &vec![[0.0; 2]; n], dt))
+                .collect(),
             pair_satisfied: vec![false; m],
             reused: false,
         };
         if n == 0 {
-            return fallback(QpStatus::Empty);
+            return fallback(QpStatus::Trivial);
         }
         let finite = robots.iter().all(|r| {
             r.target.iter().all(|x| x.is_finite())
@@ -208,17 +218,83 @@ impl MaintenanceQp {
                 && r.pose.theta.is_finite()
         }) && dt.is_finite()
             && dt > 0.0
-            && pairs.iter().all(|p| p.robots[0] < n && p.robots[1] < n && p.robots[0] != p.robots[1]);
+            && pairs
+                .iter()
+                .all(|p| p.robots[0] < n && p.robots[1] < n && p.robots[0] != p.robots[1]);
         if !finite {
             return fallback(QpStatus::InvalidInput);
         }
 
+        // Robots that maintain no pair decouple from the rest: their optimum
+        // is the exact projection of their target onto their region. Only
+        // the others go to the solver.
+        let mut index = vec![usize::MAX; n];
+        let mut members: Vec<usize> = Vec::new();
+        for p in pairs {
+            for &r in &p.robots {
+                if index[r] == usize::MAX {
+                    index[r] = 0;
+                }
+            }
+        }
+        for r in 0..n {
+            if index[r] != usize::MAX {
+                index[r] = members.len();
+                members.push(r);
+            }
+        }
+        let u_all: Vec<[f64; 2]> = robots
+            .iter()
+            .zip(&index)
+            .map(|(r, &i)| {
+                if i != usize::MAX {
+                    return [0.0, 0.0]; // filled in from the QP below
+                }
+                let sign = if r.target[0] < 0.0 { -1.0 } else { 1.0 };
+                let cap = if r.locked { 0.0 } else { r.region.v_max };
+                r.region.project(
+                    sign,
+                    cap,
+                    r.target,
+                    settings.weight_v,
+                    settings.weight_omega,
+                )
+            })
+            .collect();
+        if pairs.is_empty() {
+            return QpOutcome {
+                u: u_all,
+                status: QpStatus::Trivial,
+                fallback: false,
+                iterations: 0,
+                solve_time_s: 0.0,
+                pair_error: Vec::new(),
+                pair_satisfied: Vec::new(),
+                reused: false,
+            };
+        }
+        let sub_robots: Vec<QpRobot> = members.iter().map(|&r| robots[r]).collect();
+        let sub_pairs: Vec<MaintainedPair> = pairs
+            .iter()
+            .map(|p| MaintainedPair {
+                robots: [index[p.robots[0]], index[p.robots[1]]],
+                offsets: p.offsets,
+            })
+            .collect();
+        let robots = &sub_robots[..];
+        let pairs = &sub_pairs[..];
+        let n = robots.len();
         self.build(robots, pairs, dt, settings);
         let nvar = 2 * n + m;
         let nrow = REGION_ROWS * n + 5 * m;
         let key: Vec<usize> = std::iter::once(n)
             .chain(pairs.iter().flat_map(|p| p.robots))
-            .chain([settings.weight_v.to_bits() as usize, settings.weight_omega.to_bits() as usize, settings.slack_quadratic.to_bits() as usize, settings.max_iter as usize])
+            .chain([
+                settings.weight_v.to_bits() as usize,
+                settings.weight_omega.to_bits() as usize,
+                settings.slack_quadratic.to_bits() as usize,
+                settings.max_iter as usize,
+            ])
             .collect();
         let mut reused = false;
         if self.solver.is_some() && key == self.key {
@@ -235,8 +311,8 @@ impl MaintenanceQp {
         if !reused {
             let mut pdiag = Vec::with_capacity(nvar);
             for _ in 0..n {
-                pdiag.push(2.0 * settings.weight_v);
-                pdiag.push(2.0 * settings.weight_omega);
+                pdiag.push(2.0 * OBJECTIVE_SCALE * settings.weight_v);
+                pdiag.push(2.0 * OBJECTIVE_SCALE * settings.weight_omega);
             }
             pdiag.extend(std::iter::repeat_n(2.0 * settings.slack_quadratic, m));
             let p = CscMatrix::new(nvar, nvar, (0..=nvar).collect(), (0..nvar).collect(), pdiag);
@@ -248,7 +324,14 @@ impl MaintenanceQp {
                 self.nzval.clone(),
             );
             let cones = [NonnegativeConeT(nrow)];
-            match DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, clarabel_settings(settings.max_iter)) {
+            match DefaultSolver::new(
+                &p,
+                &self.q,
+                &a,
+                &self.b,
+                &cones,
+                clarabel_settings(settings.max_iter),
+            ) {
                 Ok(s) => {
                     self.solver = Some(s);
                     self.key = key;
@@ -275,18 +358,37 @@ impl MaintenanceQp {
         let iterations = sol.iterations;
         let solve_time_s = sol.solve_time;
         if !status.is_usable() || sol.x.iter().any(|x| !x.is_finite()) {
-            let mut out = fallback(if status.is_usable() { QpStatus::NumericalError } else { status });
+            let mut out = fallback(if status.is_usable() {
+                QpStatus::NumericalError
+            } else {
+                status
+            });
             out.iterations = iterations;
             out.solve_time_s = solve_time_s;
             out.reused = reused;
             return out;
         }
-        let u: Vec<[f64; 2]> = (0..n).map(|i| [sol.x[2 * i], sol.x[2 * i + 1]]).collect();
-        let pair_error: Vec<f64> = pairs.iter().map(|p| predicted_error(robots, p, &u, dt)).collect();
+        // Values within the solver's tolerance of zero are zero: a robot
+        // asked to stand still gets exactly (0, 0).
+        let clean = |x: f64, tol: f64| if x.abs() < tol { 0.0 } else { x };
+        let sub_u: Vec<[f64; 2]> = (0..n)
+            .map(|i| [clean(sol.x[2 * i], 1e-7), clean(sol.x[2 * i + 1], 1e-6)])
+            .collect();
+        let pair_error: Vec<f64> = pairs
+            .iter()
+            .map(|p| predicted_error(robots, p, &sub_u, dt))
+            .collect();
+        let mut u = u_all;
+        for (i, &r) in members.iter().enumerate() {
+            u[r] = sub_u[i];
+        }
         // A pair is satisfied when the solution keeps it within ε (up to the
         // solver's feasibility tolerance, scaled to metres).
         let tol = 1e-6;
-        let pair_satisfied = pair_error.iter().map(|e| *e <= settings.epsilon + tol).collect();
+        let pair_satisfied = pair_error
+            .iter()
+            .map(|e| *e <= settings.epsilon + tol)
+            .collect();
         QpOutcome {
             u,
             status,
@@ -354,8 +456,10 @@ impl MaintenanceQp {
                 }
                 self.colptr.push(self.rowval.len());
             }
-            self.q.push(-2.0 * st.weight_v * r.target[0]);
-            self.q.push(-2.0 * st.weight_omega * r.target[1]);
+            self.q
+                .push(-2.0 * OBJECTIVE_SCALE * st.weight_v * r.target[0]);
+            self.q
+                .push(-2.0 * OBJECTIVE_SCALE * st.weight_omega * r.target[1]);
         }
         for k in 0..m {
             for r in 0..4 {
@@ -369,7 +473,8 @@ impl MaintenanceQp {
         }
         for r in robots {
             let cap = if r.locked { 0.0 } else { r.region.v_max };
-            self.b.extend(r.region.half_planes(sign(r), cap).iter().map(|h| h.rhs));
+            self.b
+                .extend(r.region.half_planes(sign(r), cap).iter().map(|h| h.rhs));
         }
         for l in &lin {
             let e0 = [l[0].1[0] - l[1].1[0], l[0].1[1] - l[1].1[1]];
@@ -411,8 +516,8 @@ mod tests {
             epsilon: 0.004,
             weight_v: 1.0,
             weight_omega: 0.01,
-            slack_quadratic: 1e6,
-            slack_linear: 1e3,
+            slack_quadratic: 1e8,
+            slack_linear: 1e5,
             max_iter: 50,
         }
     }
@@ -422,8 +527,15 @@ mod tests {
     fn linearisation_matches_exact_transform_for_small_dt() {
         let mut rng = Pcg64::seed_from_u64(5);
         for _ in 0..200 {
-            let pose = Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-3.1..3.1));
-            let d = [rng.random_range(-0.025..0.025), rng.random_range(-0.025..0.025)];
+            let pose = Pose::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-3.1..3.1),
+            );
+            let d = [
+                rng.random_range(-0.025..0.025),
+                rng.random_range(-0.025..0.025),
+            ];
             let u = [rng.random_range(-0.2..0.2), rng.random_range(-1.5..1.5)];
             for dt in [1e-2, 1e-3] {
                 // paper's g_wo after Δt: translation along the old heading, rotation by ωΔt
@@ -448,9 +560,17 @@ mod tests {
     fn random_case(rng: &mut Pcg64, n: usize) -> (Vec<QpRobot>, Vec<MaintainedPair>) {
         let robots: Vec<QpRobot> = (0..n)
             .map(|k| {
-                let kind = if k % 3 == 0 { RobotKind::Pilot } else { RobotKind::NonPilot };
+                let kind = if k % 3 == 0 {
+                    RobotKind::Pilot
+                } else {
+                    RobotKind::NonPilot
+                };
                 QpRobot {
-                    pose: Pose::new(-0.05 * k as f64, rng.random_range(-0.001..0.001), rng.random_range(-0.02..0.02)),
+                    pose: Pose::new(
+                        -0.05 * k as f64,
+                        rng.random_range(-0.001..0.001),
+                        rng.random_range(-0.02..0.02),
+                    ),
                     region: FeasibilityRegion::for_kind(kind),
                     target: [rng.random_range(-0.2..0.2), rng.random_range(-2.0..2.0)],
                     locked: rng.random_bool(0.1),
@@ -458,7 +578,10 @@ mod tests {
             })
             .collect();
         let pairs = (1..n)
-            .map(|k| MaintainedPair { robots: [k - 1, k], offsets: [[-0.025, 0.0], [0.025, 0.0]] })
+            .map(|k| MaintainedPair {
+                robots: [k - 1, k],
+                offsets: [[-0.025, 0.0], [0.025, 0.0]],
+            })
             .collect();
         (robots, pairs)
     }
@@ -480,7 +603,10 @@ mod tests {
             for (r, u) in robots.iter().zip(&out.u) {
                 let sign = if r.target[0] < 0.0 { -1.0 } else { 1.0 };
                 let cap = if r.locked { 0.0 } else { r.region.v_max };
-                assert!(r.region.contains(sign, cap, u[0], u[1], 1e-5), "{r:?} {u:?}");
+                assert!(
+                    r.region.contains(sign, cap, u[0], u[1], 1e-5),
+                    "{r:?} {u:?}"
+                );
             }
             for (k, p) in pairs.iter().enumerate() {
                 let e = predicted_error(&robots, p, &out.u, 0.01);
@@ -501,10 +627,23 @@ mod tests {
     fn infeasible_pair_yields_safe_command_and_status() {
         let region = FeasibilityRegion::for_kind(RobotKind::NonPilot);
         let robots = vec![
-            QpRobot { pose: Pose::new(0.0, 0.0, 0.0), region, target: [0.1, 0.0], locked: false },
-            QpRobot { pose: Pose::new(-0.09, 0.0, 0.0), region, target: [-0.1, 0.0], locked: false },
+            QpRobot {
+                pose: Pose::new(0.0, 0.0, 0.0),
+                region,
+                target: [0.1, 0.0],
+                locked: false,
+            },
+            QpRobot {
+                pose: Pose::new(-0.09, 0.0, 0.0),
+                region,
+                target: [-0.1, 0.0],
+                locked: false,
+            },
         ];
-        let pairs = vec![MaintainedPair { robots: [0, 1], offsets: [[-0.025, 0.0], [0.025, 0.0]] }];
+        let pairs = vec![MaintainedPair {
+            robots: [0, 1],
+            offsets: [[-0.025, 0.0], [0.025, 0.0]],
+        }];
         let mut qp = MaintenanceQp::new();
         let out = qp.solve(&robots, &pairs, 0.01, &settings());
         assert!(out.status.is_usable());
@@ -512,7 +651,13 @@ mod tests {
         // the robots are not driven further apart
         assert!(out.u[0][0] <= 1e-6 && out.u[1][0] >= -1e-6, "{:?}", out.u);
         for (r, u) in robots.iter().zip(&out.u) {
-            assert!(r.region.contains(if r.target[0] < 0.0 { -1.0 } else { 1.0 }, 1.0, u[0], u[1], 1e-5));
+            assert!(r.region.contains(
+                if r.target[0] < 0.0 { -1.0 } else { 1.0 },
+                1.0,
+                u[0],
+                u[1],
+                1e-5
+            ));
         }
         // garbage in: a status, all still
         let mut bad = robots.clone();
@@ -520,7 +665,15 @@ mod tests {
         let out = qp.solve(&bad, &pairs, 0.01, &settings());
         assert_eq!(out.status, QpStatus::InvalidInput);
         assert!(out.fallback && out.u.iter().all(|u| *u == [0.0, 0.0]));
-        let out = qp.solve(&robots, &[MaintainedPair { robots: [0, 5], offsets: [[0.0; 2]; 2] }], 0.01, &settings());
+        let out = qp.solve(
+            &robots,
+            &[MaintainedPair {
+                robots: [0, 5],
+                offsets: [[0.0; 2]; 2],
+            }],
+            0.01,
+            &settings(),
+        );
         assert_eq!(out.status, QpStatus::InvalidInput);
     }
 
@@ -535,7 +688,10 @@ mod tests {
         assert!(reused.reused);
         let fresh = MaintenanceQp::new().solve(&robots2, &pairs, 0.01, &settings());
         for (x, y) in reused.u.iter().zip(&fresh.u) {
-            assert!((x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-4, "{x:?} {y:?}");
+            assert!(
+                (x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-4,
+                "{x:?} {y:?}"
+            );
         }
     }
 }

@@ -41,7 +41,14 @@ pub struct PwmWeights {
 
 /// The objective of Eq. 10 for one wheel pair (in the robot's own left/right,
 /// before any wiring swap).
-pub fn objective(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64, left: i32, right: i32) -> f64 {
+pub fn objective(
+    cal: &Calibration,
+    w: &PwmWeights,
+    v: f64,
+    omega: f64,
+    left: i32,
+    right: i32,
+) -> f64 {
     let (l, r) = (left as f64, right as f64);
     let ev = cal.k_v * (r + l) / 2.0 - v;
     let ew = cal.k_omega * (r - l) - omega;
@@ -71,7 +78,8 @@ pub fn map_twist(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64) -> Wheel
         for left in l_lo..=l_hi {
             let l = left as f64;
             // d/dM_r of the objective = 0
-            let b = w.mu_v * cal.k_v * (cal.k_v * l / 2.0 - v) + 2.0 * w.mu_omega * cal.k_omega * (-cal.k_omega * l - omega);
+            let b = w.mu_v * cal.k_v * (cal.k_v * l / 2.0 - v)
+                + 2.0 * w.mu_omega * cal.k_omega * (-cal.k_omega * l - omega);
             let vertex = -b / (2.0 * a);
             for &(r_lo, r_hi) in &ranges {
                 let c = vertex.clamp(r_lo as f64, r_hi as f64);
@@ -128,15 +136,24 @@ mod tests {
     fn matches_brute_force_over_every_integer_pair() {
         let mut rng = Pcg64::seed_from_u64(1);
         for kind in [RobotKind::NonPilot, RobotKind::Pilot] {
-            let cal = Calibration { m_max: 120, ..Calibration::for_kind(kind) };
+            let cal = Calibration {
+                m_max: 120,
+                ..Calibration::for_kind(kind)
+            };
             for _ in 0..40 {
-                let w = PwmWeights { mu_v: rng.random_range(0.1..2.0), mu_omega: rng.random_range(0.001..1.0) };
+                let w = PwmWeights {
+                    mu_v: rng.random_range(0.1..2.0),
+                    mu_omega: rng.random_range(0.001..1.0),
+                };
                 let v = rng.random_range(-0.12..0.12);
                 let omega = rng.random_range(-2.0..2.0);
                 let cmd = map_twist(&cal, &w, v, omega);
                 let got = objective(&cal, &w, v, omega, cmd.left, cmd.right);
                 let best = brute_force(&cal, &w, v, omega);
-                assert!(got <= best + 1e-15, "{kind:?} v={v} ω={omega}: {got} vs {best}");
+                assert!(
+                    got <= best + 1e-15,
+                    "{kind:?} v={v} ω={omega}: {got} vs {best}"
+                );
                 assert!(cmd.is_stop() || (cal.m_min..=cal.m_max).contains(&cmd.left.abs()));
                 assert!(cmd.is_stop() || (cal.m_min..=cal.m_max).contains(&cmd.right.abs()));
             }
@@ -146,15 +163,33 @@ mod tests {
     #[test]
     fn small_twists_stop_and_swap_applies() {
         let cal = Calibration::for_kind(RobotKind::NonPilot);
-        let w = PwmWeights { mu_v: 1.0, mu_omega: 0.01 };
+        let w = PwmWeights {
+            mu_v: 1.0,
+            mu_omega: 0.01,
+        };
         assert!(map_twist(&cal, &w, 0.0, 0.0).is_stop());
         assert!(map_twist(&cal, &w, 0.001, 0.0).is_stop());
         assert!(map_twist(&cal, &w, f64::NAN, 0.0).is_stop());
         let fwd = map_twist(&cal, &w, 0.06, 0.0);
-        assert_eq!(fwd, WheelCommand { left: 100, right: 100 });
+        assert_eq!(
+            fwd,
+            WheelCommand {
+                left: 100,
+                right: 100
+            }
+        );
         let pilot = Calibration::for_kind(RobotKind::Pilot);
-        let c = WheelCommand { left: 80, right: 120 };
-        assert_eq!(to_wire(&pilot, c), WheelCommand { left: 120, right: 80 });
+        let c = WheelCommand {
+            left: 80,
+            right: 120,
+        };
+        assert_eq!(
+            to_wire(&pilot, c),
+            WheelCommand {
+                left: 120,
+                right: 80
+            }
+        );
         assert_eq!(to_wire(&cal, c), c);
         let back = predicted_twist(&cal, fwd);
         assert!((back[0] - 0.06).abs() < 1e-12 && back[1] == 0.0);

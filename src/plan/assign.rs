@@ -21,7 +21,11 @@ pub fn align_center(goal: &[Pose], robots: &[Pose], heading: f64) -> (Vec<Pose>,
     let (gx, gy) = mean(goal);
     let (rx, ry) = mean(robots);
     let (s, c) = heading.sin_cos();
-    let frame = Pose::new(rx - (c * gx - s * gy), ry - (s * gx + c * gy), wrap_angle(heading));
+    let frame = Pose::new(
+        rx - (c * gx - s * gy),
+        ry - (s * gx + c * gy),
+        wrap_angle(heading),
+    );
     (goal.iter().map(|g| frame.compose(g)).collect(), frame)
 }
 
@@ -88,8 +92,8 @@ pub fn assign_slots(
             }
         }
     }
-    let (rows, cols) = lsap::solve(n, n, &cost, false)
-        .map_err(|e| PlanError::Assignment(format!("{e:?}")))?;
+    let (rows, cols) =
+        lsap::solve(n, n, &cost, false).map_err(|e| PlanError::Assignment(format!("{e:?}")))?;
     let mut slot_robot = vec![usize::MAX; n];
     for (s, r) in rows.into_iter().zip(cols) {
         slot_robot[s] = r;
@@ -130,16 +134,40 @@ mod tests {
             let perms = permutations(n);
             for case in 0..6 {
                 let slots: Vec<Pose> = (0..n)
-                    .map(|_| Pose::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), 0.0))
+                    .map(|_| {
+                        Pose::new(
+                            rng.random_range(-0.3..0.3),
+                            rng.random_range(-0.3..0.3),
+                            0.0,
+                        )
+                    })
                     .collect();
                 let robots: Vec<Pose> = (0..n)
-                    .map(|_| Pose::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), 0.0))
+                    .map(|_| {
+                        Pose::new(
+                            rng.random_range(-0.3..0.3),
+                            rng.random_range(-0.3..0.3),
+                            0.0,
+                        )
+                    })
                     .collect();
                 let kinds: Vec<RobotKind> = (0..n)
-                    .map(|r| if r < case % 3 { RobotKind::Pilot } else { RobotKind::NonPilot })
+                    .map(|r| {
+                        if r < case % 3 {
+                            RobotKind::Pilot
+                        } else {
+                            RobotKind::NonPilot
+                        }
+                    })
                     .collect();
                 let pins: Vec<Option<RobotKind>> = (0..n)
-                    .map(|s| if s < case % 3 && s < n { Some(RobotKind::Pilot) } else { None })
+                    .map(|s| {
+                        if s < case % 3 && s < n {
+                            Some(RobotKind::Pilot)
+                        } else {
+                            None
+                        }
+                    })
                     .collect();
                 let cost = |p: &[usize]| -> f64 {
                     p.iter()

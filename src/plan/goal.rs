@@ -110,7 +110,9 @@ impl Goal {
                 .map_err(|e| bad(&format!("cannot read the goal file: {e}")))?;
             return Goal::from_toml(&text).map_err(|e| bad(&e.to_string()));
         }
-        Err(bad("expected line:N, mesh:R1,R2,... or a .toml file of slots"))
+        Err(bad(
+            "expected line:N, mesh:R1,R2,... or a .toml file of slots",
+        ))
     }
 
     /// Reads an explicit goal from TOML text.
@@ -183,7 +185,9 @@ impl Goal {
         let poses = self.poses();
         for (k, p) in poses.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()) {
-                return Err(PlanError::BadGoalSpec(format!("slot {k} has a non-finite pose")));
+                return Err(PlanError::BadGoalSpec(format!(
+                    "slot {k} has a non-finite pose"
+                )));
             }
         }
         let tol = 1e-6 * body.side.max(1e-3);
@@ -247,7 +251,11 @@ mod tests {
             "[[slot]]\npose = [0.0, 0.0, 0.0]\n[[slot]]\npose = [-0.04, 0.0, 0.0]\n",
         )
         .unwrap();
-        assert!(overlap.validate(&body).unwrap_err().to_string().contains("overlap"));
+        assert!(overlap
+            .validate(&body)
+            .unwrap_err()
+            .to_string()
+            .contains("overlap"));
         let typo = Goal::from_toml("[[slot]]\npos = [0.0, 0.0, 0.0]\n");
         assert!(typo.is_err());
     }

@@ -81,7 +81,11 @@ impl std::str::FromStr for GoalHeading {
             .ok()
             .filter(|h| h.is_finite())
             .map(GoalHeading::Fixed)
-            .ok_or_else(|| PlanError::BadGoalSpec(format!("heading `{s}` is neither a number (rad) nor `auto`")))
+            .ok_or_else(|| {
+                PlanError::BadGoalSpec(format!(
+                    "heading `{s}` is neither a number (rad) nor `auto`"
+                ))
+            })
     }
 }
 
@@ -165,7 +169,9 @@ pub fn make_plan(
         .iter()
         .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()))
     {
-        return Err(PlanError::BadPoses(format!("robot {k} has a non-finite pose")));
+        return Err(PlanError::BadPoses(format!(
+            "robot {k} has a non-finite pose"
+        )));
     }
     let slot_poses = goal.poses();
     let heading = match heading {
@@ -323,7 +329,13 @@ mod tests {
 
     fn kinds(n: usize, pilots: usize) -> Vec<RobotKind> {
         (0..n)
-            .map(|k| if k < pilots { RobotKind::Pilot } else { RobotKind::NonPilot })
+            .map(|k| {
+                if k < pilots {
+                    RobotKind::Pilot
+                } else {
+                    RobotKind::NonPilot
+                }
+            })
             .collect()
     }
 
@@ -354,7 +366,9 @@ mod tests {
         let body = RobotBody::default();
         let mut goal = Goal::parse("line:4", &body).unwrap();
         goal.pin_pilots("front".parse().unwrap()).unwrap();
-        let poses: Vec<Pose> = (0..4).map(|k| Pose::new(-0.1 * k as f64, 0.0, 0.0)).collect();
+        let poses: Vec<Pose> = (0..4)
+            .map(|k| Pose::new(-0.1 * k as f64, 0.0, 0.0))
+            .collect();
         // robot 3 (the rearmost) is the pilot: it must still get slot 0
         let mut k = kinds(4, 0);
         k[3] = RobotKind::Pilot;
@@ -392,7 +406,8 @@ mod tests {
                 let k = kinds(n, 1);
                 let moved: Vec<Pose> = poses.iter().map(|p| g.compose(p)).collect();
                 let a = make_plan(&goal, &k, &poses, &body, GoalHeading::Fixed(h)).unwrap();
-                let b = make_plan(&goal, &k, &moved, &body, GoalHeading::Fixed(h + g.theta)).unwrap();
+                let b =
+                    make_plan(&goal, &k, &moved, &body, GoalHeading::Fixed(h + g.theta)).unwrap();
                 assert_eq!(a.slot_robot, b.slot_robot);
                 assert_eq!(a.root, b.root);
                 assert_eq!(a.pairs, b.pairs);

@@ -1,0 +1,148 @@
+//! Closed loop in plain kinematics: the controller's (v, ω) integrated as a
+//! unicycle (paper Eq. 1) inside the test, no simulator.
+
+use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
+use puzzleswarm::geometry::{wrap_angle, Pose, RobotBody};
+use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
+use puzzleswarm::robot::{RobotKind, RobotSpec};
+
+const DT: f64 = 0.01;
+
+fn step(p: &Pose, u: [f64; 2], dt: f64) -> Pose {
+    Pose::new(
+        p.x + u[0] * dt * p.theta.cos(),
+        p.y + u[0] * dt * p.theta.sin(),
+        wrap_angle(p.theta + u[1] * dt),
+    )
+}
+
+struct Run {
+    poses: Vec<Pose>,
+    formed_at: Option<f64>,
+    controller: ConfigurationController,
+    max_violations: usize,
+}
+
+fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
+    let body = RobotBody::default();
+    let goal = Goal::parse(spec, &body).unwrap();
+    let plan = make_plan(&goal, kinds, &start, &body, GoalHeading::Fixed(0.0)).unwrap();
+    let robots: Vec<RobotSpec> = kinds
+        .iter()
+        .enumerate()
+        .map(|(k, kind)| RobotSpec::with_defaults(format!("r{k}"), *kind))
+        .collect();
+    let mut c =
+        ConfigurationController::new(plan, robots, ControlParams::default(), &start).unwrap();
+    let mut poses = start;
+    let mut t = 0.0;
+    let mut formed_at = None;
+    let mut max_violations = 0;
+    while t < limit_s {
+        let out = c.tick(t, &poses).unwrap();
+        assert!(
+            out.report.qp_status.is_usable(),
+            "QP {:?} at t={t}",
+            out.report.qp_status
+        );
+        if out.report.formed {
+            formed_at = Some(t);
+            break;
+        }
+        max_violations = max_violations.max(out.report.maintained_violations);
+        poses = poses
+            .iter()
+            .zip(&out.commands)
+            .map(|(p, u)| step(p, *u, DT))
+            .collect();
+        t += DT;
+    }
+    Run {
+        poses,
+        formed_at,
+        controller: c,
+        max_violations,
+    }
+}
+
+/// Relative poses of the final shape match the goal's, up to SE(2).
+fn assert_shape(run: &Run, tol_m: f64) {
+    let plan = run.controller.plan();
+    for pair in &plan.pairs {
+        let [a, b] = pair.robots;
+        let rel = run.poses[a].relative(&run.poses[b]);
+        let want = pair.relative;
+        assert!(
+            (rel.x - want.x).abs() < tol_m && (rel.y - want.y).abs() < tol_m,
+            "pair {a}-{b}: {rel:?} vs {want:?}"
+        );
+        assert!(wrap_angle(rel.theta - want.theta).abs() < 0.05);
+    }
+}
+
+#[test]
+fn two_robots_align_one_pair_from_an_unaligned_start() {
+    let start = vec![Pose::new(0.0, 0.0, 0.4), Pose::new(-0.2, 0.12, -0.9)];
+    let r = run("line:2", &[RobotKind::NonPilot; 2], start, 60.0);
+    let t = r.formed_at.expect("the pair never connected");
+    assert!(t > 0.5, "formed suspiciously fast: {t}");
+    let pair = &r.controller.plan().pairs[0];
+    let [a, b] = pair.robots;
+    let ca = r.poses[a].transform_point(pair.point_offsets[0]);
+    let cb = r.poses[b].transform_point(pair.point_offsets[1]);
+    let d = (ca[0] - cb[0]).hypot(ca[1] - cb[1]);
+    assert!(
+        d < ControlParams::default().connect_distance,
+        "contact error {d}"
+    );
+    assert_eq!(r.controller.phases(), &[PairPhase::Connected]);
+}
+
+#[test]
+fn the_root_robot_never_moves_while_its_partner_docks() {
+    let start = vec![Pose::new(0.0, 0.0, 0.4), Pose::new(0.15, -0.1, 2.0)];
+    let r = run("line:2", &[RobotKind::NonPilot; 2], start.clone(), 60.0);
+    assert!(r.formed_at.is_some());
+    let root = r.controller.plan().root;
+    let moved = r.poses[root].distance(&start[root]);
+    assert!(moved < 1e-12, "root moved {moved} m");
+}
+
+#[test]
+fn mesh_2x2_forms_all_three_tree_pairs() {
+    let start = vec![
+        Pose::new(0.05, 0.1, 0.3),
+        Pose::new(-0.15, 0.05, 1.2),
+        Pose::new(0.1, -0.12, -0.7),
+        Pose::new(-0.1, -0.15, 2.4),
+    ];
+    let r = run("mesh:2,2", &[RobotKind::NonPilot; 4], start, 120.0);
+    assert!(
+        r.formed_at.is_some(),
+        "phases at the end: {:?}",
+        r.controller.phases()
+    );
+    assert_eq!(r.controller.plan().pairs.len(), 3);
+    assert_shape(&r, 0.004);
+    assert_eq!(r.max_violations, 0);
+}
+
+#[test]
+fn mesh_2x2_with_a_pilot_forms_and_the_pilot_waits_until_coupled() {
+    let start = vec![
+        Pose::new(0.0, 0.0, 0.2),
+        Pose::new(-0.18, 0.1, -1.0),
+        Pose::new(0.15, -0.1, 2.0),
+        Pose::new(-0.1, -0.2, 0.6),
+    ];
+    let mut kinds = [RobotKind::NonPilot; 4];
+    kinds[0] = RobotKind::Pilot;
+    let r = run("mesh:2,2", &kinds, start, 120.0);
+    assert!(
+        r.formed_at.is_some(),
+        "phases at the end: {:?}",
+        r.controller.phases()
+    );
+    assert_eq!(r.controller.plan().root, 0);
+    assert_shape(&r, 0.004);
+}
