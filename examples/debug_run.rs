@@ -1,26 +1,30 @@
 use puzzleswarm::control::{ConfigurationController, ControlParams};
-use puzzleswarm::geometry::{wrap_angle, Pose, RobotBody};
+use puzzleswarm::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
 use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
 use puzzleswarm::robot::{RobotKind, RobotSpec};
+use rand::{Rng, SeedableRng};
 fn main() {
-    let start = vec![
-        Pose::new(0.0, 0.0, 0.2),
-        Pose::new(-0.18, 0.1, -1.0),
-        Pose::new(0.15, -0.1, 2.0),
-        Pose::new(-0.1, -0.2, 0.6),
-    ];
-    let mut kinds = vec![RobotKind::NonPilot; 4];
-    kinds[0] = RobotKind::Pilot;
+    let args: Vec<String> = std::env::args().collect();
+    let spec = args.get(1).cloned().unwrap_or("line:2".into());
+    let seed: u64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(0);
     let body = RobotBody::default();
-    let goal = Goal::parse("mesh:2,2", &body).unwrap();
+    let goal = Goal::parse(&spec, &body).unwrap();
+    let n = goal.len();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let mut start: Vec<Pose> = vec![];
+    while start.len() < n {
+        let p = Pose::new(
+            rng.random_range(-0.175..0.175),
+            rng.random_range(-0.175..0.175),
+            rng.random_range(-3.14..3.14),
+        );
+        if start.iter().all(|q| penetration_depth(0.06, q, &p) == 0.0) {
+            start.push(p);
+        }
+    }
+    let kinds = vec![RobotKind::NonPilot; n];
     let plan = make_plan(&goal, &kinds, &start, &body, GoalHeading::Fixed(0.0)).unwrap();
     println!("root {} depth {:?}", plan.root, plan.stage_depth);
-    for p in &plan.pairs {
-        println!(
-            "pair {:?} rel {:?} deps {:?}",
-            p.robots, p.relative, p.depends_on
-        );
-    }
     let robots: Vec<RobotSpec> = kinds
         .iter()
         .enumerate()
@@ -30,36 +34,30 @@ fn main() {
         ConfigurationController::new(plan, robots, ControlParams::default(), &start).unwrap();
     let mut poses = start;
     let mut t = 0.0;
+    let mut last = String::new();
     while t < 120.0 {
         let out = c.tick(t, &poses).unwrap();
-        if !out.report.started.is_empty()
-            || !out.report.completed.is_empty()
-            || (t * 100.0).round() as i64 % 1000 == 0
-        {
+        let state = format!(
+            "{:?}",
+            out.report
+                .pairs
+                .iter()
+                .map(|p| (p.phase, p.approach, p.retries))
+                .collect::<Vec<_>>()
+        );
+        if state != last {
             println!(
-                "t={t:.2} started {:?} completed {:?} phases {:?}",
-                out.report.started,
-                out.report.completed,
+                "t={t:.2} {state} err {:?}",
                 out.report
                     .pairs
                     .iter()
                     .map(|p| (
-                        p.phase,
                         (p.contact_error * 1000.0).round(),
                         (p.heading_error * 100.0).round() / 100.0
                     ))
                     .collect::<Vec<_>>()
             );
-            for (k, p) in poses.iter().enumerate() {
-                println!(
-                    "   r{k} {:.4} {:.4} {:.3} u={:.4?} staged={:?}",
-                    p.x,
-                    p.y,
-                    p.theta,
-                    out.commands[k],
-                    c.staged_target(k, &poses)
-                );
-            }
+            last = state;
         }
         if out.report.formed {
             break;

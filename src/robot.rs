@@ -237,6 +237,35 @@ impl FeasibilityRegion {
         [best[0] / sv, best[1] / sw]
     }
 
+    /// Makes a steering command feasible while keeping its path: a turn
+    /// sharper than the region allows (|ω| > (|a_ω|/a_v)·|v|) gets the speed
+    /// of the sharpest allowed turn, then (v, ω) is scaled down along its ray
+    /// until it is inside the half chosen by the sign of v (cap `v_cap`).
+    /// The robot follows the same curvature, only slower.
+    pub fn fit_curvature(&self, u: [f64; 2], v_cap: f64) -> [f64; 2] {
+        if !(u[0].is_finite() && u[1].is_finite()) {
+            return [0.0, 0.0];
+        }
+        let sign = if u[0] < 0.0 { -1.0 } else { 1.0 };
+        let mut v = u[0].abs();
+        let w = u[1];
+        let ka = self.slope_start();
+        if w.abs() > ka * v {
+            v = w.abs() / ka;
+        }
+        let mut t: f64 = 1.0;
+        for h in self.half_planes(sign, v_cap) {
+            let a = h.c_v * sign * v + h.c_omega * w;
+            // rows through the origin (the O–A edges) hold by construction
+            if h.rhs > 0.0 && a > h.rhs {
+                t = t.min(h.rhs / a);
+            } else if h.rhs <= 0.0 && a > 1e-12 * (v + w.abs()) {
+                t = 0.0; // only the speed cap of a held robot gets here
+            }
+        }
+        [sign * v * t, w * t]
+    }
+
     /// Whether (v, ω) lies in the half chosen by `sign`, up to `tol`.
     pub fn contains(&self, sign: f64, v_cap: f64, v: f64, omega: f64, tol: f64) -> bool {
         self.half_planes(sign, v_cap)
@@ -400,6 +429,33 @@ mod tests {
             }
             assert_eq!(r.project(1.0, 1.0, [0.0, 0.0], 1.0, 1.0), [0.0, 0.0]);
         }
+    }
+
+    #[test]
+    fn fit_curvature_keeps_the_path_and_lands_inside() {
+        let r = FeasibilityRegion::for_kind(RobotKind::NonPilot);
+        for u in [
+            [0.075, 6.0],
+            [0.0, 1.0],
+            [-0.3, 0.5],
+            [0.02, 0.1],
+            [-0.001, -3.0],
+        ] {
+            let f = r.fit_curvature(u, 1.0);
+            let s = if u[0] < 0.0 { -1.0 } else { 1.0 };
+            assert!(r.contains(s, 1.0, f[0], f[1], 1e-12), "{u:?} -> {f:?}");
+            let k_in = u[1] / u[0];
+            let k_out = f[1] / f[0];
+            if k_in.abs() <= r.slope_start() {
+                assert!((k_in - k_out).abs() < 1e-9 * k_in.abs().max(1.0));
+            } else {
+                assert!(
+                    (k_out.abs() - r.slope_start()).abs() < 1e-9 && k_out.signum() == k_in.signum()
+                );
+            }
+        }
+        // an already feasible command is left alone
+        assert_eq!(r.fit_curvature([0.02, 0.3], 1.0), [0.02, 0.3]);
     }
 
     #[test]

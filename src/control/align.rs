@@ -89,9 +89,10 @@ pub fn align_to_pose(robot: &Pose, target: &Pose, gains: &AlignGains) -> [f64; 2
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ApproachPhase {
-    /// Get onto the target's axis on the approach side, by pure pursuit of a
-    /// point on that axis (curvature ≤ 2/ℓ_look, inside the feasibility
-    /// region), backing out along the axis when too close to finish.
+    /// Get onto the target's axis on the approach side: far from it, Eq. 2
+    /// with θ_bias towards the pre-dock pose; near it, pure pursuit of a
+    /// point on the axis (curvature ≤ 2/ℓ_look); backing out to the pre-dock
+    /// pose when too close to the target to finish.
     Predock,
     /// Drive along the target's axis into the target pose, steering onto the
     /// axis with a curvature that stays inside the feasibility region.
@@ -129,8 +130,9 @@ pub struct ApproachGains {
 /// Eq. 2 (with θ_bias) steers a unicycle to a point, but the feasibility
 /// region allows no turning on the spot, so near the target it cannot fix the
 /// heading and chatters (seen in the plain-kinematics tests). The approach
-/// therefore keeps the robot on a path of bounded curvature: pure pursuit
-/// onto the target's axis, then path following along it (`v = −k_ρ·e_x`,
+/// therefore uses Eq. 2 only in the far field, towards a pre-dock pose on the
+/// target's axis, and then keeps the robot on a path of bounded curvature:
+/// pure pursuit onto the axis, then path following along it (`v = −k_ρ·e_x`,
 /// `ω = −v·e_y/ℓ² − 2|v|·e_θ/ℓ`: critically damped in arc length) into the
 /// target pose, with the target's own heading.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,7 +145,7 @@ pub struct Approach {
     pub side: f64,
     /// Times the approach gave up inserting and went back to pre-dock.
     pub retries: u32,
-    retreating: bool,
+    on_axis: bool,
     settle: u32,
 }
 
@@ -154,7 +156,7 @@ impl Approach {
             phase: ApproachPhase::Predock,
             side: if side > 0.0 { 1.0 } else { -1.0 },
             retries: 0,
-            retreating: false,
+            on_axis: false,
             settle: 0,
         }
     }
@@ -179,7 +181,7 @@ impl Approach {
         if !can_steer {
             self.phase = ApproachPhase::Insert;
         }
-        if self.phase == ApproachPhase::Predock && in_corridor && !self.retreating {
+        if self.phase == ApproachPhase::Predock && in_corridor && self.on_axis {
             self.phase = ApproachPhase::Insert;
             self.settle = 0;
         }
@@ -196,28 +198,29 @@ impl Approach {
                 self.phase = ApproachPhase::Predock;
                 self.retries += 1;
                 self.settle = 0;
-                self.retreating = true;
+                self.on_axis = false;
             }
         }
         match self.phase {
             ApproachPhase::Predock => {
                 let predock = target.transform_point([self.side * g.predock_distance, 0.0]);
                 let to_predock = dist(robot.position(), predock);
-                if to_predock <= g.lookahead {
-                    self.retreating = false; // near the pre-dock point: follow the axis
-                } else if along < 0.5 * g.predock_distance && !in_corridor {
-                    self.retreating = true; // too close to finish: back out to it
+                if !self.on_axis && to_predock <= g.lookahead {
+                    self.on_axis = true; // near the pre-dock point: follow the axis
+                } else if self.on_axis {
+                    let too_close = along < 0.5 * g.predock_distance && !in_corridor;
+                    let lost = e.y.abs() > 2.0 * g.lookahead
+                        || along > g.predock_distance + 2.0 * g.lookahead;
+                    if too_close || lost {
+                        self.on_axis = false; // back out to the pre-dock pose
+                    }
                 }
                 let speed = g.align.k_rho * 2.0 * g.lookahead;
-                if self.retreating
-                    || (to_predock > g.lookahead && along > g.predock_distance + g.lookahead)
-                    || (to_predock > g.lookahead && e.y.abs() > g.lookahead)
-                {
-                    // Pure pursuit of the pre-dock point itself, forward or
-                    // backward, whichever faces it (the Eq. 2 wrap).
-                    let local = robot.inverse().transform_point(predock);
-                    let dir = if local[0] >= 0.0 { 1.0 } else { -1.0 };
-                    pure_pursuit(robot, predock, dir, speed, g.lookahead)
+                if !self.on_axis {
+                    // Far field: Eq. 2 with θ_bias towards the pre-dock pose
+                    // (driving or backing up, by the Eq. 2 wrap).
+                    let pose = target.compose(&Pose::new(self.side * g.predock_distance, 0.0, 0.0));
+                    align_to_pose(robot, &pose, &g.align)
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the
                     // target, driving the way the robot must finally face.

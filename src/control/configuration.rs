@@ -91,6 +91,10 @@ pub struct PairReport {
     pub contact_error: f64,
     /// Relative heading error against the goal, rad.
     pub heading_error: f64,
+    /// Docking phase of the moving side while executing.
+    pub approach: Option<super::align::ApproachPhase>,
+    /// Docking retries so far.
+    pub retries: u32,
 }
 
 /// What one tick did.
@@ -465,6 +469,13 @@ impl ConfigurationController {
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;
         }
+        // Steering commands keep their path but slow to what the region allows.
+        for r in 0..n {
+            if self.busy[r] {
+                let region = &self.robots[r].region;
+                target[r] = region.fit_curvature(target[r], region.v_max);
+            }
+        }
         for r in 0..n {
             let l = leader[comp[r]];
             if !self.busy[r] && l != usize::MAX {
@@ -552,11 +563,18 @@ impl ConfigurationController {
         let reports = (0..pairs.len())
             .map(|k| {
                 let (d, h) = self.pair_errors(k, poses);
+                let a = if self.placed[pairs[k].robots[0]] {
+                    &self.approach[k]
+                } else {
+                    &self.pre_approach[k]
+                };
                 PairReport {
                     robots: pairs[k].robots,
                     phase: self.phase[k],
                     contact_error: d,
                     heading_error: h,
+                    approach: (self.phase[k] == PairPhase::Executing).then_some(a.phase),
+                    retries: a.retries,
                 }
             })
             .collect();
