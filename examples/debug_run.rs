@@ -25,6 +25,12 @@ fn main() {
     let kinds = vec![RobotKind::NonPilot; n];
     let plan = make_plan(&goal, &kinds, &start, &body, GoalHeading::Fixed(0.0)).unwrap();
     println!("root {} depth {:?}", plan.root, plan.stage_depth);
+    for p in &plan.pairs {
+        println!(
+            "  pair {:?} slots {:?} rel ({:.3},{:.3}) deps {:?}",
+            p.robots, p.slots, p.relative.x, p.relative.y, p.depends_on
+        );
+    }
     let robots: Vec<RobotSpec> = kinds
         .iter()
         .enumerate()
@@ -37,6 +43,21 @@ fn main() {
     let mut last = String::new();
     while t < 120.0 {
         let out = c.tick(t, &poses).unwrap();
+        let tick = (t * 100.0f64).round() as i64;
+        if tick >= 1900 && tick % 300 == 0 {
+            let tg = poses[0].compose(&c.plan().pairs[1].relative);
+            let e = tg.relative(&poses[4]);
+            println!(
+                "  t={t:.2} r4 u={:?} r3 u={:?} e=({:.4},{:.4},{:.3}) qp {:?} viol {}",
+                out.commands[4],
+                out.commands[3],
+                e.x,
+                e.y,
+                e.theta,
+                out.report.qp_status,
+                out.report.maintained_violations
+            );
+        }
         let state = format!(
             "{:?}",
             out.report
@@ -58,6 +79,10 @@ fn main() {
                     .collect::<Vec<_>>()
             );
             last = state;
+            for (k, p) in poses.iter().enumerate() {
+                print!(" r{k}=({:.3},{:.3},{:.2})", p.x, p.y, p.theta);
+            }
+            println!();
         }
         if out.report.formed {
             break;

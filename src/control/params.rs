@@ -83,7 +83,7 @@ impl Default for ControlParams {
     fn default() -> Self {
         ControlParams {
             epsilon: 0.004,
-            connect_distance: 0.002,
+            connect_distance: 0.003,
             connect_heading: 0.04,
             break_distance: 0.012,
             k_rho: 1.5,
@@ -99,8 +99,8 @@ impl Default for ControlParams {
             settle_ticks: 100,
             settle_distance: 0.0005,
             staging_distance: 0.08,
-            place_distance: 0.0015,
-            place_heading: 0.02,
+            place_distance: 0.001,
+            place_heading: 0.015,
             weight_v: 1.0,
             weight_omega: 0.01,
             slack_quadratic: 1e8,
