@@ -1,1 +1,165 @@
-fn main() {}
+//! Hot paths of the control core: one controller tick, the QP alone (built
+//! per tick vs reused), planning (Alg. 1–2) and the Eq. 10 PWM mapping.
+//!
+//! `cargo bench --bench tick`; figures go to docs/performance.md.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use puzzleswarm::control::qp::{MaintainedPair, MaintenanceQp, QpRobot, QpSettings};
+use puzzleswarm::control::{ConfigurationController, ControlParams};
+use puzzleswarm::drive::{map_twist, PwmWeights};
+use puzzleswarm::geometry::{Pose, RobotBody};
+use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
+use puzzleswarm::robot::{Calibration, RobotKind, RobotSpec};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use std::hint::black_box;
+
+/// A mesh of `cols` columns of `rows` robots.
+fn mesh(cols: usize, rows: usize) -> String {
+    format!("mesh:{}", vec![rows.to_string(); cols].join(","))
+}
+
+/// Robots at their goal slots with sub-millimetre noise: every goal pair is
+/// connected and maintained, the QP has N−1 pairs (two point pairs each).
+fn formed(cols: usize, rows: usize) -> (ConfigurationController, Vec<Pose>) {
+    let body = RobotBody::default();
+    let goal = Goal::parse(&mesh(cols, rows), &body).unwrap();
+    let n = goal.len();
+    let mut rng = Pcg64::seed_from_u64(1);
+    let poses: Vec<Pose> = goal
+        .poses()
+        .iter()
+        .map(|g| {
+            Pose::new(
+                g.x + rng.random_range(-3e-4..3e-4),
+                g.y + rng.random_range(-3e-4..3e-4),
+                g.theta + rng.random_range(-3e-3..3e-3),
+            )
+        })
+        .collect();
+    let kinds = vec![RobotKind::NonPilot; n];
+    let plan = make_plan(&goal, &kinds, &poses, &body, GoalHeading::Fixed(0.0)).unwrap();
+    let robots = (0..n)
+        .map(|k| RobotSpec::with_defaults(format!("r{k}"), RobotKind::NonPilot))
+        .collect();
+    let c = ConfigurationController::new(plan, robots, ControlParams::default(), &poses).unwrap();
+    (c, poses)
+}
+
+fn bench_tick(c: &mut Criterion) {
+    let mut g = c.benchmark_group("tick");
+    for (cols, rows) in [(3, 3), (10, 10)] {
+        let (mut ctl, poses) = formed(cols, rows);
+        let n = cols * rows;
+        let mut t = 0.0;
+        g.bench_function(BenchmarkId::new("formed_mesh", n), |b| {
+            b.iter(|| {
+                t += 0.01;
+                black_box(ctl.tick(t, black_box(&poses)).unwrap())
+            })
+        });
+    }
+    g.finish();
+}
+
+fn qp_case(n: usize) -> (Vec<QpRobot>, Vec<MaintainedPair>, QpSettings) {
+    let mut rng = Pcg64::seed_from_u64(2);
+    let robots: Vec<QpRobot> = (0..n)
+        .map(|k| QpRobot {
+            pose: Pose::new(
+                -0.05 * k as f64,
+                rng.random_range(-5e-4..5e-4),
+                rng.random_range(-0.01..0.01),
+            ),
+            region: puzzleswarm::robot::FeasibilityRegion::for_kind(RobotKind::NonPilot),
+            target: [
+                0.05 + rng.random_range(-0.01..0.01),
+                rng.random_range(-0.2..0.2),
+            ],
+            locked: false,
+        })
+        .collect();
+    let pairs = (1..n)
+        .flat_map(|k| {
+            [
+                MaintainedPair {
+                    robots: [k - 1, k],
+                    offsets: [[-0.025, 0.025], [0.025, 0.025]],
+                },
+                MaintainedPair {
+                    robots: [k - 1, k],
+                    offsets: [[-0.025, -0.025], [0.025, -0.025]],
+                },
+            ]
+        })
+        .collect();
+    let p = ControlParams::default();
+    let st = QpSettings {
+        epsilon: p.epsilon,
+        weight_v: p.weight_v,
+        weight_omega: p.weight_omega,
+        slack_quadratic: p.slack_quadratic,
+        slack_linear: p.slack_linear,
+        max_iter: p.qp_max_iter,
+    };
+    (robots, pairs, st)
+}
+
+fn bench_qp(c: &mut Criterion) {
+    let mut g = c.benchmark_group("qp");
+    for n in [9, 100] {
+        let (robots, pairs, st) = qp_case(n);
+        let mut qp = MaintenanceQp::new();
+        g.bench_function(BenchmarkId::new("reuse", n), |b| {
+            b.iter(|| black_box(qp.solve(&robots, &pairs, 0.01, &st)))
+        });
+        g.bench_function(BenchmarkId::new("rebuild", n), |b| {
+            b.iter(|| {
+                let mut fresh = MaintenanceQp::new();
+                black_box(fresh.solve(&robots, &pairs, 0.01, &st))
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_plan(c: &mut Criterion) {
+    let mut g = c.benchmark_group("plan");
+    let body = RobotBody::default();
+    for (cols, rows) in [(2, 2), (3, 3), (5, 5), (10, 10), (20, 10)] {
+        let goal = Goal::parse(&mesh(cols, rows), &body).unwrap();
+        let n = goal.len();
+        let mut rng = Pcg64::seed_from_u64(3);
+        let side = 0.06 * (n as f64).sqrt() * 2.0;
+        let poses: Vec<Pose> = (0..n)
+            .map(|_| {
+                Pose::new(
+                    rng.random_range(0.0..side),
+                    rng.random_range(0.0..side),
+                    rng.random_range(-3.0..3.0),
+                )
+            })
+            .collect();
+        let kinds = vec![RobotKind::NonPilot; n];
+        g.bench_function(BenchmarkId::new("mesh", n), |b| {
+            b.iter(|| {
+                black_box(make_plan(&goal, &kinds, &poses, &body, GoalHeading::Fixed(0.0)).unwrap())
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_pwm(c: &mut Criterion) {
+    let cal = Calibration::for_kind(RobotKind::NonPilot);
+    let w = PwmWeights {
+        mu_v: 1.0,
+        mu_omega: 0.01,
+    };
+    c.bench_function("pwm/map_twist", |b| {
+        b.iter(|| black_box(map_twist(&cal, &w, black_box(0.05), black_box(0.4))))
+    });
+}
+
+criterion_group!(benches, bench_tick, bench_qp, bench_plan, bench_pwm);
+criterion_main!(benches);

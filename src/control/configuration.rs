@@ -36,7 +36,7 @@ use super::align::{jacobian_pinv, AlignGains, Approach, ApproachGains};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use crate::geometry::{dist, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
-use crate::plan::{pairs::min_distance_pair, Plan};
+use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
 use crate::robot::{RobotKind, RobotSpec};
 use serde::Serialize;
 use thiserror::Error;
@@ -207,7 +207,7 @@ impl ConfigurationController {
         };
         c.check_poses(poses)?;
         for k in 0..c.plan.pairs.len() {
-            if c.pair_coupled(k, poses) {
+            if c.pair_coupled(&c.plan.pairs[k], poses) {
                 c.phase[k] = PairPhase::Connected;
             }
         }
@@ -255,8 +255,7 @@ impl ConfigurationController {
     }
 
     /// Contact distance and relative-heading error of goal pair `k`.
-    fn pair_errors(&self, k: usize, poses: &[Pose]) -> (f64, f64) {
-        let p = &self.plan.pairs[k];
+    fn pair_errors(p: &GoalPair, poses: &[Pose]) -> (f64, f64) {
         let [a, b] = p.robots;
         let ca = poses[a].transform_point(p.point_offsets[0]);
         let cb = poses[b].transform_point(p.point_offsets[1]);
@@ -264,8 +263,8 @@ impl ConfigurationController {
         (dist(ca, cb), heading)
     }
 
-    fn pair_coupled(&self, k: usize, poses: &[Pose]) -> bool {
-        let (d, h) = self.pair_errors(k, poses);
+    fn pair_coupled(&self, p: &GoalPair, poses: &[Pose]) -> bool {
+        let (d, h) = Self::pair_errors(p, poses);
         d < self.params.connect_distance && h.abs() < self.params.connect_heading
     }
 
@@ -302,9 +301,8 @@ impl ConfigurationController {
     /// minimum distance now (Alg. 1 line 5, re-identified every tick) and,
     /// where the coupling has one, a second coincident pair as far from the
     /// first as possible, so the QP also holds the relative heading.
-    fn maintained_points(&self, k: usize, poses: &[Pose]) -> Vec<MaintainedPair> {
+    fn maintained_points(&self, p: &GoalPair, poses: &[Pose]) -> Vec<MaintainedPair> {
         let body = self.body();
-        let p = &self.plan.pairs[k];
         let [a, b] = p.robots;
         let (best, d0) = min_distance_pair(body, &poses[a], &poses[b]);
         let pts = body.connection_points();
@@ -312,14 +310,12 @@ impl ConfigurationController {
             robots: [a, b],
             offsets: [pts[best[0]], pts[best[1]]],
         }];
+        let wa = pts.map(|q| poses[a].transform_point(q));
+        let wb = pts.map(|q| poses[b].transform_point(q));
         let mut second: Option<(f64, [usize; 2])> = None;
         for ka in 0..CONNECTION_POINTS {
             for kb in 0..CONNECTION_POINTS {
-                let d = dist(
-                    poses[a].transform_point(pts[ka]),
-                    poses[b].transform_point(pts[kb]),
-                );
-                if d <= d0 + self.params.epsilon {
+                if dist(wa[ka], wb[kb]) <= d0 + self.params.epsilon {
                     let sep = dist(pts[ka], pts[best[0]]);
                     if sep > 1e-9 && second.is_none_or(|(s, _)| sep > s + 1e-12) {
                         second = Some((sep, [ka, kb]));
@@ -340,7 +336,7 @@ impl ConfigurationController {
     pub fn tick(&mut self, now_s: f64, poses: &[Pose]) -> Result<TickOutput, ControlError> {
         self.check_poses(poses)?;
         let n = self.robots.len();
-        let prm = self.params.clone();
+        let prm = self.params;
         let dt = match self.last_now {
             Some(t) if (now_s - t).is_finite() && now_s > t => {
                 (now_s - t).clamp(prm.dt_min, prm.dt_max)
@@ -348,13 +344,14 @@ impl ConfigurationController {
             _ => prm.nominal_dt,
         };
         self.last_now = Some(now_s);
-        let pairs = self.plan.pairs.clone();
+        // Borrowed out of the plan for the tick (put back at the end).
+        let pairs = std::mem::take(&mut self.plan.pairs);
 
         // 1. Re-identify connected pairs; drop those that came apart.
         let mut broken = Vec::new();
         for k in 0..pairs.len() {
             if self.phase[k] == PairPhase::Connected {
-                let (d, h) = self.pair_errors(k, poses);
+                let (d, h) = Self::pair_errors(&pairs[k], poses);
                 if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
                     self.phase[k] = PairPhase::Pending;
                     broken.push(k);
@@ -395,7 +392,7 @@ impl ConfigurationController {
                     stopped[parent] = true;
                 }
             }
-            if self.placed[parent] && self.pair_coupled(k, poses) {
+            if self.placed[parent] && self.pair_coupled(&pairs[k], poses) {
                 self.phase[k] = PairPhase::Connected;
                 self.busy[parent] = false;
                 self.busy[child] = false;
@@ -531,7 +528,7 @@ impl ConfigurationController {
         // 5. The maintenance QP.
         let maintained: Vec<MaintainedPair> = (0..pairs.len())
             .filter(|&k| self.phase[k] == PairPhase::Connected)
-            .flat_map(|k| self.maintained_points(k, poses))
+            .flat_map(|k| self.maintained_points(&pairs[k], poses))
             .collect();
         let qp_robots: Vec<QpRobot> = (0..n)
             .map(|r| QpRobot {
@@ -562,7 +559,7 @@ impl ConfigurationController {
 
         let reports = (0..pairs.len())
             .map(|k| {
-                let (d, h) = self.pair_errors(k, poses);
+                let (d, h) = Self::pair_errors(&pairs[k], poses);
                 let a = if self.placed[pairs[k].robots[0]] {
                     &self.approach[k]
                 } else {
@@ -578,6 +575,7 @@ impl ConfigurationController {
                 }
             })
             .collect();
+        self.plan.pairs = pairs;
         Ok(TickOutput {
             commands,
             report: TickReport {

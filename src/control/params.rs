@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// Gains and thresholds of the configuration controller (Alg. 3), the pair
 /// alignment (Eq. 2) and the maintenance QP (Eq. 5–8). SI units throughout.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlParams {
     /// ε of Eq. 6: how far (per axis, m) the two points of a maintained

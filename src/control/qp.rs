@@ -114,8 +114,9 @@ pub struct QpOutcome {
     pub fallback: bool,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// Solve time reported by Clarabel, s (measurement only; no time limit
-    /// is set, so results do not depend on it).
+    /// Time Clarabel spent solving this tick, s, from its own timers (the
+    /// core reads no clock; no time limit is set, so results never depend
+    /// on it). Set-up after a rebuild is not included.
     pub solve_time_s: f64,
     /// Per maintained pair, the predicted contact error after Δt under `u`
     /// (max over x and y, m).
@@ -162,8 +163,9 @@ fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
         verbose: false,
         direct_solve_method: "qdldl".to_string(),
         iterative_refinement_enable: false,
-        tol_gap_abs: 1e-6,
-        tol_gap_rel: 1e-6,
+        // The objective is in (cm/s)²: a gap of 1e-4 is (0.1 mm/s)².
+        tol_gap_abs: 1e-4,
+        tol_gap_rel: 1e-5,
         tol_feas: 1e-5,
         tol_ktratio: 1e-5,
         presolve_enable: false,
@@ -332,7 +334,11 @@ impl MaintenanceQp {
                 &cones,
                 clarabel_settings(settings.max_iter),
             ) {
-                Ok(s) => {
+                Ok(mut s) => {
+                    // Count solve time only: Clarabel adds its set-up to it.
+                    if let Some(t) = s.timers.as_mut() {
+                        t.reset_timer("setup");
+                    }
                     self.solver = Some(s);
                     self.key = key;
                 }

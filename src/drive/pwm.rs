@@ -5,8 +5,8 @@
 //! `M_min ≤ |M_l|, |M_r| ≤ M_max`, or the stop (0, 0). The feasible set is
 //! four boxes, one per sign case, plus the stop; for a fixed M_l the
 //! objective is a convex parabola in M_r, so the best M_r in each sign range
-//! is the clamped floor or ceiling of its vertex. Enumerating M_l over both
-//! sign ranges therefore gives the exact optimum in O(M_max) work.
+//! is the clamped floor or ceiling of its vertex; see [`map_twist`] for how
+//! few M_l values need trying.
 
 use crate::robot::Calibration;
 use serde::{Deserialize, Serialize};
@@ -63,6 +63,13 @@ pub fn predicted_twist(cal: &Calibration, cmd: WheelCommand) -> [f64; 2] {
 
 /// Eq. 10's exact integer optimum for (v, ω), in the robot's own left/right
 /// (use [`to_wire`] to apply a wiring swap). Non-finite input gives the stop.
+///
+/// Per sign case, `φ(M_l) = min over real M_r` of the objective is convex in
+/// M_l (the M_r range does not depend on M_l), and it bounds every integer
+/// pair with that M_l from below. So we find φ's integer minimiser by
+/// ternary search, walk outwards from it while φ is below the best pair found
+/// so far, and for each M_l try the floor and ceiling of the best real M_r.
+/// That is exact and visits a handful of M_l values instead of all of them.
 pub fn map_twist(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64) -> WheelCommand {
     if !(v.is_finite() && omega.is_finite()) {
         return WheelCommand::STOP;
@@ -71,26 +78,60 @@ pub fn map_twist(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64) -> Wheel
     let hi = cal.m_max.max(lo);
     let mut best = WheelCommand::STOP;
     let mut best_cost = objective(cal, w, v, omega, 0, 0);
-    // f(M_r) = a·M_r² + b·M_r + c for fixed M_l; vertex at −b/2a.
+    // For fixed M_l the objective is a·M_r² + b(M_l)·M_r + c; vertex −b/2a.
     let a = w.mu_v * cal.k_v * cal.k_v / 4.0 + w.mu_omega * cal.k_omega * cal.k_omega;
+    let vertex = |l: f64| {
+        let b = w.mu_v * cal.k_v * (cal.k_v * l / 2.0 - v)
+            + 2.0 * w.mu_omega * cal.k_omega * (-cal.k_omega * l - omega);
+        -b / (2.0 * a)
+    };
     let ranges = [(lo, hi), (-hi, -lo)];
     for &(l_lo, l_hi) in &ranges {
-        for left in l_lo..=l_hi {
-            let l = left as f64;
-            // d/dM_r of the objective = 0
-            let b = w.mu_v * cal.k_v * (cal.k_v * l / 2.0 - v)
-                + 2.0 * w.mu_omega * cal.k_omega * (-cal.k_omega * l - omega);
-            let vertex = -b / (2.0 * a);
-            for &(r_lo, r_hi) in &ranges {
-                let c = vertex.clamp(r_lo as f64, r_hi as f64);
+        for &(r_lo, r_hi) in &ranges {
+            let real_r = |l: i32| vertex(l as f64).clamp(r_lo as f64, r_hi as f64);
+            let phi = |l: i32| {
+                let r = real_r(l);
+                let lf = l as f64;
+                let ev = cal.k_v * (r + lf) / 2.0 - v;
+                let ew = cal.k_omega * (r - lf) - omega;
+                w.mu_v * ev * ev + w.mu_omega * ew * ew
+            };
+            // integer argmin of the convex φ on [l_lo, l_hi]
+            let (mut x, mut y) = (l_lo, l_hi);
+            while y - x > 2 {
+                let m1 = x + (y - x) / 3;
+                let m2 = y - (y - x) / 3;
+                if phi(m1) <= phi(m2) {
+                    y = m2;
+                } else {
+                    x = m1;
+                }
+            }
+            let start = (x..=y)
+                .min_by(|&p, &q| phi(p).total_cmp(&phi(q)))
+                .unwrap_or(x);
+            let visit = |l: i32, best: &mut WheelCommand, best_cost: &mut f64| -> bool {
+                if phi(l) >= *best_cost {
+                    return false;
+                }
+                let c = real_r(l);
                 for right in [c.floor() as i32, c.ceil() as i32] {
                     let right = right.clamp(r_lo, r_hi);
-                    let cost = objective(cal, w, v, omega, left, right);
-                    if cost < best_cost - 1e-18 {
-                        best_cost = cost;
-                        best = WheelCommand { left, right };
+                    let cost = objective(cal, w, v, omega, l, right);
+                    if cost < *best_cost - 1e-18 {
+                        *best_cost = cost;
+                        *best = WheelCommand { left: l, right };
                     }
                 }
+                true
+            };
+            let mut l = start;
+            while l <= l_hi && visit(l, &mut best, &mut best_cost) {
+                l += 1;
+            }
+            let mut l = start - 1;
+            while l >= l_lo && visit(l, &mut best, &mut best_cost) {
+                l -= 1;
             }
         }
     }
@@ -145,8 +186,8 @@ mod tests {
                     mu_v: rng.random_range(0.1..2.0),
                     mu_omega: rng.random_range(0.001..1.0),
                 };
-                let v = rng.random_range(-0.12..0.12);
-                let omega = rng.random_range(-2.0..2.0);
+                let v = rng.random_range(-0.3..0.3);
+                let omega = rng.random_range(-4.0..4.0);
                 let cmd = map_twist(&cal, &w, v, omega);
                 let got = objective(&cal, &w, v, omega, cmd.left, cmd.right);
                 let best = brute_force(&cal, &w, v, omega);
