@@ -1,3 +1,9 @@
+//! Monte Carlo of formation in plain kinematics (unicycles integrated at
+//! 100 Hz, no physics): random non-overlapping starts in a 0.35 m square with
+//! uniform headings, 120 s limit. `cargo run --release --example
+//! kinematic_formation [SEEDS]`. The physics-based `bench formation` will
+//! supersede it.
+
 use puzzleswarm::control::{ConfigurationController, ControlParams};
 use puzzleswarm::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
 use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
