@@ -181,6 +181,13 @@ impl RobotBody {
 /// Penetration depth of two squares of side `side` (0 when apart or touching):
 /// the smallest overlap over the four separating axes.
 pub fn penetration_depth(side: f64, a: &Pose, b: &Pose) -> f64 {
+    penetration(side, a, b).map_or(0.0, |(d, _)| d)
+}
+
+/// Overlap of two squares of side `side` by the separating-axis test: the
+/// depth and the unit axis along which pushing `b` (and `a` the other way)
+/// separates them fastest, pointing from `a` to `b`. `None` when apart.
+pub fn penetration(side: f64, a: &Pose, b: &Pose) -> Option<(f64, Vec2)> {
     let h = side / 2.0;
     let corners = |p: &Pose| -> [Vec2; 4] {
         [
@@ -192,7 +199,7 @@ pub fn penetration_depth(side: f64, a: &Pose, b: &Pose) -> f64 {
     };
     let ca = corners(a);
     let cb = corners(b);
-    let mut min_overlap = f64::INFINITY;
+    let mut best: Option<(f64, Vec2)> = None;
     for p in [a, b] {
         let (s, c) = p.theta.sin_cos();
         for axis in [[c, s], [-s, c]] {
@@ -210,12 +217,20 @@ pub fn penetration_depth(side: f64, a: &Pose, b: &Pose) -> f64 {
             let (blo, bhi) = proj(&cb);
             let overlap = ahi.min(bhi) - alo.max(blo);
             if overlap <= 0.0 {
-                return 0.0;
+                return None;
             }
-            min_overlap = min_overlap.min(overlap);
+            if best.is_none_or(|(d, _)| overlap < d) {
+                let toward = (b.x - a.x) * axis[0] + (b.y - a.y) * axis[1];
+                let dir = if toward >= 0.0 {
+                    axis
+                } else {
+                    [-axis[0], -axis[1]]
+                };
+                best = Some((overlap, dir));
+            }
         }
     }
-    min_overlap
+    best
 }
 
 #[cfg(test)]

@@ -17,6 +17,7 @@
 //! - [`control`]: Eq. 2 alignment, the Eq. 5–8 QP (Clarabel), Alg. 3.
 //! - [`drive`]: Eq. 10 PWM mapping.
 //! - [`dryrun`]: the `plan` command's input and output formats.
+//! - [`sim`]: physics world, mocap model, in-process closed loop.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -28,3 +29,4 @@ pub mod dryrun;
 pub mod geometry;
 pub mod plan;
 pub mod robot;
+pub mod sim;

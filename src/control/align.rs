@@ -164,11 +164,17 @@ impl Approach {
     /// Target input for this tick. `can_steer` is false for an assembly of
     /// several robots, which can only drive straight: it goes straight to
     /// the insert phase and never retries.
+    ///
+    /// `min_speed` (m/s) is the slowest the robot can actually drive (its
+    /// start-up PWM times k_v): the insert phase never asks for less while
+    /// it is short of the target, or the wheel mapping would round the
+    /// command to a stop and leave the robot short for ever.
     pub fn command(
         &mut self,
         robot: &Pose,
         target: &Pose,
         can_steer: bool,
+        min_speed: f64,
         g: &ApproachGains,
     ) -> [f64; 2] {
         let e = target.relative(robot);
@@ -230,7 +236,10 @@ impl Approach {
                 }
             }
             ApproachPhase::Insert => {
-                let v = -g.align.k_rho * e.x;
+                let mut v = -g.align.k_rho * e.x;
+                if e.x.abs() > g.settle_distance && v.abs() < min_speed {
+                    v = min_speed.copysign(v);
+                }
                 let l = g.insert_length;
                 let omega = -v * e.y / (l * l) - 2.0 * v.abs() * heading_err / l;
                 [v, omega]
@@ -345,7 +354,7 @@ mod tests {
                 if p.distance(&target) < 1e-3 && wrap_angle(p.theta - target.theta).abs() < 0.02 {
                     break;
                 }
-                let u = a.command(&p, &target, true, &approach_gains());
+                let u = a.command(&p, &target, true, 0.0, &approach_gains());
                 // crude projection into the forward/backward half of the region
                 let s = if u[0] < 0.0 { -1.0 } else { 1.0 };
                 let v = u[0].clamp(-region.b_v, region.b_v);

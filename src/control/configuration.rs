@@ -278,6 +278,12 @@ impl ConfigurationController {
         poses[root].compose(&g_root.relative(&g))
     }
 
+    /// The slowest `robot` really drives, m/s: 10 % above its start-up PWM.
+    fn min_speed(&self, robot: usize) -> f64 {
+        let c = &self.robots[robot].calibration;
+        1.1 * c.k_v * c.m_min as f64
+    }
+
     fn approach_gains(&self) -> ApproachGains {
         let p = &self.params;
         ApproachGains {
@@ -384,9 +390,12 @@ impl ConfigurationController {
             }
             let [parent, child] = pairs[k].robots;
             if !self.placed[parent] {
-                let target = self.staged_target(parent, poses);
-                if poses[parent].distance(&target) < prm.place_distance
-                    && wrap_angle(poses[parent].theta - target.theta).abs() < prm.place_heading
+                // Lateral and heading errors stay with the column for good;
+                // an error along the axis is taken up when it drives in.
+                let e = self.staged_target(parent, poses).relative(&poses[parent]);
+                if e.y.abs() < prm.place_distance
+                    && e.x.abs() < 4.0 * prm.place_distance
+                    && wrap_angle(e.theta).abs() < prm.place_heading
                 {
                     self.placed[parent] = true;
                     stopped[parent] = true;
@@ -457,11 +466,15 @@ impl ConfigurationController {
             if self.placed[parent] {
                 let goal = poses[parent].compose(&p.relative);
                 let can_steer = comp_size[comp[child]] == 1;
-                target[child] = self.approach[k].command(&poses[child], &goal, can_steer, &gains);
+                let min_speed = self.min_speed(child);
+                target[child] =
+                    self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &gains);
             } else {
                 // The parent first drives to its staging pose; the child waits.
                 let tp = self.staged_target(parent, poses);
-                target[parent] = self.pre_approach[k].command(&poses[parent], &tp, true, &gains);
+                let min_speed = self.min_speed(parent);
+                target[parent] =
+                    self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &gains);
             }
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;

@@ -53,7 +53,8 @@ pub struct ControlParams {
     /// that will later join the root's assembly side by side is
     /// pre-positioned.
     pub staging_distance: f64,
-    /// A pre-positioned robot counts as in place within this distance (m) ...
+    /// A pre-positioned robot counts as in place within this distance (m)
+    /// across its axis (four times this along it) ...
     pub place_distance: f64,
     /// ... and this heading error (rad).
     pub place_heading: f64,

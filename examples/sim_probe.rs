@@ -1,0 +1,44 @@
+use puzzleswarm::sim::{run_formation, FormationCase};
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let seeds: u64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(10);
+    let cases: Vec<(String, usize)> = args
+        .get(2)
+        .map(|c| {
+            c.split(' ')
+                .map(|x| {
+                    let (g, p) = x.split_once('/').unwrap();
+                    (g.to_string(), p.parse().unwrap())
+                })
+                .collect()
+        })
+        .unwrap_or(vec![
+            ("line:2".into(), 0),
+            ("line:4".into(), 0),
+            ("mesh:2,2".into(), 1),
+            ("mesh:3,3".into(), 0),
+        ]);
+    for (g, p) in cases {
+        let t0 = std::time::Instant::now();
+        let mut ok = 0;
+        let mut times = vec![];
+        let mut coll = 0;
+        let mut pops = 0;
+        let mut fails = vec![];
+        for seed in 0..seeds {
+            let r = run_formation(&FormationCase::new(&g, p, seed)).unwrap();
+            if r.formed {
+                ok += 1;
+                times.push(r.time_to_formed.unwrap());
+            } else {
+                fails.push((seed, r.pairs_connected));
+            }
+            if r.hard_collisions > 0 {
+                coll += 1;
+            }
+            pops += r.pop_outs;
+        }
+        times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        println!("{g:<10} pilots={p} formed {ok}/{seeds} median {:.1}s runs-with-hard-collisions {coll} pops {pops} wall {:.1}s fails {:?}", times.get(times.len()/2).copied().unwrap_or(f64::NAN), t0.elapsed().as_secs_f64(), &fails[..fails.len().min(6)]);
+    }
+}

@@ -1,0 +1,11 @@
+//! The simulated lab: a physics world of PuzzleBots (PWM-level actuation,
+//! latching by geometry, rigid assemblies, contacts), a motion-capture model,
+//! and an in-process closed loop with the control core.
+
+pub mod mocap;
+pub mod runner;
+pub mod world;
+
+pub use mocap::{Mocap, MocapFrame, MocapParams};
+pub use runner::{run_formation, FormationCase, RunOutcome, SimError};
+pub use world::{Plant, SimRobot, World, WorldParams};

@@ -1,0 +1,275 @@
+//! In-process closed loop: the control core and the physics world stepped
+//! together on simulated time (fast: for tests and Monte Carlo).
+//!
+//! Each physics step the mocap model may deliver a frame; each delivered
+//! frame is one controller tick whose (v, ω) go through the Eq. 10 mapping
+//! (with the controller's *nominal* calibration) to the robots as wire
+//! commands, which the world's robots hold until the next one.
+
+use super::mocap::{Mocap, MocapParams};
+use super::world::{Plant, SimRobot, World, WorldParams};
+use crate::control::{ConfigurationController, ControlParams, PairPhase};
+use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
+use crate::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
+use crate::plan::{make_plan, Goal, GoalHeading, PilotPins, PlanError};
+use crate::robot::{RobotKind, RobotSpec};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::Serialize;
+use thiserror::Error;
+
+/// Errors of a simulated run.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// The goal or roster could not be planned.
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    /// The controller rejected its input.
+    #[error(transparent)]
+    Control(#[from] crate::control::ControlError),
+    /// The starts could not be placed without overlap.
+    #[error("could not place {0} robots without overlap in the start square")]
+    Crowded(usize),
+}
+
+/// One simulated formation run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FormationCase {
+    /// Goal spec (`line:N`, `mesh:...`).
+    pub goal: String,
+    /// Number of pilots (robots 0..pilots are pilots).
+    pub pilots: usize,
+    /// Where the pilots are pinned.
+    pub pins: PilotPins,
+    /// Random seed: starts, unit spread, mocap noise.
+    pub seed: u64,
+    /// Side of the start square, m.
+    pub spread: f64,
+    /// Simulated time limit, s.
+    pub time_limit: f64,
+    /// Physics rate, Hz.
+    pub physics_hz: f64,
+    /// Unit-to-unit gain spread (± fraction).
+    pub gain_spread: f64,
+    /// World constants.
+    pub world: WorldParams,
+    /// Mocap model.
+    pub mocap: MocapParams,
+    /// Controller gains.
+    pub control: ControlParams,
+    /// A robot whose pose is older than this is stopped, s.
+    pub stale_after: f64,
+}
+
+impl FormationCase {
+    /// A case with the defaults of `bench formation`.
+    pub fn new(goal: &str, pilots: usize, seed: u64) -> Self {
+        let pins = PilotPins {
+            front: pilots >= 1,
+            back: pilots >= 2,
+        };
+        FormationCase {
+            goal: goal.to_string(),
+            pilots,
+            pins,
+            seed,
+            spread: 0.35,
+            time_limit: 120.0,
+            physics_hz: 1000.0,
+            gain_spread: 0.03,
+            world: WorldParams::default(),
+            mocap: MocapParams::default(),
+            control: ControlParams::default(),
+            stale_after: 0.15,
+        }
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunOutcome {
+    /// The world latched every goal pair in the goal's shape.
+    pub formed: bool,
+    /// Simulated time when that first held, s.
+    pub time_to_formed: Option<f64>,
+    /// Hard collisions in the world.
+    pub hard_collisions: u64,
+    /// Latches that popped.
+    pub pop_outs: u64,
+    /// QP fallbacks in the controller.
+    pub qp_fallbacks: u64,
+    /// Controller ticks run.
+    pub ticks: u64,
+    /// Goal pairs the controller counted as connected at the end.
+    pub pairs_connected: usize,
+    /// Goal pairs in all.
+    pub pairs_total: usize,
+}
+
+/// Random, non-overlapping starts with uniform headings in a square of side
+/// `spread` (bodies kept 10 % of L apart).
+pub fn random_starts(
+    n: usize,
+    spread: f64,
+    side: f64,
+    rng: &mut Pcg64,
+) -> Result<Vec<Pose>, SimError> {
+    let mut poses: Vec<Pose> = Vec::with_capacity(n);
+    let mut tries = 0;
+    while poses.len() < n {
+        tries += 1;
+        if tries > 100_000 {
+            return Err(SimError::Crowded(n));
+        }
+        let h = spread / 2.0;
+        let p = Pose::new(
+            rng.random_range(-h..h),
+            rng.random_range(-h..h),
+            rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        );
+        if poses
+            .iter()
+            .all(|q| penetration_depth(side * 1.1, q, &p) == 0.0)
+        {
+            poses.push(p);
+        }
+    }
+    Ok(poses)
+}
+
+/// Whether the world holds the plan's goal: every goal pair latched and
+/// every pair's relative pose within 3 mm and 3° of the goal's.
+pub fn world_formed(world: &World, pairs: &[crate::plan::GoalPair]) -> bool {
+    pairs.iter().all(|p| {
+        let [a, b] = p.robots;
+        if !world.latched(a, b) {
+            return false;
+        }
+        let rel = world.robots[a].pose.relative(&world.robots[b].pose);
+        (rel.x - p.relative.x).abs() < 0.003
+            && (rel.y - p.relative.y).abs() < 0.003
+            && wrap_angle(rel.theta - p.relative.theta).abs() < 3f64.to_radians()
+    })
+}
+
+/// The robots of a case: nominal specs for the controller, perturbed plants
+/// for the world.
+pub fn make_robots(
+    case: &FormationCase,
+    n: usize,
+    starts: &[Pose],
+    rng: &mut Pcg64,
+) -> (Vec<RobotSpec>, Vec<SimRobot>) {
+    let mut specs = Vec::with_capacity(n);
+    let mut sims = Vec::with_capacity(n);
+    for k in 0..n {
+        let kind = if k < case.pilots {
+            RobotKind::Pilot
+        } else {
+            RobotKind::NonPilot
+        };
+        let spec = RobotSpec::with_defaults(format!("p{}", 11 + k), kind);
+        let cal = spec.calibration;
+        let mut spread = || 1.0 + rng.random_range(-case.gain_spread..=case.gain_spread);
+        let plant = Plant {
+            k_v: cal.k_v * spread(),
+            k_omega: cal.k_omega * spread(),
+            m_min: cal.m_min,
+            gain: [spread(), spread()],
+            swapped_leads: cal.swap_wheels,
+        };
+        sims.push(SimRobot {
+            name: spec.name.clone(),
+            kind,
+            pose: starts[k],
+            plant,
+            command: WheelCommand::STOP,
+            wheel: [0.0, 0.0],
+        });
+        specs.push(spec);
+    }
+    (specs, sims)
+}
+
+/// Runs one formation case in-process.
+pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
+    let body = RobotBody::new(case.world.body_side);
+    let mut goal = Goal::parse(&case.goal, &body)?;
+    goal.pin_pilots(case.pins)?;
+    let n = goal.len();
+    let mut rng = Pcg64::seed_from_u64(case.seed);
+    let starts = random_starts(n, case.spread, body.side, &mut rng)?;
+    let (specs, sims) = make_robots(case, n, &starts, &mut rng);
+    let kinds: Vec<RobotKind> = specs.iter().map(|s| s.kind).collect();
+    let plan = make_plan(&goal, &kinds, &starts, &body, GoalHeading::Fixed(0.0))?;
+    let pairs = plan.pairs.clone();
+    let mut ctl = ConfigurationController::new(plan, specs.clone(), case.control, &starts)?;
+    let mut world = World::new(case.world, sims);
+    let mut mocap = Mocap::new(case.mocap, case.seed);
+    let weights = PwmWeights {
+        mu_v: case.control.mu_v,
+        mu_omega: case.control.mu_omega,
+    };
+    let dt = 1.0 / case.physics_hz;
+    let mut last_pose = starts.clone();
+    let mut last_seen = vec![0.0f64; n];
+    let mut ticks = 0u64;
+    let mut formed_at = None;
+    while world.time < case.time_limit {
+        world.step(dt);
+        let Some(frame) = mocap.poll(&world) else {
+            continue;
+        };
+        for (k, p) in frame.poses.iter().enumerate() {
+            if let Some(p) = p {
+                last_pose[k] = *p;
+                last_seen[k] = frame.capture_time;
+            }
+        }
+        let out = ctl.tick(frame.delivery_time, &last_pose)?;
+        ticks += 1;
+        // Stale robots stop, with every robot sharing a pair with them.
+        let mut hold = vec![false; n];
+        for k in 0..n {
+            if frame.delivery_time - last_seen[k] > case.stale_after {
+                hold[k] = true;
+                for (q, p) in pairs.iter().enumerate() {
+                    if ctl.phases()[q] != PairPhase::Pending && p.robots.contains(&k) {
+                        hold[p.robots[0]] = true;
+                        hold[p.robots[1]] = true;
+                    }
+                }
+            }
+        }
+        for k in 0..n {
+            let cal = &specs[k].calibration;
+            let cmd = if hold[k] {
+                WheelCommand::STOP
+            } else {
+                to_wire(
+                    cal,
+                    map_twist(cal, &weights, out.commands[k][0], out.commands[k][1]),
+                )
+            };
+            world.set_command(k, cmd);
+        }
+        if ticks % 10 == 0 && formed_at.is_none() && world_formed(&world, &pairs) {
+            formed_at = Some(world.time);
+            break;
+        }
+    }
+    Ok(RunOutcome {
+        formed: formed_at.is_some(),
+        time_to_formed: formed_at,
+        hard_collisions: world.hard_collisions,
+        pop_outs: world.pop_outs,
+        qp_fallbacks: ctl.fallbacks,
+        ticks,
+        pairs_connected: ctl
+            .phases()
+            .iter()
+            .filter(|p| **p == PairPhase::Connected)
+            .count(),
+        pairs_total: pairs.len(),
+    })
+}

@@ -1,0 +1,752 @@
+//! The physics world: PuzzleBots driven at PWM level, latching by geometry
+//! alone, assemblies moving rigidly, contacts pushing bodies apart.
+//!
+//! The world never reads the controller's state. Per step (fixed dt, ≥ 500 Hz):
+//! 1. **Motors**: each robot holds its last wire command (like the firmware);
+//!    PWM is clamped to ±250, zeroed below the robot's start-up PWM (dead
+//!    band), scaled by a per-wheel gain (unit spread) and passed through a
+//!    first-order lag τ. Wheel ground speed is `k_v·M` per wheel.
+//! 2. **Motion**: every assembly (a single robot, or robots joined by
+//!    latches) moves as one rigid body. Its twist is the least-squares
+//!    compromise of its wheels: each wheel (at ±b/2 beside its robot's
+//!    centre, b = k_v/k_ω the effective track) wants to roll along its
+//!    robot's heading at its own speed and resists sideways slip with weight
+//!    `slip_weight`. A lone robot is then an exact unicycle (Eq. 1, Eq. 10).
+//! 3. **Pop-out**: a latch whose two robots' own wheels pull them apart
+//!    faster than `pop_speed` for longer than `pop_time` lets go.
+//! 4. **Contacts**: overlapping bodies of different assemblies are pushed
+//!    apart along the separating axis (heavier assemblies move less); a
+//!    contact that starts at a closing speed above `hard_collision_speed`
+//!    counts as a hard collision.
+//! 5. **Latching**: two robots latch when a connection point of one is
+//!    within `latch_distance` of one of the other, their headings agree
+//!    modulo 90° within `latch_angle`, and the bodies do not overlap by more
+//!    than `latch_overlap`.
+
+use crate::drive::WheelCommand;
+use crate::geometry::{dist, penetration, wrap_quarter, Pose, RobotBody};
+use crate::plan::pairs::min_distance_pair;
+use crate::robot::{RobotKind, FIRMWARE_PWM_LIMIT};
+use serde::{Deserialize, Serialize};
+
+/// Physical constants of the world.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldParams {
+    /// Body side L, m.
+    pub body_side: f64,
+    /// Motor time constant τ, s.
+    pub motor_tau: f64,
+    /// Latch when connection points are this close, m.
+    pub latch_distance: f64,
+    /// ... and headings agree modulo 90° within this, rad.
+    pub latch_angle: f64,
+    /// ... and the bodies overlap by at most this, m.
+    pub latch_overlap: f64,
+    /// Weight of sideways slip against rolling mismatch (dimensionless).
+    pub slip_weight: f64,
+    /// A latch pops when its robots pull apart faster than this, m/s ...
+    pub pop_speed: f64,
+    /// ... for longer than this, s.
+    pub pop_time: f64,
+    /// A contact starting at a closing speed above this is hard, m/s.
+    pub hard_collision_speed: f64,
+}
+
+impl Default for WorldParams {
+    fn default() -> Self {
+        WorldParams {
+            body_side: crate::geometry::DEFAULT_BODY_SIDE,
+            motor_tau: 0.05,
+            latch_distance: 0.004,
+            latch_angle: 0.06,
+            latch_overlap: 0.0005,
+            slip_weight: 50.0,
+            pop_speed: 0.02,
+            pop_time: 0.3,
+            hard_collision_speed: 0.08,
+        }
+    }
+}
+
+/// The true plant of one robot (what the controller's calibration models).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plant {
+    /// Wheel ground speed per PWM unit, m/s (Eq. 10's k_v).
+    pub k_v: f64,
+    /// Turn rate per PWM unit of difference, rad/s (Eq. 10's k_ω).
+    pub k_omega: f64,
+    /// Start-up PWM: below it a motor does not turn.
+    pub m_min: i32,
+    /// Per-wheel gain (left, right): unit-to-unit spread around 1.
+    pub gain: [f64; 2],
+    /// The motor leads are swapped (the lab's pilots): the wire's left value
+    /// drives the right motor.
+    pub swapped_leads: bool,
+}
+
+/// One simulated robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimRobot {
+    /// Name (its mocap object name).
+    pub name: String,
+    /// Kind.
+    pub kind: RobotKind,
+    /// Pose, m and rad.
+    pub pose: Pose,
+    /// True plant.
+    pub plant: Plant,
+    /// Last wire command received (held until the next one).
+    pub command: WheelCommand,
+    /// Current effective PWM per motor (left, right) after the lag.
+    pub wheel: [f64; 2],
+}
+
+impl SimRobot {
+    /// Motor PWM targets (left, right) for the held command.
+    fn motor_targets(&self) -> [f64; 2] {
+        let (l, r) = if self.plant.swapped_leads {
+            (self.command.right, self.command.left)
+        } else {
+            (self.command.left, self.command.right)
+        };
+        let shape = |m: i32, gain: f64| {
+            let m = m.clamp(-FIRMWARE_PWM_LIMIT, FIRMWARE_PWM_LIMIT);
+            if m.abs() < self.plant.m_min {
+                0.0
+            } else {
+                m as f64 * gain
+            }
+        };
+        [shape(l, self.plant.gain[0]), shape(r, self.plant.gain[1])]
+    }
+
+    /// (v, ω) this robot's own wheels demand now.
+    pub fn demanded_twist(&self) -> [f64; 2] {
+        let [l, r] = self.wheel;
+        [self.plant.k_v * (l + r) / 2.0, self.plant.k_omega * (r - l)]
+    }
+}
+
+/// A latch between two robots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Latch {
+    /// The two robots.
+    pub robots: [usize; 2],
+    /// How long they have been pulling apart hard, s.
+    pull_time: f64,
+}
+
+/// The world.
+#[derive(Debug, Clone)]
+pub struct World {
+    /// Constants.
+    pub params: WorldParams,
+    /// The robots.
+    pub robots: Vec<SimRobot>,
+    /// Current latches.
+    pub latches: Vec<Latch>,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Hard collisions so far.
+    pub hard_collisions: u64,
+    /// Latches that popped so far.
+    pub pop_outs: u64,
+    /// Pairs in contact at the last step.
+    contacts: Vec<[usize; 2]>,
+    /// Pairs that popped and may not re-latch until apart.
+    cooling: Vec<[usize; 2]>,
+}
+
+fn key(a: usize, b: usize) -> [usize; 2] {
+    if a < b {
+        [a, b]
+    } else {
+        [b, a]
+    }
+}
+
+impl World {
+    /// A world with these robots, no latches, at time 0.
+    pub fn new(params: WorldParams, robots: Vec<SimRobot>) -> Self {
+        World {
+            params,
+            robots,
+            latches: Vec::new(),
+            time: 0.0,
+            hard_collisions: 0,
+            pop_outs: 0,
+            contacts: Vec::new(),
+            cooling: Vec::new(),
+        }
+    }
+
+    /// Delivers a wire command to a robot; it holds it until the next one.
+    pub fn set_command(&mut self, robot: usize, cmd: WheelCommand) {
+        if let Some(r) = self.robots.get_mut(robot) {
+            r.command = cmd;
+        }
+    }
+
+    /// Whether robots `a` and `b` are latched to each other directly.
+    pub fn latched(&self, a: usize, b: usize) -> bool {
+        let k = key(a, b);
+        self.latches.iter().any(|l| l.robots == k)
+    }
+
+    /// Assembly id of every robot (robots of one assembly share it).
+    pub fn assemblies(&self) -> Vec<usize> {
+        let n = self.robots.len();
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(p: &mut [usize], x: usize) -> usize {
+            let mut r = x;
+            while p[r] != r {
+                r = p[r];
+            }
+            p[x] = r;
+            r
+        }
+        for l in &self.latches {
+            let (a, b) = (
+                find(&mut parent, l.robots[0]),
+                find(&mut parent, l.robots[1]),
+            );
+            parent[a] = b;
+        }
+        (0..n).map(|r| find(&mut parent, r)).collect()
+    }
+
+    /// Advances the world by `dt` seconds.
+    pub fn step(&mut self, dt: f64) {
+        let p = self.params;
+        // 1. Motors.
+        let alpha = 1.0 - (-dt / p.motor_tau).exp();
+        for r in &mut self.robots {
+            let target = r.motor_targets();
+            for w in 0..2 {
+                r.wheel[w] += (target[w] - r.wheel[w]) * alpha;
+            }
+        }
+        // 2. Rigid motion per assembly.
+        let comp = self.assemblies();
+        let n = self.robots.len();
+        let before: Vec<Pose> = self.robots.iter().map(|r| r.pose).collect();
+        let mut done = vec![false; n];
+        for start in 0..n {
+            if done[start] {
+                continue;
+            }
+            let members: Vec<usize> = (0..n).filter(|&r| comp[r] == comp[start]).collect();
+            for &m in &members {
+                done[m] = true;
+            }
+            self.move_assembly(&members, dt);
+        }
+        // 3. Pop-outs.
+        let mut popped = Vec::new();
+        for (k, l) in self.latches.iter_mut().enumerate() {
+            let [a, b] = l.robots;
+            let (ra, rb) = (&self.robots[a], &self.robots[b]);
+            let sep = [rb.pose.x - ra.pose.x, rb.pose.y - ra.pose.y];
+            let len = sep[0].hypot(sep[1]).max(1e-9);
+            let va = ra.demanded_twist()[0];
+            let vb = rb.demanded_twist()[0];
+            let rel = [
+                vb * rb.pose.theta.cos() - va * ra.pose.theta.cos(),
+                vb * rb.pose.theta.sin() - va * ra.pose.theta.sin(),
+            ];
+            let pull = (rel[0] * sep[0] + rel[1] * sep[1]) / len;
+            if pull > p.pop_speed {
+                l.pull_time += dt;
+            } else {
+                l.pull_time = 0.0;
+            }
+            if l.pull_time > p.pop_time {
+                popped.push(k);
+            }
+        }
+        for &k in popped.iter().rev() {
+            let l = self.latches.remove(k);
+            self.cooling.push(l.robots);
+            self.pop_outs += 1;
+        }
+        // 4. Contacts (closing speeds from the motion before any push).
+        let velocity: Vec<[f64; 2]> = self
+            .robots
+            .iter()
+            .zip(&before)
+            .map(|(r, b)| [(r.pose.x - b.x) / dt, (r.pose.y - b.y) / dt])
+            .collect();
+        self.resolve_contacts(&before, &velocity);
+        // 5. Latching.
+        self.latch_new_pairs();
+        self.time += dt;
+    }
+
+    fn move_assembly(&mut self, members: &[usize], dt: f64) {
+        if members.len() == 1 {
+            let r = &mut self.robots[members[0]];
+            let [v, w] = r.demanded_twist();
+            let th = r.pose.theta + 0.5 * w * dt; // midpoint heading
+            r.pose = Pose::new(
+                r.pose.x + v * dt * th.cos(),
+                r.pose.y + v * dt * th.sin(),
+                crate::geometry::wrap_angle(r.pose.theta + w * dt),
+            );
+            return;
+        }
+        let k = members.len() as f64;
+        let cx = members.iter().map(|&m| self.robots[m].pose.x).sum::<f64>() / k;
+        let cy = members.iter().map(|&m| self.robots[m].pose.y).sum::<f64>() / k;
+        // Normal equations of the weighted least squares over all wheels.
+        let mut ata = [[0.0f64; 3]; 3];
+        let mut atb = [0.0f64; 3];
+        let ws = self.params.slip_weight;
+        for &m in members {
+            let r = &self.robots[m];
+            let (s, c) = r.pose.theta.sin_cos();
+            let track = r.plant.k_v / r.plant.k_omega;
+            for (side, wheel) in [(-1.0, r.wheel[0]), (1.0, r.wheel[1])] {
+                // left wheel at +b/2 along the left normal, right at −b/2
+                let off = -side * track / 2.0;
+                let qx = r.pose.x - cx - s * off;
+                let qy = r.pose.y - cy + c * off;
+                let speed = r.plant.k_v * wheel;
+                // velocity at q: (Vx − Ω qy, Vy + Ω qx)
+                let along = [c, s, -c * qy + s * qx];
+                let lateral = [-s, c, s * qy + c * qx];
+                for (row, rhs, w) in [(along, speed, 1.0), (lateral, 0.0, ws)] {
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            ata[i][j] += w * row[i] * row[j];
+                        }
+                        atb[i] += w * row[i] * rhs;
+                    }
+                }
+            }
+        }
+        let m = nalgebra::Matrix3::from_fn(|i, j| ata[i][j]);
+        let b = nalgebra::Vector3::new(atb[0], atb[1], atb[2]);
+        let x = m.lu().solve(&b).unwrap_or_else(nalgebra::Vector3::zeros);
+        let (vx, vy, om) = (x[0], x[1], x[2]);
+        let (sr, cr) = (om * dt).sin_cos();
+        for &mi in members {
+            let r = &mut self.robots[mi];
+            let rx = r.pose.x - cx;
+            let ry = r.pose.y - cy;
+            r.pose = Pose::new(
+                cx + vx * dt + cr * rx - sr * ry,
+                cy + vy * dt + sr * rx + cr * ry,
+                crate::geometry::wrap_angle(r.pose.theta + om * dt),
+            );
+        }
+    }
+
+    fn resolve_contacts(&mut self, before: &[Pose], velocity: &[[f64; 2]]) {
+        let side = self.params.body_side;
+        let reach = side * std::f64::consts::SQRT_2 + 1e-6;
+        let n = self.robots.len();
+        let mut touching = Vec::new();
+        for _pass in 0..3 {
+            let comp = self.assemblies();
+            let mut size = vec![0usize; n];
+            for &c in &comp {
+                size[c] += 1;
+            }
+            let mut any = false;
+            for a in 0..n {
+                for b in a + 1..n {
+                    if comp[a] == comp[b] {
+                        continue;
+                    }
+                    let (pa, pb) = (self.robots[a].pose, self.robots[b].pose);
+                    if pa.distance(&pb) > reach {
+                        continue;
+                    }
+                    let Some((depth, axis)) = penetration(side, &pa, &pb) else {
+                        continue;
+                    };
+                    if depth <= 1e-7 {
+                        continue;
+                    }
+                    any = true;
+                    if !touching.contains(&key(a, b)) {
+                        touching.push(key(a, b));
+                    }
+                    let (wa, wb) = (size[comp[a]] as f64, size[comp[b]] as f64);
+                    let push_a = depth * wb / (wa + wb);
+                    let push_b = depth * wa / (wa + wb);
+                    let (ca, cb) = (comp[a], comp[b]);
+                    for r in 0..n {
+                        if comp[r] == ca {
+                            self.robots[r].pose.x -= axis[0] * push_a;
+                            self.robots[r].pose.y -= axis[1] * push_a;
+                        } else if comp[r] == cb {
+                            self.robots[r].pose.x += axis[0] * push_b;
+                            self.robots[r].pose.y += axis[1] * push_b;
+                        }
+                    }
+                }
+            }
+            if !any {
+                break;
+            }
+        }
+        // Hard collisions: contacts that start at a high closing speed.
+        for k in &touching {
+            if !self.contacts.contains(k) {
+                let [a, b] = *k;
+                let (va, vb) = (velocity[a], velocity[b]);
+                let sep = [before[b].x - before[a].x, before[b].y - before[a].y];
+                let len = sep[0].hypot(sep[1]).max(1e-9);
+                let closing = -((vb[0] - va[0]) * sep[0] + (vb[1] - va[1]) * sep[1]) / len;
+                if closing > self.params.hard_collision_speed {
+                    self.hard_collisions += 1;
+                }
+            }
+        }
+        self.contacts = touching;
+    }
+
+    fn latch_new_pairs(&mut self) {
+        let p = self.params;
+        let body = RobotBody::new(p.body_side);
+        let reach = p.body_side * 1.25f64.sqrt() * 1.2;
+        let n = self.robots.len();
+        let robots = &self.robots;
+        self.cooling.retain(|k| {
+            let (a, b) = (&robots[k[0]], &robots[k[1]]);
+            min_distance_pair(&body, &a.pose, &b.pose).1 < 2.0 * p.latch_distance
+        });
+        for a in 0..n {
+            for b in a + 1..n {
+                let (pa, pb) = (self.robots[a].pose, self.robots[b].pose);
+                if pa.distance(&pb) > reach
+                    || self.latched(a, b)
+                    || self.cooling.contains(&key(a, b))
+                {
+                    continue;
+                }
+                if wrap_quarter(pa.theta - pb.theta).abs() > p.latch_angle {
+                    continue;
+                }
+                let (_, d) = min_distance_pair(&body, &pa, &pb);
+                if d > p.latch_distance {
+                    continue;
+                }
+                if penetration(p.body_side, &pa, &pb)
+                    .is_some_and(|(depth, _)| depth > p.latch_overlap)
+                {
+                    continue;
+                }
+                self.snap(a, b);
+                self.latches.push(Latch {
+                    robots: key(a, b),
+                    pull_time: 0.0,
+                });
+            }
+        }
+    }
+
+    /// On latching, the knob's chamfer pulls the two bodies into exact
+    /// contact: the smaller assembly (ties: `b`'s) turns to the nearest
+    /// multiple of 90° against the other and shifts until the two nearest
+    /// connection points coincide (a correction of at most the latch range).
+    fn snap(&mut self, a: usize, b: usize) {
+        let comp = self.assemblies();
+        let size = |c: usize| comp.iter().filter(|&&x| x == c).count();
+        let (fixed, moving) = if size(comp[a]) > size(comp[b]) {
+            (a, b)
+        } else if size(comp[b]) > size(comp[a]) {
+            (b, a)
+        } else {
+            (a, b)
+        };
+        let body = RobotBody::new(self.params.body_side);
+        let (pf, pm) = (self.robots[fixed].pose, self.robots[moving].pose);
+        let turn = -wrap_quarter(pm.theta - pf.theta);
+        let (pts, _) = min_distance_pair(&body, &pf, &pm);
+        let pivot = pm.transform_point(body.connection_point(pts[1]));
+        let target = pf.transform_point(body.connection_point(pts[0]));
+        let (s, c) = turn.sin_cos();
+        let cm = comp[moving];
+        for r in 0..self.robots.len() {
+            if comp[r] != cm {
+                continue;
+            }
+            let p = self.robots[r].pose;
+            let (rx, ry) = (p.x - pivot[0], p.y - pivot[1]);
+            self.robots[r].pose = Pose::new(
+                target[0] + c * rx - s * ry,
+                target[1] + s * rx + c * ry,
+                crate::geometry::wrap_angle(p.theta + turn),
+            );
+        }
+    }
+
+    /// Distance between the nearest connection points of two robots, m.
+    pub fn contact_distance(&self, a: usize, b: usize) -> f64 {
+        let body = RobotBody::new(self.params.body_side);
+        min_distance_pair(&body, &self.robots[a].pose, &self.robots[b].pose).1
+    }
+
+    /// Smallest centre distance between two robots of different assemblies.
+    pub fn min_gap(&self) -> f64 {
+        let comp = self.assemblies();
+        let mut best = f64::INFINITY;
+        for a in 0..self.robots.len() {
+            for b in a + 1..self.robots.len() {
+                if comp[a] != comp[b] {
+                    best = best.min(dist(
+                        self.robots[a].pose.position(),
+                        self.robots[b].pose.position(),
+                    ));
+                }
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::Calibration;
+
+    fn robot(pose: Pose) -> SimRobot {
+        let c = Calibration::for_kind(RobotKind::NonPilot);
+        SimRobot {
+            name: "r".into(),
+            kind: RobotKind::NonPilot,
+            pose,
+            plant: Plant {
+                k_v: c.k_v,
+                k_omega: c.k_omega,
+                m_min: c.m_min,
+                gain: [1.0, 1.0],
+                swapped_leads: false,
+            },
+            command: WheelCommand::STOP,
+            wheel: [0.0, 0.0],
+        }
+    }
+
+    fn run(w: &mut World, seconds: f64) {
+        for _ in 0..(seconds * 1000.0).round() as usize {
+            w.step(0.001);
+        }
+    }
+
+    #[test]
+    fn latches_only_on_geometry() {
+        let l = 0.05;
+        // nose to tail, 2 mm apart, aligned: latches (and snaps into contact)
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l - 0.002, 0.0, 0.0)),
+            ],
+        );
+        w.step(0.001);
+        assert!(w.latched(0, 1));
+        assert!(w.contact_distance(0, 1) < 1e-9);
+        // same distance but turned 20°: no latch
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l - 0.002, 0.0, 0.35)),
+            ],
+        );
+        run(&mut w, 0.1);
+        assert!(!w.latched(0, 1));
+        // aligned but 10 mm apart: no latch
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l - 0.01, 0.0, 0.0)),
+            ],
+        );
+        run(&mut w, 0.1);
+        assert!(!w.latched(0, 1));
+        // 90° apart counts as aligned for square bodies
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l - 0.002, 0.0, std::f64::consts::FRAC_PI_2)),
+            ],
+        );
+        w.step(0.001);
+        assert!(w.latched(0, 1));
+    }
+
+    #[test]
+    fn dead_band_and_lag() {
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![robot(Pose::new(0.0, 0.0, 0.0))],
+        );
+        w.set_command(
+            0,
+            WheelCommand {
+                left: 60,
+                right: 60,
+            },
+        ); // below M_min = 65
+        run(&mut w, 1.0);
+        assert_eq!(w.robots[0].pose.x, 0.0);
+        w.set_command(
+            0,
+            WheelCommand {
+                left: 100,
+                right: 100,
+            },
+        );
+        w.step(0.001);
+        let early = w.robots[0].wheel[0];
+        assert!(early > 0.0 && early < 10.0, "first-order lag: {early}");
+        run(&mut w, 1.0);
+        // 100 PWM × 0.0006 m/s = 0.06 m/s, minus the lag's ~τ·v
+        let x = w.robots[0].pose.x;
+        assert!((x - (0.06 - 0.06 * 0.05)).abs() < 0.002, "{x}");
+        // the firmware clamps to ±250
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![robot(Pose::new(0.0, 0.0, 0.0))],
+        );
+        w.set_command(
+            0,
+            WheelCommand {
+                left: 900,
+                right: 900,
+            },
+        );
+        run(&mut w, 1.0);
+        assert!(w.robots[0].pose.x < 0.0006 * 250.0 + 1e-9);
+    }
+
+    #[test]
+    fn an_assembly_moves_rigidly_and_resists_slip() {
+        let l = 0.05;
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l, 0.0, 0.0)),
+            ],
+        );
+        w.step(0.001);
+        assert!(w.latched(0, 1));
+        // both drive forward: the column translates
+        w.set_command(
+            0,
+            WheelCommand {
+                left: 100,
+                right: 100,
+            },
+        );
+        w.set_command(
+            1,
+            WheelCommand {
+                left: 100,
+                right: 100,
+            },
+        );
+        run(&mut w, 1.0);
+        let rel = w.robots[0].pose.relative(&w.robots[1].pose);
+        assert!((rel.x + l).abs() < 1e-9 && rel.y.abs() < 1e-9);
+        assert!(w.robots[0].pose.x > 0.05);
+        // the front robot alone tries to spin: the column barely turns
+        w.set_command(
+            0,
+            WheelCommand {
+                left: -120,
+                right: 120,
+            },
+        );
+        w.set_command(1, WheelCommand::STOP);
+        run(&mut w, 1.0);
+        let alone = 0.0142 * 240.0; // rad a lone robot would turn in 1 s
+        assert!(
+            w.robots[0].pose.theta.abs() < 0.2 * alone,
+            "{}",
+            w.robots[0].pose.theta
+        );
+        let rel = w.robots[0].pose.relative(&w.robots[1].pose);
+        assert!(
+            (rel.x + l).abs() < 1e-9 && rel.y.abs() < 1e-9,
+            "still rigid"
+        );
+    }
+
+    #[test]
+    fn pulling_apart_pops_the_latch() {
+        let l = 0.05;
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l, 0.0, 0.0)),
+            ],
+        );
+        w.step(0.001);
+        w.set_command(
+            0,
+            WheelCommand {
+                left: 150,
+                right: 150,
+            },
+        );
+        w.set_command(
+            1,
+            WheelCommand {
+                left: -150,
+                right: -150,
+            },
+        );
+        run(&mut w, 0.1);
+        assert!(w.latched(0, 1), "a short tug does not pop it");
+        run(&mut w, 1.0);
+        assert!(!w.latched(0, 1));
+        assert_eq!(w.pop_outs, 1);
+        run(&mut w, 0.5);
+        assert!(w.robots[0].pose.distance(&w.robots[1].pose) > l + 0.02);
+    }
+
+    #[test]
+    fn bodies_never_interpenetrate() {
+        let l = 0.05;
+        // head-on at 90° so they cannot latch: they push, never overlap
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(0.12, 0.0, 0.4)),
+            ],
+        );
+        w.set_command(
+            0,
+            WheelCommand {
+                left: 200,
+                right: 200,
+            },
+        );
+        w.set_command(
+            1,
+            WheelCommand {
+                left: -200,
+                right: -200,
+            },
+        );
+        for _ in 0..3000 {
+            w.step(0.001);
+            let depth = crate::geometry::penetration_depth(l, &w.robots[0].pose, &w.robots[1].pose);
+            assert!(depth < 1e-4, "overlap {depth}");
+        }
+        assert!(w.hard_collisions >= 1, "a 0.24 m/s head-on contact is hard");
+    }
+}
