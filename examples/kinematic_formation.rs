@@ -5,10 +5,11 @@
 //! supersede it.
 
 use puzzleswarm::control::{ConfigurationController, ControlParams};
-use puzzleswarm::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
+use puzzleswarm::geometry::{wrap_angle, Pose, RobotBody};
 use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
 use puzzleswarm::robot::{RobotKind, RobotSpec};
-use rand::{Rng, SeedableRng};
+use puzzleswarm::sim::runner::random_starts;
+use rand::SeedableRng;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let seeds: u64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(20);
@@ -33,17 +34,7 @@ fn main() {
         let mut fails = vec![];
         for seed in 0..seeds {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-            let mut start: Vec<Pose> = vec![];
-            while start.len() < n {
-                let p = Pose::new(
-                    rng.random_range(-0.175..0.175),
-                    rng.random_range(-0.175..0.175),
-                    rng.random_range(-3.14..3.14),
-                );
-                if start.iter().all(|q| penetration_depth(0.06, q, &p) == 0.0) {
-                    start.push(p);
-                }
-            }
+            let start = random_starts(n, 0.35, body.side, &mut rng).unwrap();
             let kinds: Vec<RobotKind> = (0..n)
                 .map(|k| {
                     if k < pilots {

@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use puzzleswarm::dryrun;
 use puzzleswarm::geometry::RobotBody;
 use puzzleswarm::plan::{GoalHeading, PilotPins};
+use puzzleswarm::sim::bench;
 use std::path::PathBuf;
 
 /// PuzzleBot ground station: couples a swarm into lines and meshes.
@@ -39,6 +40,38 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Benchmarks that exercise the whole controller.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum BenchCommand {
+    /// Monte Carlo of formation in the physics simulator, in-process: per
+    /// case the success rate, time to formed, collisions and QP fallbacks.
+    Formation {
+        /// Seeds (runs) per case.
+        #[arg(long, default_value_t = 50)]
+        seeds: u64,
+        /// Cases as `SHAPE/PILOTS` joined by `;` (e.g. `line:4/1;mesh:2,2/0`);
+        /// default: line:2,4,6,8 and mesh:2,2 / 3,3 / 3,3,3, each with 0, 1 and 2 pilots.
+        #[arg(long)]
+        cases: Option<String>,
+        /// Simulated time limit per run, s.
+        #[arg(long, default_value_t = 120.0)]
+        time_limit: f64,
+        /// Side of the square the robots start in, m.
+        #[arg(long, default_value_t = 0.35)]
+        spread: f64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> Result<()> {
@@ -68,6 +101,53 @@ fn main() -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&run)?);
             } else {
                 print!("{}", dryrun::render_table(&run, &plan, &robots));
+            }
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Formation {
+                    seeds,
+                    cases,
+                    time_limit,
+                    spread,
+                    threads,
+                    json,
+                },
+        } => {
+            anyhow::ensure!(
+                time_limit.is_finite() && time_limit > 0.0,
+                "--time-limit must be positive"
+            );
+            anyhow::ensure!(
+                spread.is_finite() && spread > 0.0,
+                "--spread must be positive"
+            );
+            let cases = match cases {
+                Some(text) => bench::parse_cases(&text).map_err(anyhow::Error::msg)?,
+                None => bench::default_cases(),
+            };
+            let threads = threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let configure = move |c: &mut puzzleswarm::sim::FormationCase| {
+                c.time_limit = time_limit;
+                c.spread = spread;
+            };
+            let rows = bench::run_cases(&cases, seeds, threads, &configure, |row| {
+                if !json {
+                    eprint!(
+                        "{}",
+                        bench::render_table(std::slice::from_ref(row))
+                            .lines()
+                            .nth(1)
+                            .map(|l| format!("{l}\n"))
+                            .unwrap_or_default()
+                    );
+                }
+            })?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}", bench::render_table(&rows));
             }
         }
     }

@@ -65,7 +65,7 @@ impl Mocap {
     pub fn new(params: MocapParams, seed: u64) -> Self {
         Mocap {
             params,
-            rng: Pcg64::seed_from_u64(seed ^ 0x6d6f_6361_70),
+            rng: Pcg64::seed_from_u64(seed ^ 0x006d_6f63_6170),
             next_capture: 0.0,
             number: 0,
             in_flight: VecDeque::new(),

@@ -2,6 +2,7 @@
 //! latching by geometry, rigid assemblies, contacts), a motion-capture model,
 //! and an in-process closed loop with the control core.
 
+pub mod bench;
 pub mod mocap;
 pub mod runner;
 pub mod world;
