@@ -66,6 +66,8 @@ pub struct CaseSummary {
     pub pop_outs: u64,
     /// QP fallbacks over all runs.
     pub qp_fallbacks: u64,
+    /// Runs that ended with an accidental (non-goal) latch.
+    pub runs_with_unplanned_latches: usize,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
@@ -95,6 +97,7 @@ pub fn summarise(goal: &str, pilots: usize, outcomes: &[RunOutcome]) -> CaseSumm
         hard_collisions: outcomes.iter().map(|o| o.hard_collisions).sum(),
         pop_outs: outcomes.iter().map(|o| o.pop_outs).sum(),
         qp_fallbacks: outcomes.iter().map(|o| o.qp_fallbacks).sum(),
+        runs_with_unplanned_latches: outcomes.iter().filter(|o| o.unplanned_latches > 0).count(),
     }
 }
 
@@ -149,14 +152,23 @@ pub fn render_table(rows: &[CaseSummary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:>6} {:>5} {:>8} {:>9} {:>8} {:>10} {:>6} {:>9}",
-        "goal", "pilots", "runs", "success", "median s", "p90 s", "hard-coll.", "pops", "fallbacks"
+        "{:<12} {:>6} {:>5} {:>8} {:>9} {:>8} {:>10} {:>6} {:>9} {:>10}",
+        "goal",
+        "pilots",
+        "runs",
+        "success",
+        "median s",
+        "p90 s",
+        "hard-coll.",
+        "pops",
+        "fallbacks",
+        "accidental"
     );
     for r in rows {
         let t = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1}"));
         let _ = writeln!(
             s,
-            "{:<12} {:>6} {:>5} {:>7.0}% {:>9} {:>8} {:>10} {:>6} {:>9}",
+            "{:<12} {:>6} {:>5} {:>7.0}% {:>9} {:>8} {:>10} {:>6} {:>9} {:>10}",
             r.goal,
             r.pilots,
             r.runs,
@@ -165,7 +177,8 @@ pub fn render_table(rows: &[CaseSummary]) -> String {
             t(r.p90_time),
             r.runs_with_hard_collisions,
             r.pop_outs,
-            r.qp_fallbacks
+            r.qp_fallbacks,
+            r.runs_with_unplanned_latches
         );
     }
     s
@@ -194,6 +207,7 @@ mod tests {
             ticks: 10,
             pairs_connected: 0,
             pairs_total: 1,
+            unplanned_latches: 0,
         };
         let s = summarise(
             "line:2",

@@ -104,6 +104,9 @@ pub struct RunOutcome {
     pub pairs_connected: usize,
     /// Goal pairs in all.
     pub pairs_total: usize,
+    /// Latches in the world at the end that are not goal pairs in their goal
+    /// relation (accidental couplings).
+    pub unplanned_latches: usize,
 }
 
 /// Random, non-overlapping starts with uniform headings in a square of side
@@ -271,5 +274,16 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
             .filter(|p| **p == PairPhase::Connected)
             .count(),
         pairs_total: pairs.len(),
+        unplanned_latches: world
+            .latches
+            .iter()
+            .filter(|l| {
+                !pairs.iter().any(|p| {
+                    let [a, b] = p.robots;
+                    (l.robots == [a, b] || l.robots == [b, a])
+                        && world_formed(&world, std::slice::from_ref(p))
+                })
+            })
+            .count(),
     })
 }
