@@ -18,6 +18,7 @@
 //! - [`drive`]: Eq. 10 PWM mapping.
 //! - [`dryrun`]: the `plan` command's input and output formats.
 //! - [`sim`]: physics world, mocap model, in-process closed loop.
+//! - [`wire`]: Vicon UDP Object Stream and firmware command line, sans-IO.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -30,3 +31,4 @@ pub mod geometry;
 pub mod plan;
 pub mod robot;
 pub mod sim;
+pub mod wire;
