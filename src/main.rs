@@ -40,6 +40,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Runs the simulated lab on loopback: robots that answer the firmware's
+    /// UDP command line and a motion capture that streams Vicon UDP Object
+    /// Stream datagrams. Stops on Ctrl-C.
+    SimLab {
+        /// The lab's TOML file (see config/sim-lab.toml).
+        #[arg(long)]
+        config: PathBuf,
+    },
     /// Benchmarks that exercise the whole controller.
     Bench {
         #[command(subcommand)]
@@ -102,6 +110,34 @@ fn main() -> Result<()> {
             } else {
                 print!("{}", dryrun::render_table(&run, &plan, &robots));
             }
+        }
+        Command::SimLab { config } => {
+            let text = std::fs::read_to_string(&config)
+                .with_context(|| format!("cannot read {}", config.display()))?;
+            let cfg: puzzleswarm::sim::lab::LabConfig =
+                toml::from_str(&text).with_context(|| format!("in {}", config.display()))?;
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let stats = rt.block_on(async move {
+                let lab = puzzleswarm::sim::lab::Lab::bind(cfg.clone()).await?;
+                eprintln!(
+                    "sim lab: {} robots on {:?}, mocap to {}; Ctrl-C stops",
+                    cfg.robots.len(),
+                    lab.robot_addresses(),
+                    cfg.mocap_to
+                );
+                let (tx, rx) = tokio::sync::watch::channel(false);
+                let run = tokio::spawn(lab.run(rx));
+                tokio::signal::ctrl_c().await?;
+                let _ = tx.send(true);
+                anyhow::Ok(run.await?)
+            })?;
+            eprintln!(
+                "sim lab stopped after {:.1} s: {} frames sent, {} commands applied, {} bad commands",
+                stats.sim_time, stats.frames, stats.commands, stats.bad_commands
+            );
         }
         Command::Bench {
             what:

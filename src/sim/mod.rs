@@ -3,6 +3,7 @@
 //! and an in-process closed loop with the control core.
 
 pub mod bench;
+pub mod lab;
 pub mod mocap;
 pub mod runner;
 pub mod world;

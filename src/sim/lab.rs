@@ -1,0 +1,426 @@
+//! The sim lab: the physics world and mocap model behind the real wire
+//! protocols, over loopback UDP, so that the daemon (or any other ground
+//! station) can drive simulated robots exactly as it would drive real ones.
+//!
+//! - Mocap out: each frame as Vicon Tracker UDP Object Stream datagrams
+//!   (several per frame, 256 bytes each) sent to `mocap_to`.
+//! - Robots in: each simulated robot listens on its own UDP address for the
+//!   firmware's ASCII command line, applies it (holding it, like the
+//!   firmware, until the next one) and answers with the applied values.
+//!
+//! Time: the world is stepped in real time (scaled by `speed`), so the
+//! station's own clock sees a lab that behaves like a real one. Every
+//! address must be on loopback (127.0.0.0/8 or ::1): the lab refuses others.
+
+use super::mocap::{Mocap, MocapParams};
+use super::world::{Plant, SimRobot, World, WorldParams};
+use crate::drive::WheelCommand;
+use crate::geometry::Pose;
+use crate::robot::{Calibration, RobotKind};
+use crate::wire::{command, vicon};
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use thiserror::Error;
+use tokio::net::UdpSocket;
+
+/// Errors of the sim lab.
+#[derive(Debug, Error)]
+pub enum LabError {
+    /// An address is not on loopback.
+    #[error("{0} is not a loopback address: the sim lab only talks to 127.0.0.0/8 and ::1")]
+    NotLoopback(SocketAddr),
+    /// A socket could not be opened.
+    #[error("cannot bind {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: SocketAddr,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// The configuration is unusable.
+    #[error("bad sim-lab config: {0}")]
+    Config(String),
+}
+
+/// One simulated robot of the lab.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabRobot {
+    /// Name: its Vicon object name.
+    pub name: String,
+    /// Kind.
+    pub kind: RobotKind,
+    /// UDP address it listens on, e.g. `127.0.0.11:47000` (port 0: any).
+    pub address: SocketAddr,
+    /// Start pose `[x, y, theta]` (m, rad).
+    pub pose: Pose,
+    /// True plant; default: the paper's calibration for the kind.
+    #[serde(default)]
+    pub plant: Option<Plant>,
+}
+
+/// The sim lab's configuration (`puzzleswarm sim-lab --config FILE`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabConfig {
+    /// Where the Vicon datagrams go (the station's mocap port).
+    pub mocap_to: SocketAddr,
+    /// Physics rate, Hz.
+    #[serde(default = "default_physics_hz")]
+    pub physics_hz: f64,
+    /// Simulated seconds per wall-clock second.
+    #[serde(default = "default_speed")]
+    pub speed: f64,
+    /// Seed of the mocap noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// World constants.
+    #[serde(default)]
+    pub world: WorldParams,
+    /// Mocap model.
+    #[serde(default)]
+    pub mocap: MocapParams,
+    /// The robots.
+    #[serde(rename = "robot")]
+    pub robots: Vec<LabRobot>,
+}
+
+fn default_physics_hz() -> f64 {
+    1000.0
+}
+fn default_speed() -> f64 {
+    1.0
+}
+
+impl LabConfig {
+    /// Checks rates, names and that every address is on loopback.
+    pub fn validate(&self) -> Result<(), LabError> {
+        if !is_loopback(&self.mocap_to) {
+            return Err(LabError::NotLoopback(self.mocap_to));
+        }
+        for r in &self.robots {
+            if !is_loopback(&r.address) {
+                return Err(LabError::NotLoopback(r.address));
+            }
+            if r.name.is_empty() || r.name.len() >= vicon::NAME_LEN || !r.name.is_ascii() {
+                return Err(LabError::Config(format!(
+                    "robot name `{}` must be 1–23 ASCII characters (the Vicon name field)",
+                    r.name
+                )));
+            }
+        }
+        if !(self.physics_hz.is_finite() && self.physics_hz >= 500.0) {
+            return Err(LabError::Config("physics_hz must be at least 500".into()));
+        }
+        if !(self.speed.is_finite() && self.speed > 0.0) {
+            return Err(LabError::Config("speed must be positive".into()));
+        }
+        if !(self.mocap.rate_hz.is_finite()
+            && self.mocap.rate_hz > 0.0
+            && self.mocap.rate_hz <= self.physics_hz)
+        {
+            return Err(LabError::Config(
+                "mocap.rate_hz must be positive and at most physics_hz".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Whether an address is on loopback.
+pub fn is_loopback(addr: &SocketAddr) -> bool {
+    addr.ip().is_loopback()
+}
+
+/// What the lab did, reported when it stops.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LabStats {
+    /// Mocap frames sent.
+    pub frames: u64,
+    /// Command lines applied.
+    pub commands: u64,
+    /// Datagrams to robots that were not a command line.
+    pub bad_commands: u64,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Hard collisions in the world.
+    pub hard_collisions: u64,
+    /// Latches formed at the end.
+    pub latches: usize,
+}
+
+/// A lab with its sockets bound (their actual addresses are known), ready
+/// to run.
+pub struct Lab {
+    cfg: LabConfig,
+    world: World,
+    mocap: Mocap,
+    mocap_socket: UdpSocket,
+    robot_sockets: Vec<UdpSocket>,
+}
+
+impl Lab {
+    /// Validates the config and binds every socket.
+    pub async fn bind(cfg: LabConfig) -> Result<Lab, LabError> {
+        cfg.validate()?;
+        let mut robot_sockets = Vec::with_capacity(cfg.robots.len());
+        for r in &cfg.robots {
+            let s = UdpSocket::bind(r.address)
+                .await
+                .map_err(|source| LabError::Bind {
+                    addr: r.address,
+                    source,
+                })?;
+            robot_sockets.push(s);
+        }
+        let from: SocketAddr = if cfg.mocap_to.is_ipv4() {
+            "127.0.0.1:0".parse().unwrap()
+        } else {
+            "[::1]:0".parse().unwrap()
+        };
+        let mocap_socket = UdpSocket::bind(from)
+            .await
+            .map_err(|source| LabError::Bind { addr: from, source })?;
+        let robots = cfg
+            .robots
+            .iter()
+            .map(|r| {
+                let c = Calibration::for_kind(r.kind);
+                SimRobot {
+                    name: r.name.clone(),
+                    kind: r.kind,
+                    pose: r.pose,
+                    plant: r.plant.unwrap_or(Plant {
+                        k_v: c.k_v,
+                        k_omega: c.k_omega,
+                        m_min: c.m_min,
+                        gain: [1.0, 1.0],
+                        swapped_leads: c.swap_wheels,
+                    }),
+                    command: WheelCommand::STOP,
+                    wheel: [0.0, 0.0],
+                }
+            })
+            .collect();
+        Ok(Lab {
+            world: World::new(cfg.world, robots),
+            mocap: Mocap::new(cfg.mocap, cfg.seed),
+            cfg,
+            mocap_socket,
+            robot_sockets,
+        })
+    }
+
+    /// The addresses the robots actually listen on (port 0 resolved).
+    pub fn robot_addresses(&self) -> Vec<SocketAddr> {
+        self.robot_sockets
+            .iter()
+            .map(|s| s.local_addr().expect("bound socket has an address"))
+            .collect()
+    }
+
+    /// The world, for inspection.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Runs until `stop` resolves (or its sender is dropped).
+    pub async fn run(mut self, mut stop: tokio::sync::watch::Receiver<bool>) -> LabStats {
+        let dt = 1.0 / self.cfg.physics_hz;
+        let wall_dt = std::time::Duration::from_secs_f64(dt / self.cfg.speed);
+        let mut ticker = tokio::time::interval(std::time::Duration::from_millis(1).max(wall_dt));
+        ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let start = tokio::time::Instant::now();
+        let mut stats = LabStats::default();
+        let mut buf = [0u8; 512];
+        loop {
+            tokio::select! {
+                _ = ticker.tick() => {}
+                changed = stop.changed() => {
+                    if changed.is_err() || *stop.borrow() {
+                        break;
+                    }
+                }
+            }
+            // Commands that arrived: apply and answer, like the firmware.
+            for (k, sock) in self.robot_sockets.iter().enumerate() {
+                while let Ok((len, from)) = sock.try_recv_from(&mut buf) {
+                    match command::decode(&buf[..len]) {
+                        Ok(cmd) => {
+                            let applied = WheelCommand {
+                                left: cmd.left.clamp(-250, 250),
+                                right: cmd.right.clamp(-250, 250),
+                            };
+                            self.world.set_command(k, applied);
+                            stats.commands += 1;
+                            if is_loopback(&from) {
+                                let _ = sock.try_send_to(command::encode(applied).as_bytes(), from);
+                            }
+                        }
+                        Err(_) => stats.bad_commands += 1,
+                    }
+                }
+            }
+            // Catch the world up with the (scaled) wall clock.
+            let due = start.elapsed().as_secs_f64() * self.cfg.speed;
+            let mut steps = 0;
+            while self.world.time + dt <= due && steps < 200 {
+                self.world.step(dt);
+                steps += 1;
+                if let Some(frame) = self.mocap.poll(&self.world) {
+                    let objects: Vec<vicon::ViconObject> = frame
+                        .poses
+                        .iter()
+                        .zip(&self.world.robots)
+                        .filter_map(|(p, r)| p.map(|p| vicon::ViconObject::from_pose(&r.name, &p)))
+                        .collect();
+                    for d in vicon::encode_frame(frame.number, &objects) {
+                        let _ = self.mocap_socket.try_send_to(&d, self.cfg.mocap_to);
+                    }
+                    stats.frames += 1;
+                }
+            }
+        }
+        stats.sim_time = self.world.time;
+        stats.hard_collisions = self.world.hard_collisions;
+        stats.latches = self.world.latches.len();
+        stats
+    }
+}
+
+/// The demo lab's robots: `n` robots named `p11`, `p12`, … on
+/// `127.0.0.11:47000`, `127.0.0.12:47000`, … (robot 0 a pilot when
+/// `pilot`), at the given start poses.
+pub fn demo_robots(starts: &[Pose], pilot: bool, port: u16) -> Vec<LabRobot> {
+    starts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| LabRobot {
+            name: format!("p{}", 11 + k),
+            kind: if pilot && k == 0 {
+                RobotKind::Pilot
+            } else {
+                RobotKind::NonPilot
+            },
+            address: SocketAddr::from(([127, 0, 0, 11 + k as u8], port)),
+            pose: *p,
+            plant: None,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(mocap_to: SocketAddr, robots: Vec<LabRobot>) -> LabConfig {
+        LabConfig {
+            mocap_to,
+            physics_hz: 1000.0,
+            speed: 1.0,
+            seed: 1,
+            world: WorldParams::default(),
+            mocap: MocapParams {
+                occlusion: 0.0,
+                ..MocapParams::default()
+            },
+            robots,
+        }
+    }
+
+    #[test]
+    fn refuses_addresses_off_loopback() {
+        let robots = demo_robots(&[Pose::default()], false, 0);
+        let c = config("10.0.0.5:51001".parse().unwrap(), robots.clone());
+        assert!(matches!(c.validate(), Err(LabError::NotLoopback(_))));
+        let mut r = robots;
+        r[0].address = "192.168.1.20:47000".parse().unwrap();
+        let c = config("127.0.0.1:51001".parse().unwrap(), r);
+        assert!(matches!(c.validate(), Err(LabError::NotLoopback(_))));
+    }
+
+    /// Over real loopback sockets: Vicon frames arrive and decode to the
+    /// robots' poses; a command line is answered with the applied values and
+    /// the robot then moves; garbage is counted, not applied.
+    #[tokio::test(flavor = "current_thread")]
+    async fn speaks_vicon_and_the_firmware_protocol() {
+        let station = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(0.2, 0.1, 1.0)];
+        let mut robots = demo_robots(&starts, false, 0);
+        for r in &mut robots {
+            r.address = "127.0.0.1:0".parse().unwrap();
+        }
+        let lab = Lab::bind(config(station.local_addr().unwrap(), robots))
+            .await
+            .unwrap();
+        let addrs = lab.robot_addresses();
+        let (tx, rx) = tokio::sync::watch::channel(false);
+        let handle = tokio::spawn(lab.run(rx));
+
+        let mut buf = [0u8; 512];
+        let mut assembler = vicon::FrameAssembler::new(vec!["p11".into(), "p12".into()]);
+        let first = loop {
+            let (len, _) = tokio::time::timeout(
+                std::time::Duration::from_secs(2),
+                station.recv_from(&mut buf),
+            )
+            .await
+            .expect("mocap frames arrive")
+            .unwrap();
+            assert_eq!(len, vicon::PADDED_SIZE);
+            if let Some(f) = assembler.push(vicon::decode(&buf[..len]).unwrap()).pop() {
+                break f;
+            }
+        };
+        assert!(first.complete);
+        let p12 = first
+            .objects
+            .iter()
+            .find(|o| o.name == "p12")
+            .unwrap()
+            .pose()
+            .unwrap();
+        assert!(p12.distance(&starts[1]) < 0.002);
+
+        // drive p11 forward
+        station.send_to(b"0150,0150\n", addrs[0]).await.unwrap();
+        let (len, from) = tokio::time::timeout(
+            std::time::Duration::from_secs(2),
+            station.recv_from(&mut buf),
+        )
+        .await
+        .unwrap()
+        .unwrap();
+        // mocap datagrams keep coming; skip them until the robot's answer
+        let mut answer = (len, from);
+        while answer.1 != addrs[0] {
+            answer = station.recv_from(&mut buf).await.unwrap();
+        }
+        assert_eq!(&buf[..answer.0], b"0150,0150\n");
+        station.send_to(b"garbage", addrs[1]).await.unwrap();
+        tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+        // drain what queued up during the sleep; the newest frame counts
+        let mut moved = None;
+        while let Ok((len, _)) = station.try_recv_from(&mut buf) {
+            if len == vicon::PADDED_SIZE {
+                if let Some(f) = assembler.push(vicon::decode(&buf[..len]).unwrap()).pop() {
+                    moved = Some(f);
+                }
+            }
+        }
+        let moved = moved.expect("frames kept coming");
+        let p11 = moved
+            .objects
+            .iter()
+            .find(|o| o.name == "p11")
+            .unwrap()
+            .pose()
+            .unwrap();
+        assert!(p11.x > 0.01, "p11 should have driven forward: {p11:?}");
+        tx.send(true).unwrap();
+        let stats = handle.await.unwrap();
+        assert_eq!(stats.commands, 1);
+        assert_eq!(stats.bad_commands, 1);
+        assert!(stats.frames > 10);
+    }
+}
