@@ -278,6 +278,24 @@ impl ConfigurationController {
         poses[root].compose(&g_root.relative(&g))
     }
 
+    /// The side a robot pre-positions from: from behind its slot (−1) unless
+    /// the slot just behind it in the goal holds a robot already in place,
+    /// whose body would block that corridor; then from in front (+1).
+    fn staging_side(&self, robot: usize) -> f64 {
+        let slots = &self.plan.slot_poses;
+        let g = slots[self.plan.robot_slot[robot]];
+        let l = self.plan.body.side;
+        let behind = g.compose(&Pose::new(-l, 0.0, 0.0));
+        let blocked = (0..slots.len()).any(|s| {
+            slots[s].distance(&behind) < 1e-6 * l.max(1e-3) && self.placed[self.plan.slot_robot[s]]
+        });
+        if blocked {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
     /// The slowest `robot` really drives, m/s: 10 % above its start-up PWM.
     fn min_speed(&self, robot: usize) -> f64 {
         let c = &self.robots[robot].calibration;
@@ -442,7 +460,7 @@ impl ConfigurationController {
             // Come in from the side of the target away from the parent.
             let parent_seen_from_target = pairs[k].relative.inverse();
             self.approach[k] = Approach::new(-parent_seen_from_target.x.signum());
-            self.pre_approach[k] = Approach::new(-1.0);
+            self.pre_approach[k] = Approach::new(self.staging_side(pairs[k].robots[0]));
             self.busy[parent] = true;
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;

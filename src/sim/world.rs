@@ -20,8 +20,9 @@
 //!    counts as a hard collision.
 //! 5. **Latching**: two robots latch when a connection point of one is
 //!    within `latch_distance` of one of the other, their headings agree
-//!    modulo 90° within `latch_angle`, and the bodies do not overlap by more
-//!    than `latch_overlap`.
+//!    modulo 90° within `latch_angle`, the bodies do not overlap by more
+//!    than `latch_overlap`, and they touch face to face over at least half a
+//!    side (the knobs sit on the faces: corners cannot engage them).
 
 use crate::drive::WheelCommand;
 use crate::geometry::{dist, penetration, wrap_quarter, Pose, RobotBody};
@@ -157,6 +158,16 @@ pub struct World {
     contacts: Vec<[usize; 2]>,
     /// Pairs that popped and may not re-latch until apart.
     cooling: Vec<[usize; 2]>,
+}
+
+/// Whether two aligned (mod 90°) square bodies touch face to face over at
+/// least half a side: the knobs sit on the faces, so corner-to-corner
+/// contact cannot engage them.
+pub fn face_to_face(side: f64, a: &Pose, b: &Pose, tol: f64) -> bool {
+    let rel = a.relative(b);
+    let (dx, dy) = (rel.x.abs(), rel.y.abs());
+    let half = side / 2.0 + tol;
+    ((dx - side).abs() <= tol && dy <= half) || ((dy - side).abs() <= tol && dx <= half)
 }
 
 fn key(a: usize, b: usize) -> [usize; 2] {
@@ -440,6 +451,9 @@ impl World {
                 {
                     continue;
                 }
+                if !face_to_face(p.body_side, &pa, &pb, p.latch_distance) {
+                    continue;
+                }
                 self.snap(a, b);
                 self.latches.push(Latch {
                     robots: key(a, b),
@@ -572,6 +586,27 @@ mod tests {
         );
         run(&mut w, 0.1);
         assert!(!w.latched(0, 1));
+        // corner to corner (diagonal neighbours): corners meet, no face does
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-l - 0.001, l + 0.001, 0.0)),
+            ],
+        );
+        run(&mut w, 0.1);
+        assert!(w.contact_distance(0, 1) < 0.004);
+        assert!(!w.latched(0, 1));
+        // mesh neighbours: half a face, a mid-point on a corner
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(l / 2.0, l + 0.002, 0.0)),
+            ],
+        );
+        w.step(0.001);
+        assert!(w.latched(0, 1));
         // 90° apart counts as aligned for square bodies
         let mut w = World::new(
             WorldParams::default(),
