@@ -358,6 +358,30 @@ mod tests {
         assert_eq!(f64::from_le_bytes(b[32..40].try_into().unwrap()), 1000.0);
     }
 
+    /// The hex example in docs/protocols.md.
+    #[test]
+    fn documented_hex_example() {
+        let o = ViconObject {
+            name: "p11".into(),
+            translation_mm: [100.0, -50.0, 0.0],
+            rotation_rad: [0.0, 0.0, 0.5],
+        };
+        let d = encode_frame(1234, &[o]).remove(0);
+        let hex: Vec<String> = d[..80].iter().map(|b| format!("{b:02x}")).collect();
+        let expect = "d2 04 00 00 01 00 48 00 70 31 31 00 00 00 00 00 \
+                      00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 \
+                      00 00 00 00 00 00 59 40 00 00 00 00 00 00 49 c0 \
+                      00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 \
+                      00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 3f";
+        assert_eq!(
+            hex.join(" "),
+            expect.split_whitespace().collect::<Vec<_>>().join(" ")
+        );
+        assert!(d[80..].iter().all(|b| *b == 0) && d.len() == 256);
+        let p = decode(&d).unwrap().objects[0].pose().unwrap();
+        assert_eq!((p.x, p.y, p.theta), (0.1, -0.05, 0.5));
+    }
+
     #[test]
     fn zeros_are_occluded_and_yaw_is_heading() {
         let z = ViconObject {
