@@ -5,7 +5,7 @@
 //! supersede it.
 
 use puzzleswarm::control::{ConfigurationController, ControlParams};
-use puzzleswarm::geometry::{wrap_angle, Pose, RobotBody};
+use puzzleswarm::geometry::RobotBody;
 use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
 use puzzleswarm::robot::{RobotKind, RobotSpec};
 use puzzleswarm::sim::runner::random_starts;
@@ -74,13 +74,7 @@ fn main() {
                 poses = poses
                     .iter()
                     .zip(&out.commands)
-                    .map(|(p, u)| {
-                        Pose::new(
-                            p.x + u[0] * 0.01 * p.theta.cos(),
-                            p.y + u[0] * 0.01 * p.theta.sin(),
-                            wrap_angle(p.theta + u[1] * 0.01),
-                        )
-                    })
+                    .map(|(p, u)| p.unicycle_step(*u, 0.01))
                     .collect();
                 t += 0.01;
             }

@@ -80,6 +80,16 @@ impl Pose {
         [self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]]
     }
 
+    /// One explicit Euler step of the unicycle (paper Eq. 1) under
+    /// `u = (v, ω)` for `dt` seconds.
+    pub fn unicycle_step(&self, u: [f64; 2], dt: f64) -> Pose {
+        Pose::new(
+            self.x + u[0] * dt * self.theta.cos(),
+            self.y + u[0] * dt * self.theta.sin(),
+            wrap_angle(self.theta + u[1] * dt),
+        )
+    }
+
     /// Euclidean distance between the two positions.
     pub fn distance(&self, other: &Pose) -> f64 {
         dist(self.position(), other.position())

@@ -8,14 +8,6 @@ use puzzleswarm::robot::{RobotKind, RobotSpec};
 
 const DT: f64 = 0.01;
 
-fn step(p: &Pose, u: [f64; 2], dt: f64) -> Pose {
-    Pose::new(
-        p.x + u[0] * dt * p.theta.cos(),
-        p.y + u[0] * dt * p.theta.sin(),
-        wrap_angle(p.theta + u[1] * dt),
-    )
-}
-
 struct Run {
     poses: Vec<Pose>,
     formed_at: Option<f64>,
@@ -53,7 +45,7 @@ fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
         poses = poses
             .iter()
             .zip(&out.commands)
-            .map(|(p, u)| step(p, *u, DT))
+            .map(|(p, u)| p.unicycle_step(*u, DT))
             .collect();
         t += DT;
     }

@@ -25,6 +25,7 @@
 //! which its connection point meets its partner's; reaching that pose and
 //! meeting the connection point are the same thing once the heading matches.
 
+use super::params::ControlParams;
 use crate::geometry::{dist, wrap_angle, wrap_half, Pose};
 
 /// Gains of the alignment law.
@@ -42,6 +43,16 @@ pub struct AlignGains {
 pub fn jacobian_pinv(theta: f64, d: [f64; 3]) -> [f64; 2] {
     let (s, c) = theta.sin_cos();
     [c * d[0] + s * d[1], d[2]]
+}
+
+impl From<&ControlParams> for AlignGains {
+    fn from(p: &ControlParams) -> Self {
+        AlignGains {
+            k_rho: p.k_rho,
+            k_alpha: p.k_alpha,
+            k_beta: p.k_beta,
+        }
+    }
 }
 
 /// θ_bias for a robot about to move towards `target` (see the module docs).
@@ -99,32 +110,6 @@ pub enum ApproachPhase {
     Insert,
 }
 
-/// Gains of a docking approach.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ApproachGains {
-    /// Eq. 2 gains: `k_rho` sets speeds (v = k_ρ·distance).
-    pub align: AlignGains,
-    /// Where along the axis (m from the target) the pre-dock phase leads the
-    /// robot; closer than half of it outside the corridor, it backs out.
-    pub predock_distance: f64,
-    /// Pure-pursuit look-ahead ℓ_look, m.
-    pub lookahead: f64,
-    /// Length scale ℓ of the insert phase's path following, m: lateral and
-    /// heading errors decay over a few ℓ of travel.
-    pub insert_length: f64,
-    /// Half-width of the insert corridor at the target, m.
-    pub corridor_width: f64,
-    /// Growth of the corridor's half-width per metre from the target.
-    pub corridor_slope: f64,
-    /// Largest heading error allowed on entering the insert phase, rad.
-    pub corridor_heading: f64,
-    /// Insert ticks spent at the target without completing before the
-    /// approach is retried.
-    pub settle_ticks: u32,
-    /// Along-axis distance that counts as "at the target", m.
-    pub settle_distance: f64,
-}
-
 /// A docking approach of one robot (or assembly) to a target pose.
 ///
 /// Eq. 2 (with θ_bias) steers a unicycle to a point, but the feasibility
@@ -175,7 +160,7 @@ impl Approach {
         target: &Pose,
         can_steer: bool,
         min_speed: f64,
-        g: &ApproachGains,
+        g: &ControlParams,
     ) -> [f64; 2] {
         let e = target.relative(robot);
         let along = e.x * self.side; // > 0 on the approach side
@@ -221,12 +206,12 @@ impl Approach {
                         self.on_axis = false; // back out to the pre-dock pose
                     }
                 }
-                let speed = g.align.k_rho * 2.0 * g.lookahead;
+                let speed = g.k_rho * 2.0 * g.lookahead;
                 if !self.on_axis {
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
                     let pose = target.compose(&Pose::new(self.side * g.predock_distance, 0.0, 0.0));
-                    align_to_pose(robot, &pose, &g.align)
+                    align_to_pose(robot, &pose, &AlignGains::from(g))
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the
                     // target, driving the way the robot must finally face.
@@ -236,7 +221,7 @@ impl Approach {
                 }
             }
             ApproachPhase::Insert => {
-                let mut v = -g.align.k_rho * e.x;
+                let mut v = -g.k_rho * e.x;
                 if e.x.abs() > g.settle_distance && v.abs() < min_speed {
                     v = min_speed.copysign(v);
                 }
@@ -318,17 +303,13 @@ mod tests {
         assert!(b > 0.0, "{b}");
     }
 
-    fn approach_gains() -> ApproachGains {
-        ApproachGains {
-            align: gains(),
-            predock_distance: 0.1,
-            lookahead: 0.025,
-            insert_length: 0.012,
-            corridor_width: 0.004,
-            corridor_slope: 0.15,
-            corridor_heading: 0.25,
+    fn approach_gains() -> ControlParams {
+        ControlParams {
+            k_rho: 1.0,
+            k_alpha: 3.0,
+            k_beta: -1.0,
             settle_ticks: 50,
-            settle_distance: 0.0005,
+            ..ControlParams::default()
         }
     }
 
@@ -363,11 +344,7 @@ mod tests {
                     .min(region.omega_max);
                 let w = u[1].clamp(-wmax, wmax);
                 assert!(region.contains(s, 1.0, v, w, 1e-9));
-                p = Pose::new(
-                    p.x + v * dt * p.theta.cos(),
-                    p.y + v * dt * p.theta.sin(),
-                    wrap_angle(p.theta + w * dt),
-                );
+                p = p.unicycle_step([v, w], dt);
             }
             assert!(p.distance(&target) < 1e-3, "{start:?} -> {p:?} {a:?}");
             assert!(
@@ -393,11 +370,7 @@ mod tests {
                 let u = align_to_pose(&p, &target, &gains());
                 let v = u[0].clamp(-0.2, 0.2);
                 let w = u[1].clamp(-1.5, 1.5);
-                p = Pose::new(
-                    p.x + v * dt * p.theta.cos(),
-                    p.y + v * dt * p.theta.sin(),
-                    wrap_angle(p.theta + w * dt),
-                );
+                p = p.unicycle_step([v, w], dt);
             }
             assert!(p.distance(&target) < 2e-3, "{start:?} -> {p:?}");
             assert!(wrap_half(p.theta).abs() < 0.05, "{start:?} -> {p:?}");

@@ -32,7 +32,7 @@
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
 
-use super::align::{jacobian_pinv, AlignGains, Approach, ApproachGains};
+use super::align::{jacobian_pinv, Approach};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use crate::geometry::{dist, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
@@ -302,25 +302,6 @@ impl ConfigurationController {
         1.1 * c.k_v * c.m_min as f64
     }
 
-    fn approach_gains(&self) -> ApproachGains {
-        let p = &self.params;
-        ApproachGains {
-            align: AlignGains {
-                k_rho: p.k_rho,
-                k_alpha: p.k_alpha,
-                k_beta: p.k_beta,
-            },
-            predock_distance: p.predock_distance,
-            lookahead: p.lookahead,
-            insert_length: p.insert_length,
-            corridor_width: p.corridor_width,
-            corridor_slope: p.corridor_slope,
-            corridor_heading: p.corridor_heading,
-            settle_ticks: p.settle_ticks,
-            settle_distance: p.settle_distance,
-        }
-    }
-
     /// Connection points to maintain for connected goal pair `k`: the pair at
     /// minimum distance now (Alg. 1 line 5, re-identified every tick) and,
     /// where the coupling has one, a second coincident pair as far from the
@@ -469,7 +450,6 @@ impl ConfigurationController {
         }
 
         // 4. Target inputs û.
-        let gains = self.approach_gains();
         let mut comp_size = vec![0usize; n];
         for r in 0..n {
             comp_size[comp[r]] += 1;
@@ -486,13 +466,13 @@ impl ConfigurationController {
                 let can_steer = comp_size[comp[child]] == 1;
                 let min_speed = self.min_speed(child);
                 target[child] =
-                    self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &gains);
+                    self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
             } else {
                 // The parent first drives to its staging pose; the child waits.
                 let tp = self.staged_target(parent, poses);
                 let min_speed = self.min_speed(parent);
                 target[parent] =
-                    self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &gains);
+                    self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
             }
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;

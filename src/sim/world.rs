@@ -546,6 +546,11 @@ mod tests {
         }
     }
 
+    /// A world of two default robots at `a` and `b`.
+    fn pair(a: Pose, b: Pose) -> World {
+        World::new(WorldParams::default(), vec![robot(a), robot(b)])
+    }
+
     fn run(w: &mut World, seconds: f64) {
         for _ in 0..(seconds * 1000.0).round() as usize {
             w.step(0.001);
@@ -556,64 +561,34 @@ mod tests {
     fn latches_only_on_geometry() {
         let l = 0.05;
         // nose to tail, 2 mm apart, aligned: latches (and snaps into contact)
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l - 0.002, 0.0, 0.0)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l - 0.002, 0.0, 0.0));
         w.step(0.001);
         assert!(w.latched(0, 1));
         assert!(w.contact_distance(0, 1) < 1e-9);
         // same distance but turned 20°: no latch
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l - 0.002, 0.0, 0.35)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l - 0.002, 0.0, 0.35));
         run(&mut w, 0.1);
         assert!(!w.latched(0, 1));
         // aligned but 10 mm apart: no latch
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l - 0.01, 0.0, 0.0)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l - 0.01, 0.0, 0.0));
         run(&mut w, 0.1);
         assert!(!w.latched(0, 1));
         // corner to corner (diagonal neighbours): corners meet, no face does
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l - 0.001, l + 0.001, 0.0)),
-            ],
+        let mut w = pair(
+            Pose::new(0.0, 0.0, 0.0),
+            Pose::new(-l - 0.001, l + 0.001, 0.0),
         );
         run(&mut w, 0.1);
         assert!(w.contact_distance(0, 1) < 0.004);
         assert!(!w.latched(0, 1));
         // mesh neighbours: half a face, a mid-point on a corner
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(l / 2.0, l + 0.002, 0.0)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(l / 2.0, l + 0.002, 0.0));
         w.step(0.001);
         assert!(w.latched(0, 1));
         // 90° apart counts as aligned for square bodies
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l - 0.002, 0.0, std::f64::consts::FRAC_PI_2)),
-            ],
+        let mut w = pair(
+            Pose::new(0.0, 0.0, 0.0),
+            Pose::new(-l - 0.002, 0.0, std::f64::consts::FRAC_PI_2),
         );
         w.step(0.001);
         assert!(w.latched(0, 1));
@@ -667,13 +642,7 @@ mod tests {
     #[test]
     fn an_assembly_moves_rigidly_and_resists_slip() {
         let l = 0.05;
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l, 0.0, 0.0)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l, 0.0, 0.0));
         w.step(0.001);
         assert!(w.latched(0, 1));
         // both drive forward: the column translates
@@ -721,13 +690,7 @@ mod tests {
     #[test]
     fn pulling_apart_pops_the_latch() {
         let l = 0.05;
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(-l, 0.0, 0.0)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l, 0.0, 0.0));
         w.step(0.001);
         w.set_command(
             0,
@@ -756,13 +719,7 @@ mod tests {
     fn bodies_never_interpenetrate() {
         let l = 0.05;
         // head-on at 90° so they cannot latch: they push, never overlap
-        let mut w = World::new(
-            WorldParams::default(),
-            vec![
-                robot(Pose::new(0.0, 0.0, 0.0)),
-                robot(Pose::new(0.12, 0.0, 0.4)),
-            ],
-        );
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(0.12, 0.0, 0.4));
         w.set_command(
             0,
             WheelCommand {
