@@ -37,12 +37,16 @@ fn formed(cols: usize, rows: usize) -> (ConfigurationController, Vec<Pose>) {
             )
         })
         .collect();
-    let kinds = vec![RobotKind::NonPilot; n];
-    let plan = make_plan(&goal, &kinds, &poses, &body, GoalHeading::Fixed(0.0)).unwrap();
-    let robots = (0..n)
-        .map(|k| RobotSpec::with_defaults(format!("r{k}"), RobotKind::NonPilot))
-        .collect();
-    let c = ConfigurationController::new(plan, robots, ControlParams::default(), &poses).unwrap();
+    let robots = RobotSpec::roster(&vec![RobotKind::NonPilot; n]);
+    let c = ConfigurationController::for_goal(
+        &goal,
+        robots,
+        &poses,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap();
     (c, poses)
 }
 

@@ -6,7 +6,7 @@
 
 use puzzleswarm::control::{ConfigurationController, ControlParams};
 use puzzleswarm::geometry::RobotBody;
-use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
+use puzzleswarm::plan::{Goal, GoalHeading};
 use puzzleswarm::robot::{RobotKind, RobotSpec};
 use puzzleswarm::sim::runner::random_starts;
 use rand::SeedableRng;
@@ -53,15 +53,15 @@ fn main() {
                 )
                 .unwrap();
             }
-            let plan = make_plan(&g, &kinds, &start, &body, GoalHeading::Fixed(0.0)).unwrap();
-            let robots: Vec<RobotSpec> = kinds
-                .iter()
-                .enumerate()
-                .map(|(k, kind)| RobotSpec::with_defaults(format!("r{k}"), *kind))
-                .collect();
-            let mut c =
-                ConfigurationController::new(plan, robots, ControlParams::default(), &start)
-                    .unwrap();
+            let mut c = ConfigurationController::for_goal(
+                &g,
+                RobotSpec::roster(&kinds),
+                &start,
+                &body,
+                GoalHeading::Fixed(0.0),
+                ControlParams::default(),
+            )
+            .unwrap();
             let mut poses = start;
             let mut t = 0.0;
             let mut formed = false;

@@ -355,6 +355,15 @@ pub struct RobotSpec {
 }
 
 impl RobotSpec {
+    /// Robots named `r0`, `r1`, … with the paper's parameters for their kinds.
+    pub fn roster(kinds: &[RobotKind]) -> Vec<RobotSpec> {
+        kinds
+            .iter()
+            .enumerate()
+            .map(|(k, kind)| RobotSpec::with_defaults(format!("r{k}"), *kind))
+            .collect()
+    }
+
     /// A robot with the paper's parameters for its kind.
     pub fn with_defaults(name: impl Into<String>, kind: RobotKind) -> Self {
         RobotSpec {

@@ -3,7 +3,7 @@
 
 use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
 use puzzleswarm::geometry::{wrap_angle, Pose, RobotBody};
-use puzzleswarm::plan::{make_plan, Goal, GoalHeading};
+use puzzleswarm::plan::{Goal, GoalHeading};
 use puzzleswarm::robot::{RobotKind, RobotSpec};
 
 const DT: f64 = 0.01;
@@ -18,14 +18,15 @@ struct Run {
 fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
     let body = RobotBody::default();
     let goal = Goal::parse(spec, &body).unwrap();
-    let plan = make_plan(&goal, kinds, &start, &body, GoalHeading::Fixed(0.0)).unwrap();
-    let robots: Vec<RobotSpec> = kinds
-        .iter()
-        .enumerate()
-        .map(|(k, kind)| RobotSpec::with_defaults(format!("r{k}"), *kind))
-        .collect();
-    let mut c =
-        ConfigurationController::new(plan, robots, ControlParams::default(), &start).unwrap();
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(kinds),
+        &start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap();
     let mut poses = start;
     let mut t = 0.0;
     let mut formed_at = None;

@@ -66,6 +66,9 @@ pub enum ControlError {
     /// The parameters are unusable.
     #[error("bad control parameters: {0}")]
     BadParams(String),
+    /// Planning failed.
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
 }
 
 /// Where a goal pair is in Alg. 3.
@@ -212,6 +215,21 @@ impl ConfigurationController {
             }
         }
         Ok(c)
+    }
+
+    /// Plans `goal` for these robots at these poses (Alg. 1–2, body side from
+    /// `body`) and starts Alg. 3 on it.
+    pub fn for_goal(
+        goal: &crate::plan::Goal,
+        robots: Vec<RobotSpec>,
+        poses: &[Pose],
+        body: &RobotBody,
+        heading: crate::plan::GoalHeading,
+        params: ControlParams,
+    ) -> Result<Self, ControlError> {
+        let kinds: Vec<RobotKind> = robots.iter().map(|r| r.kind).collect();
+        let plan = crate::plan::make_plan(goal, &kinds, poses, body, heading)?;
+        Self::new(plan, robots, params, poses)
     }
 
     /// The plan being executed.

@@ -11,7 +11,7 @@ use super::world::{Plant, SimRobot, World, WorldParams};
 use crate::control::{ConfigurationController, ControlParams, PairPhase};
 use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
 use crate::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
-use crate::plan::{make_plan, Goal, GoalHeading, PilotPins, PlanError};
+use crate::plan::{Goal, GoalHeading, PilotPins, PlanError};
 use crate::robot::{RobotKind, RobotSpec};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -203,10 +203,15 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
     let mut rng = Pcg64::seed_from_u64(case.seed);
     let starts = random_starts(n, case.spread, body.side, &mut rng)?;
     let (specs, sims) = make_robots(case, n, &starts, &mut rng);
-    let kinds: Vec<RobotKind> = specs.iter().map(|s| s.kind).collect();
-    let plan = make_plan(&goal, &kinds, &starts, &body, GoalHeading::Fixed(0.0))?;
-    let pairs = plan.pairs.clone();
-    let mut ctl = ConfigurationController::new(plan, specs.clone(), case.control, &starts)?;
+    let mut ctl = ConfigurationController::for_goal(
+        &goal,
+        specs.clone(),
+        &starts,
+        &body,
+        GoalHeading::Fixed(0.0),
+        case.control,
+    )?;
+    let pairs = ctl.plan().pairs.clone();
     let mut world = World::new(case.world, sims);
     let mut mocap = Mocap::new(case.mocap, case.seed);
     let weights = PwmWeights {
