@@ -16,6 +16,7 @@
 //! - [`plan`]: goal shapes, Alg. 1 (MST connection pairs), Alg. 2 (assignment).
 //! - [`control`]: Eq. 2 alignment, the Eq. 5–8 QP (Clarabel), Alg. 3.
 //! - [`drive`]: Eq. 10 PWM mapping.
+//! - [`safety`]: stale poses, arena, blackouts, operator stop → explicit stops.
 //! - [`dryrun`]: the `plan` command's input and output formats.
 //! - [`sim`]: physics world, mocap model, in-process closed loop.
 //! - [`wire`]: Vicon UDP Object Stream and firmware command line, sans-IO.
@@ -30,5 +31,6 @@ pub mod dryrun;
 pub mod geometry;
 pub mod plan;
 pub mod robot;
+pub mod safety;
 pub mod sim;
 pub mod wire;

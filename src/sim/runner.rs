@@ -13,6 +13,7 @@ use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
 use crate::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
 use crate::plan::{Goal, GoalHeading, PilotPins, PlanError};
 use crate::robot::{RobotKind, RobotSpec};
+use crate::safety::{SafetyParams, Supervisor};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::Serialize;
@@ -57,8 +58,8 @@ pub struct FormationCase {
     pub mocap: MocapParams,
     /// Controller gains.
     pub control: ControlParams,
-    /// A robot whose pose is older than this is stopped, s.
-    pub stale_after: f64,
+    /// Safety rules (stale poses stop robots and their partners).
+    pub safety: SafetyParams,
 }
 
 impl FormationCase {
@@ -80,7 +81,7 @@ impl FormationCase {
             world: WorldParams::default(),
             mocap: MocapParams::default(),
             control: ControlParams::default(),
-            stale_after: 0.15,
+            safety: SafetyParams::default(),
         }
     }
 }
@@ -219,8 +220,7 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
         mu_omega: case.control.mu_omega,
     };
     let dt = 1.0 / case.physics_hz;
-    let mut last_pose = starts.clone();
-    let mut last_seen = vec![0.0f64; n];
+    let mut safety = Supervisor::new(case.safety, starts.clone());
     let mut ticks = 0u64;
     let mut formed_at = None;
     while world.time < case.time_limit {
@@ -228,37 +228,27 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
         let Some(frame) = mocap.poll(&world) else {
             continue;
         };
-        for (k, p) in frame.poses.iter().enumerate() {
-            if let Some(p) = p {
-                last_pose[k] = *p;
-                last_seen[k] = frame.capture_time;
-            }
-        }
-        let out = ctl.tick(frame.delivery_time, &last_pose)?;
+        safety.observe(frame.capture_time, &frame.poses);
+        let out = ctl.tick(frame.delivery_time, safety.poses())?;
         ticks += 1;
-        // Stale robots stop, with every robot sharing a pair with them.
-        let mut hold = vec![false; n];
-        for k in 0..n {
-            if frame.delivery_time - last_seen[k] > case.stale_after {
-                hold[k] = true;
-                for (q, p) in pairs.iter().enumerate() {
-                    if ctl.phases()[q] != PairPhase::Pending && p.robots.contains(&k) {
-                        hold[p.robots[0]] = true;
-                        hold[p.robots[1]] = true;
-                    }
-                }
-            }
-        }
-        for k in 0..n {
-            let cal = &specs[k].calibration;
-            let cmd = if hold[k] {
-                WheelCommand::STOP
-            } else {
+        let mut commands: Vec<WheelCommand> = (0..n)
+            .map(|k| {
+                let cal = &specs[k].calibration;
                 to_wire(
                     cal,
                     map_twist(cal, &weights, out.commands[k][0], out.commands[k][1]),
                 )
-            };
+            })
+            .collect();
+        // Stale robots stop, with every robot coupled or docking with them.
+        let links: Vec<[usize; 2]> = pairs
+            .iter()
+            .zip(ctl.phases())
+            .filter(|(_, ph)| **ph != PairPhase::Pending)
+            .map(|(p, _)| p.robots)
+            .collect();
+        Supervisor::apply(&safety.holds(frame.delivery_time, &links), &mut commands);
+        for (k, cmd) in commands.into_iter().enumerate() {
             world.set_command(k, cmd);
         }
         if ticks % 10 == 0 && formed_at.is_none() && world_formed(&world, &pairs) {
