@@ -288,12 +288,30 @@ impl ConfigurationController {
 
     /// Staged target pose of `robot`: its slot relative to the root's current
     /// pose, moved back along the goal x axis by its staging level.
+    ///
+    /// The column is also turned by `staging_tilt` towards the column it
+    /// will join, about its head robot's slot, so that driving straight
+    /// ahead it closes the last millimetres sideways and presses its knobs in
+    /// (the paper's θ_bias for side-by-side pairs), instead of sliding along
+    /// the other column's face.
     pub fn staged_target(&self, robot: usize, poses: &[Pose]) -> Pose {
-        let root = self.plan.root;
-        let g_root = self.plan.slot_poses[self.plan.robot_slot[root]];
-        let mut g = self.plan.slot_poses[self.plan.robot_slot[robot]];
-        g.x -= self.params.staging_distance * self.plan.stage_depth[robot] as f64;
-        poses[root].compose(&g_root.relative(&g))
+        let plan = &self.plan;
+        let root = plan.root;
+        let g_root = plan.slot_poses[plan.robot_slot[root]];
+        let g = plan.slot_poses[plan.robot_slot[robot]];
+        let depth = plan.stage_depth[robot] as f64;
+        let staged = if depth == 0.0 {
+            g
+        } else {
+            let head = plan.slot_poses[plan.robot_slot[plan.stage_anchor[robot]]];
+            let tilt = plan.stage_side[robot] * self.params.staging_tilt;
+            let back = depth * self.params.staging_distance;
+            // the head's staged pose: back along the tilted heading, tilted
+            let head_staged =
+                head.compose(&Pose::new(-back * tilt.cos(), -back * tilt.sin(), tilt));
+            head_staged.compose(&head.relative(&g))
+        };
+        poses[root].compose(&g_root.relative(&staged))
     }
 
     /// The side a robot pre-positions from: from behind its slot (−1) unless

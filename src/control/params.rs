@@ -53,6 +53,9 @@ pub struct ControlParams {
     /// that will later join the root's assembly side by side is
     /// pre-positioned.
     pub staging_distance: f64,
+    /// A staged column is turned by this much (rad) towards the column it
+    /// will join, so that it presses in sideways at the end of its drive.
+    pub staging_tilt: f64,
     /// A pre-positioned robot counts as in place within this distance (m)
     /// across its axis (four times this along it) ...
     pub place_distance: f64,
@@ -100,6 +103,7 @@ impl Default for ControlParams {
             settle_ticks: 100,
             settle_distance: 0.0005,
             staging_distance: 0.08,
+            staging_tilt: 0.03,
             place_distance: 0.001,
             place_heading: 0.015,
             weight_v: 1.0,
@@ -153,6 +157,7 @@ impl ControlParams {
             ("staging_distance", self.staging_distance),
             ("slack_linear", self.slack_linear),
             ("corridor_slope", self.corridor_slope),
+            ("staging_tilt", self.staging_tilt),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -134,6 +134,13 @@ pub struct Plan {
     /// staging distances behind its slot so that its assembly can join by
     /// driving straight ahead (assemblies cannot turn).
     pub stage_depth: Vec<usize>,
+    /// Per robot: the robot at the head of its staged column (the child of
+    /// the mesh pair through which the column joins), itself for the root's
+    /// assembly.
+    pub stage_anchor: Vec<usize>,
+    /// Per robot: on which side (+1 left, −1 right, in its own frame) the
+    /// column it joins lies; 0 for the root's assembly.
+    pub stage_side: Vec<f64>,
 }
 
 impl Plan {
@@ -236,6 +243,8 @@ pub fn make_plan(
         adjacency[e.0[1]].push(k);
     }
     let mut depth = vec![usize::MAX; n];
+    let mut anchor = (0..n).collect::<Vec<usize>>(); // slots
+    let mut side = vec![0.0f64; n];
     let mut parent_of_edge = vec![usize::MAX; edges.len()];
     depth[root_slot] = 0;
     let mut queue = std::collections::VecDeque::from([root_slot]);
@@ -246,6 +255,15 @@ pub fn make_plan(
             if depth[other] == usize::MAX {
                 let cross = usize::from(e.2 > shortest + tol);
                 depth[other] = depth[s] + cross;
+                if cross == 1 {
+                    // the parent's side, seen from the child
+                    let y = slot_poses[other].relative(&slot_poses[s]).y;
+                    anchor[other] = other;
+                    side[other] = if y >= 0.0 { 1.0 } else { -1.0 };
+                } else {
+                    anchor[other] = anchor[s];
+                    side[other] = side[s];
+                }
                 parent_of_edge[k] = s;
                 queue.push_back(other);
             }
@@ -306,6 +324,8 @@ pub fn make_plan(
     }
 
     let stage_depth = (0..n).map(|r| depth[robot_slot[r]]).collect();
+    let stage_anchor = (0..n).map(|r| slot_robot[anchor[robot_slot[r]]]).collect();
+    let stage_side = (0..n).map(|r| side[robot_slot[r]]).collect();
     let root = slot_robot[root_slot];
     Ok(Plan {
         body: *body,
@@ -317,6 +337,8 @@ pub fn make_plan(
         pairs: goal_pairs,
         root,
         stage_depth,
+        stage_anchor,
+        stage_side,
     })
 }
 

@@ -21,8 +21,10 @@
 //! 5. **Latching**: two robots latch when a connection point of one is
 //!    within `latch_distance` of one of the other, their headings agree
 //!    modulo 90° within `latch_angle`, the bodies do not overlap by more
-//!    than `latch_overlap`, and they touch face to face over at least half a
-//!    side (the knobs sit on the faces: corners cannot engage them).
+//!    than `latch_overlap`, they touch face to face over at least half a
+//!    side (the knobs sit on the faces: corners cannot engage them), and
+//!    they are being pushed together across that face at `press_speed` or
+//!    more (knobs engage when pushed in, not when sliding past a face).
 
 use crate::drive::WheelCommand;
 use crate::geometry::{dist, penetration, wrap_quarter, Pose, RobotBody};
@@ -42,8 +44,11 @@ pub struct WorldParams {
     pub latch_distance: f64,
     /// ... and headings agree modulo 90° within this, rad.
     pub latch_angle: f64,
-    /// ... and the bodies overlap by at most this, m.
+    /// ... and the bodies overlap by at most this, m ...
     pub latch_overlap: f64,
+    /// ... and they are pushed together across the touching face at least
+    /// this fast, m/s (knobs engage when pushed in, not when sliding past).
+    pub press_speed: f64,
     /// Weight of sideways slip against rolling mismatch (dimensionless).
     pub slip_weight: f64,
     /// A latch pops when its robots pull apart faster than this, m/s ...
@@ -62,6 +67,7 @@ impl Default for WorldParams {
             latch_distance: 0.004,
             latch_angle: 0.06,
             latch_overlap: 0.0005,
+            press_speed: 0.001,
             slip_weight: 50.0,
             pop_speed: 0.02,
             pop_time: 0.3,
@@ -160,14 +166,23 @@ pub struct World {
     cooling: Vec<[usize; 2]>,
 }
 
-/// Whether two aligned (mod 90°) square bodies touch face to face over at
-/// least half a side: the knobs sit on the faces, so corner-to-corner
+/// If two aligned (mod 90°) square bodies touch face to face over at least
+/// half a side, the unit normal of the touching face pointing from `a` to
+/// `b` (world frame). The knobs sit on the faces, so corner-to-corner
 /// contact cannot engage them.
-pub fn face_to_face(side: f64, a: &Pose, b: &Pose, tol: f64) -> bool {
+pub fn face_normal(side: f64, a: &Pose, b: &Pose, tol: f64) -> Option<[f64; 2]> {
     let rel = a.relative(b);
     let (dx, dy) = (rel.x.abs(), rel.y.abs());
     let half = side / 2.0 + tol;
-    ((dx - side).abs() <= tol && dy <= half) || ((dy - side).abs() <= tol && dx <= half)
+    let local = if (dx - side).abs() <= tol && dy <= half {
+        [rel.x.signum(), 0.0]
+    } else if (dy - side).abs() <= tol && dx <= half {
+        [0.0, rel.y.signum()]
+    } else {
+        return None;
+    };
+    let (s, c) = a.theta.sin_cos();
+    Some([c * local[0] - s * local[1], s * local[0] + c * local[1]])
 }
 
 fn key(a: usize, b: usize) -> [usize; 2] {
@@ -291,7 +306,7 @@ impl World {
             .collect();
         self.resolve_contacts(&before, &velocity);
         // 5. Latching.
-        self.latch_new_pairs();
+        self.latch_new_pairs(&velocity);
         self.time += dt;
     }
 
@@ -420,7 +435,7 @@ impl World {
         self.contacts = touching;
     }
 
-    fn latch_new_pairs(&mut self) {
+    fn latch_new_pairs(&mut self, velocity: &[[f64; 2]]) {
         let p = self.params;
         let body = RobotBody::new(p.body_side);
         let reach = p.body_side * 1.25f64.sqrt() * 1.2;
@@ -451,7 +466,13 @@ impl World {
                 {
                     continue;
                 }
-                if !face_to_face(p.body_side, &pa, &pb, p.latch_distance) {
+                let Some(normal) = face_normal(p.body_side, &pa, &pb, p.latch_distance) else {
+                    continue;
+                };
+                // Knobs engage when pushed in, not when sliding past a face.
+                let closing = -((velocity[b][0] - velocity[a][0]) * normal[0]
+                    + (velocity[b][1] - velocity[a][1]) * normal[1]);
+                if closing < p.press_speed {
                     continue;
                 }
                 self.snap(a, b);
@@ -557,41 +578,58 @@ mod tests {
         }
     }
 
+    const FORWARD: WheelCommand = WheelCommand {
+        left: 100,
+        right: 100,
+    };
+    const BACKWARD: WheelCommand = WheelCommand {
+        left: -100,
+        right: -100,
+    };
+
+    /// Robot 1 drives with `cmd` for `seconds`; does it latch to robot 0?
+    fn latches(b: Pose, cmd: WheelCommand, seconds: f64) -> (bool, World) {
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), b);
+        w.set_command(1, cmd);
+        run(&mut w, seconds);
+        (w.latched(0, 1), w)
+    }
+
     #[test]
     fn latches_only_on_geometry() {
         let l = 0.05;
-        // nose to tail, 2 mm apart, aligned: latches (and snaps into contact)
-        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l - 0.002, 0.0, 0.0));
-        w.step(0.001);
-        assert!(w.latched(0, 1));
-        assert!(w.contact_distance(0, 1) < 1e-9);
-        // same distance but turned 20°: no latch
-        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l - 0.002, 0.0, 0.35));
-        run(&mut w, 0.1);
-        assert!(!w.latched(0, 1));
-        // aligned but 10 mm apart: no latch
-        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l - 0.01, 0.0, 0.0));
-        run(&mut w, 0.1);
-        assert!(!w.latched(0, 1));
-        // corner to corner (diagonal neighbours): corners meet, no face does
-        let mut w = pair(
-            Pose::new(0.0, 0.0, 0.0),
-            Pose::new(-l - 0.001, l + 0.001, 0.0),
+        // nose to tail, 2 mm apart, aligned, pushed in: latches, snapped into contact
+        let (yes, w) = latches(Pose::new(-l - 0.002, 0.0, 0.0), FORWARD, 0.08);
+        assert!(yes);
+        assert!(w.contact_distance(0, 1) < 1e-3);
+        // the same, standing still: knobs engage only when pushed in
+        assert!(!latches(Pose::new(-l - 0.002, 0.0, 0.0), WheelCommand::STOP, 0.1).0);
+        // pushed in but turned 20°: no latch
+        assert!(!latches(Pose::new(-l - 0.002, 0.0, 0.35), FORWARD, 0.1).0);
+        // aligned, 10 mm apart, closing 2–3 mm: no latch yet
+        assert!(!latches(Pose::new(-l - 0.01, 0.0, 0.0), FORWARD, 0.05).0);
+        // corner to corner, then sliding along the face 1 mm apart: no latch
+        let (yes, w) = latches(Pose::new(-l - 0.001, l + 0.001, 0.0), FORWARD, 0.3);
+        assert!(!yes);
+        assert!(w.robots[1].pose.x > -l + 0.01, "it slid past");
+        // mesh neighbours, pushed in sideways: half a face, a mid-point on a corner
+        assert!(
+            latches(
+                Pose::new(l / 2.0, l + 0.002, -std::f64::consts::FRAC_PI_2),
+                FORWARD,
+                0.08
+            )
+            .0
         );
-        run(&mut w, 0.1);
-        assert!(w.contact_distance(0, 1) < 0.004);
-        assert!(!w.latched(0, 1));
-        // mesh neighbours: half a face, a mid-point on a corner
-        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(l / 2.0, l + 0.002, 0.0));
-        w.step(0.001);
-        assert!(w.latched(0, 1));
-        // 90° apart counts as aligned for square bodies
-        let mut w = pair(
-            Pose::new(0.0, 0.0, 0.0),
-            Pose::new(-l - 0.002, 0.0, std::f64::consts::FRAC_PI_2),
+        // headings 180° apart count as aligned for square bodies (backing in)
+        assert!(
+            latches(
+                Pose::new(-l - 0.002, 0.0, std::f64::consts::PI),
+                BACKWARD,
+                0.08
+            )
+            .0
         );
-        w.step(0.001);
-        assert!(w.latched(0, 1));
     }
 
     #[test]
@@ -642,9 +680,8 @@ mod tests {
     #[test]
     fn an_assembly_moves_rigidly_and_resists_slip() {
         let l = 0.05;
-        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l, 0.0, 0.0));
-        w.step(0.001);
-        assert!(w.latched(0, 1));
+        let (yes, mut w) = latches(Pose::new(-l - 0.001, 0.0, 0.0), FORWARD, 0.05);
+        assert!(yes);
         // both drive forward: the column translates
         w.set_command(
             0,
@@ -690,8 +727,8 @@ mod tests {
     #[test]
     fn pulling_apart_pops_the_latch() {
         let l = 0.05;
-        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(-l, 0.0, 0.0));
-        w.step(0.001);
+        let (yes, mut w) = latches(Pose::new(-l - 0.001, 0.0, 0.0), FORWARD, 0.05);
+        assert!(yes);
         w.set_command(
             0,
             WheelCommand {
