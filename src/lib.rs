@@ -11,6 +11,7 @@
 //!                                         drive::pwm (Eq. 10) ──► WheelCommand
 //! ```
 //!
+//! - [`config`]: a lab's TOML file (network, robots, goal, gains, safety), validated.
 //! - [`geometry`]: SE(2) poses, angle wrapping, the body and its 8 connection points.
 //! - [`robot`]: robot kinds, calibration, feasibility regions.
 //! - [`plan`]: goal shapes, Alg. 1 (MST connection pairs), Alg. 2 (assignment).
@@ -25,6 +26,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read closer to the paper's maths
 
+pub mod config;
 pub mod control;
 pub mod drive;
 pub mod dryrun;

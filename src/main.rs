@@ -48,6 +48,12 @@ enum Command {
         #[arg(long)]
         config: PathBuf,
     },
+    /// Validates a lab's configuration file and prints the effective
+    /// configuration (every default filled in) as TOML.
+    CheckConfig {
+        /// The lab's TOML file (see config/default.toml).
+        file: PathBuf,
+    },
     /// Benchmarks that exercise the whole controller.
     Bench {
         #[command(subcommand)]
@@ -110,6 +116,19 @@ fn main() -> Result<()> {
             } else {
                 print!("{}", dryrun::render_table(&run, &plan, &robots));
             }
+        }
+        Command::CheckConfig { file } => {
+            let cfg = puzzleswarm::config::LabConfig::load(&file)?;
+            for w in cfg.warnings() {
+                eprintln!("warning: {w}");
+            }
+            print!("{}", cfg.to_toml());
+            eprintln!(
+                "{}: valid ({} robots, goal {})",
+                file.display(),
+                cfg.robots.len(),
+                cfg.goal.shape
+            );
         }
         Command::SimLab { config } => {
             let text = std::fs::read_to_string(&config)

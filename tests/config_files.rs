@@ -20,3 +20,58 @@ fn example_poses_parse() {
     let robots = puzzleswarm::dryrun::parse_poses(&std::fs::read_to_string(path).unwrap()).unwrap();
     assert_eq!(robots.len(), 4);
 }
+
+#[test]
+fn default_lab_config_validates() {
+    let path = std::path::PathBuf::from(format!(
+        "{}/config/default.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ));
+    let cfg = puzzleswarm::config::LabConfig::load(&path).unwrap();
+    assert_eq!(cfg.robots.len(), 4);
+    assert!(cfg.warnings().is_empty(), "the demo lab sets an allow-list");
+    // the demo lab's robots are the sim lab's robots
+    let lab: LabConfig = toml::from_str(
+        &std::fs::read_to_string(format!(
+            "{}/config/sim-lab.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    for (a, b) in cfg.robots.iter().zip(&lab.robots) {
+        assert_eq!((&a.name, a.kind, a.address), (&b.name, b.kind, b.address));
+    }
+}
+
+#[test]
+fn check_config_prints_the_effective_configuration() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args([
+            "check-config",
+            &format!("{}/config/default.toml", env!("CARGO_MANIFEST_DIR")),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    // every default is filled in, e.g. a control key the file leaves out
+    assert!(text.contains("staging_distance"));
+    let back = puzzleswarm::config::LabConfig::from_toml(&text).unwrap();
+    back.validate().unwrap();
+
+    let bad = std::env::temp_dir().join(format!("puzzleswarm-bad-{}.toml", std::process::id()));
+    std::fs::write(&bad, "[goal]\nshape = \"line:2\"\n[[robot]]\nname = \"p11\"\nkind = \"pilot\"\naddress = \"127.0.0.11:47000\"\n").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args(["check-config", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&bad);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("goal.shape: `line:2` has 2 slots but 1 robots"));
+}

@@ -1,0 +1,410 @@
+//! A lab's configuration: one TOML file with the network, the robots, the
+//! goal, every gain of the control core and the safety rules. Unknown keys
+//! are errors; `validate` names the key that is wrong.
+//!
+//! `puzzleswarm check-config FILE` validates a file and prints the effective
+//! configuration (defaults filled in). See `docs/configuration.md`.
+
+use crate::control::ControlParams;
+use crate::geometry::{RobotBody, DEFAULT_BODY_SIDE};
+use crate::plan::{Goal, GoalHeading, PilotPins};
+use crate::robot::{Calibration, FeasibilityRegion, RobotKind, RobotSpec};
+use crate::safety::SafetyParams;
+use serde::{Deserialize, Serialize};
+use std::net::{IpAddr, SocketAddr};
+use thiserror::Error;
+
+/// Errors of the configuration layer.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// Not valid TOML, a key unknown, or a value of the wrong type.
+    #[error("{0}")]
+    Parse(String),
+    /// A value is out of range or inconsistent; names the key.
+    #[error("{key}: {message}")]
+    Invalid {
+        /// The offending key, e.g. `robot[2].address`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn invalid(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid {
+        key: key.into(),
+        message: message.into(),
+    }
+}
+
+/// How wheel commands reach the robots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// One UDP datagram per command to each robot's `address`.
+    #[default]
+    Udp,
+    /// The published firmware unchanged: robots connect to `tcp_listen` and
+    /// are identified by their source IP (the host part of `address`).
+    TcpLegacy,
+}
+
+/// `[network]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Network {
+    /// Where the Vicon UDP Object Stream arrives.
+    pub mocap_listen: SocketAddr,
+    /// Source IPs allowed to send mocap datagrams; empty accepts any (with a
+    /// warning at start-up).
+    pub mocap_allow: Vec<IpAddr>,
+    /// `udp` or `tcp-legacy`.
+    pub transport: Transport,
+    /// For `tcp-legacy`: where robots connect.
+    pub tcp_listen: SocketAddr,
+    /// The control socket of `puzzleswarm ctl` (keep it on localhost).
+    pub control_socket: SocketAddr,
+}
+
+impl Default for Network {
+    fn default() -> Self {
+        Network {
+            mocap_listen: SocketAddr::from(([0, 0, 0, 0], 51001)),
+            mocap_allow: Vec::new(),
+            transport: Transport::Udp,
+            tcp_listen: SocketAddr::from(([0, 0, 0, 0], 8080)),
+            control_socket: SocketAddr::from(([127, 0, 0, 1], 51050)),
+        }
+    }
+}
+
+/// `[[robot]]`: one robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Name: the robot's Vicon object name (1–23 ASCII characters).
+    pub name: String,
+    /// `pilot` or `non-pilot`.
+    pub kind: RobotKind,
+    /// Where its firmware listens (UDP), or its IP with any port (TCP).
+    pub address: SocketAddr,
+    /// Wheel calibration; default: the paper's for the kind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Calibration>,
+    /// Feasibility region; default: the paper's for the kind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region: Option<FeasibilityRegion>,
+}
+
+impl RobotConfig {
+    /// The robot as the control core sees it, defaults filled in.
+    pub fn spec(&self) -> RobotSpec {
+        let mut s = RobotSpec::with_defaults(self.name.clone(), self.kind);
+        if let Some(c) = self.calibration {
+            s.calibration = c;
+        }
+        if let Some(r) = self.region {
+            s.region = r;
+        }
+        s
+    }
+}
+
+/// `[goal]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalConfig {
+    /// `line:N`, `mesh:R1,R2,...` or a TOML file of `[[slot]]` poses.
+    pub shape: String,
+    /// `front`, `back`, `front,back` or `none`.
+    #[serde(default = "no_pins")]
+    pub pin_pilots: String,
+    /// World heading of the goal's front (rad), or `"auto"`.
+    #[serde(default)]
+    pub heading: GoalHeading,
+    /// Body side L, m.
+    #[serde(default = "default_side")]
+    pub body_side: f64,
+}
+
+fn no_pins() -> String {
+    "none".into()
+}
+fn default_side() -> f64 {
+    DEFAULT_BODY_SIDE
+}
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabConfig {
+    /// `[network]`.
+    #[serde(default)]
+    pub network: Network,
+    /// `[goal]`.
+    pub goal: GoalConfig,
+    /// `[control]`: every gain and threshold of the core.
+    #[serde(default)]
+    pub control: ControlParams,
+    /// `[safety]`.
+    #[serde(default)]
+    pub safety: SafetyParams,
+    /// `[[robot]]`.
+    #[serde(rename = "robot")]
+    pub robots: Vec<RobotConfig>,
+}
+
+impl LabConfig {
+    /// Parses TOML text (no validation beyond types and known keys).
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))
+    }
+
+    /// Reads and validates a file.
+    pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let cfg = Self::from_toml(&text)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The effective configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot print the configuration: {e}\n"))
+    }
+
+    /// The goal, parsed and pinned.
+    pub fn goal(&self) -> Result<Goal, ConfigError> {
+        let body = RobotBody::new(self.goal.body_side);
+        let mut goal = Goal::parse(&self.goal.shape, &body)
+            .map_err(|e| invalid("goal.shape", e.to_string()))?;
+        let pins: PilotPins = self
+            .goal
+            .pin_pilots
+            .parse()
+            .map_err(|e: crate::plan::PlanError| invalid("goal.pin_pilots", e.to_string()))?;
+        goal.pin_pilots(pins)
+            .map_err(|e| invalid("goal.pin_pilots", e.to_string()))?;
+        Ok(goal)
+    }
+
+    /// Checks everything that types alone cannot.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.robots.is_empty() {
+            return Err(invalid("robot", "at least one [[robot]] is needed"));
+        }
+        for (k, r) in self.robots.iter().enumerate() {
+            let key = |f: &str| format!("robot[{k}].{f}");
+            if r.name.is_empty()
+                || r.name.len() >= 24
+                || !r.name.bytes().all(|c| c.is_ascii_graphic())
+            {
+                return Err(invalid(
+                    key("name"),
+                    format!(
+                        "`{}` must be 1–23 printable ASCII characters (the Vicon name field)",
+                        r.name
+                    ),
+                ));
+            }
+            if let Some(j) = self.robots[..k].iter().position(|o| o.name == r.name) {
+                return Err(invalid(
+                    key("name"),
+                    format!("`{}` is also robot[{j}]'s name", r.name),
+                ));
+            }
+            if self.network.transport == Transport::Udp {
+                if let Some(j) = self.robots[..k].iter().position(|o| o.address == r.address) {
+                    return Err(invalid(
+                        key("address"),
+                        format!("{} is also robot[{j}]'s address", r.address),
+                    ));
+                }
+            }
+            if let Some(c) = &r.calibration {
+                c.validate().map_err(|m| invalid(key("calibration"), m))?;
+            }
+            if let Some(g) = &r.region {
+                g.validate().map_err(|m| invalid(key("region"), m))?;
+            }
+        }
+        if !(self.goal.body_side.is_finite() && self.goal.body_side > 0.0) {
+            return Err(invalid(
+                "goal.body_side",
+                "must be a positive number of metres",
+            ));
+        }
+        if let GoalHeading::Fixed(h) = self.goal.heading {
+            if !h.is_finite() {
+                return Err(invalid(
+                    "goal.heading",
+                    "must be a number of radians or \"auto\"",
+                ));
+            }
+        }
+        let goal = self.goal()?;
+        goal.validate(&RobotBody::new(self.goal.body_side))
+            .map_err(|e| invalid("goal.shape", e.to_string()))?;
+        if goal.len() != self.robots.len() {
+            return Err(invalid(
+                "goal.shape",
+                format!(
+                    "`{}` has {} slots but {} robots are configured",
+                    self.goal.shape,
+                    goal.len(),
+                    self.robots.len()
+                ),
+            ));
+        }
+        for kind in [RobotKind::Pilot, RobotKind::NonPilot] {
+            let wanted = goal.slots.iter().filter(|s| s.kind == Some(kind)).count();
+            let have = self.robots.iter().filter(|r| r.kind == kind).count();
+            if wanted > have {
+                return Err(invalid(
+                    "goal.pin_pilots",
+                    format!(
+                        "pins {wanted} {} slot(s) but {have} such robots are configured",
+                        kind.as_str()
+                    ),
+                ));
+            }
+        }
+        self.control.validate().map_err(|m| {
+            // the message starts with the key, e.g. "control.k_bias = 3 must ..."
+            let key = m.split_whitespace().next().unwrap_or("control").to_string();
+            invalid(key, m)
+        })?;
+        let s = &self.safety;
+        if !(s.stale_after.is_finite() && s.stale_after > 0.0) {
+            return Err(invalid(
+                "safety.stale_after",
+                "must be a positive number of seconds",
+            ));
+        }
+        if !(s.repeat_stop.is_finite() && s.repeat_stop > 0.0) {
+            return Err(invalid(
+                "safety.repeat_stop",
+                "must be a positive number of seconds",
+            ));
+        }
+        if let Some([lo, hi]) = s.arena {
+            if !(lo[0] < hi[0] && lo[1] < hi[1]) || lo.iter().chain(&hi).any(|v| !v.is_finite()) {
+                return Err(invalid(
+                    "safety.arena",
+                    "must be [[x_min, y_min], [x_max, y_max]] with min < max",
+                ));
+            }
+        }
+        if !self.network.control_socket.ip().is_loopback() {
+            return Err(invalid(
+                "network.control_socket",
+                "must be on localhost (anyone who reaches it can stop or resume robots)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The robots as the control core sees them.
+    pub fn specs(&self) -> Vec<RobotSpec> {
+        self.robots.iter().map(RobotConfig::spec).collect()
+    }
+
+    /// Warnings worth printing at start-up (not errors).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.network.mocap_allow.is_empty() {
+            w.push(format!(
+                "network.mocap_allow is empty: mocap datagrams from any host reaching {} are accepted",
+                self.network.mocap_listen
+            ));
+        }
+        w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+[goal]
+shape = "line:2"
+
+[[robot]]
+name = "p11"
+kind = "pilot"
+address = "127.0.0.11:47000"
+
+[[robot]]
+name = "p12"
+kind = "non-pilot"
+address = "127.0.0.12:47000"
+"#;
+
+    #[test]
+    fn minimal_file_gets_defaults() {
+        let c = LabConfig::from_toml(MINIMAL).unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.network.mocap_listen.port(), 51001);
+        assert_eq!(c.control, ControlParams::default());
+        assert_eq!(
+            c.specs()[0].calibration,
+            Calibration::for_kind(RobotKind::Pilot)
+        );
+        assert_eq!(c.warnings().len(), 1);
+        // the printed effective configuration reads back the same
+        let back = LabConfig::from_toml(&c.to_toml()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    fn err(text: &str) -> String {
+        match LabConfig::from_toml(text) {
+            Err(e) => e.to_string(),
+            Ok(c) => c.validate().unwrap_err().to_string(),
+        }
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        assert!(
+            err(&MINIMAL.replace("[goal]", "[goal]\nshap = 1")).contains("unknown field `shap`")
+        );
+        assert!(err(&MINIMAL.replace("line:2", "line:3"))
+            .starts_with("goal.shape: `line:3` has 3 slots but 2 robots"));
+        assert!(err(&MINIMAL.replace("\"p12\"", "\"p11\"")).starts_with("robot[1].name"));
+        assert!(
+            err(&MINIMAL.replace("127.0.0.12:47000", "127.0.0.11:47000"))
+                .starts_with("robot[1].address")
+        );
+        assert!(err(&MINIMAL.replace("kind = \"pilot\"", "kind = \"pilot\"\ncalibration = { k_v = -1.0, k_omega = 0.01, m_min = 60, m_max = 250 }")).starts_with("robot[0].calibration: k_v"));
+        assert!(err(&format!("{MINIMAL}\n[control]\nk_bias = 3.0\n")).contains("k_bias"));
+        assert!(err(&MINIMAL.replace(
+            "shape = \"line:2\"",
+            "shape = \"line:2\"\npin_pilots = \"front,back\""
+        ))
+        .starts_with("goal.pin_pilots"));
+        assert!(err(&format!(
+            "{MINIMAL}\n[network]\ncontrol_socket = \"0.0.0.0:51050\"\n"
+        ))
+        .starts_with("network.control_socket"));
+        assert!(err(&format!(
+            "{MINIMAL}\n[safety]\narena = [[1.0, 0.0], [0.0, 1.0]]\n"
+        ))
+        .starts_with("safety.arena"));
+        assert!(
+            err(&MINIMAL.replace("kind = \"pilot\"", "kind = \"pirate\""))
+                .contains("unknown variant `pirate`")
+        );
+    }
+}
