@@ -21,6 +21,7 @@
 //! - [`dryrun`]: the `plan` command's input and output formats.
 //! - [`sim`]: physics world, mocap model, in-process closed loop.
 //! - [`wire`]: Vicon UDP Object Stream and firmware command line, sans-IO.
+//! - [`station`]: the daemon's sockets and clock around the pure core.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -35,4 +36,5 @@ pub mod plan;
 pub mod robot;
 pub mod safety;
 pub mod sim;
+pub mod station;
 pub mod wire;

@@ -48,6 +48,20 @@ enum Command {
         #[arg(long)]
         config: PathBuf,
     },
+    /// The ground station: reads the Vicon stream, forms the configured goal
+    /// and drives the robots over UDP; stops every robot on exit, on
+    /// SIGINT/SIGTERM, and whenever the mocap stream is gone.
+    Run {
+        /// The lab's TOML file (see config/default.toml).
+        #[arg(long)]
+        config: PathBuf,
+        /// Give up after this many seconds (robots are stopped).
+        #[arg(long, default_value_t = 300.0)]
+        time_limit: f64,
+        /// Log format: `text` (default) or `json`.
+        #[arg(long, default_value = "text")]
+        log_format: String,
+    },
     /// Validates a lab's configuration file and prints the effective
     /// configuration (every default filled in) as TOML.
     CheckConfig {
@@ -88,6 +102,38 @@ enum BenchCommand {
     },
 }
 
+/// Human-readable logs on stderr, or JSON lines with `--log-format json`;
+/// `RUST_LOG` filters (default `info`).
+fn init_logs(format: &str) -> Result<()> {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match format {
+        "text" => builder.init(),
+        "json" => builder.json().init(),
+        other => anyhow::bail!("--log-format must be `text` or `json`, not `{other}`"),
+    }
+    Ok(())
+}
+
+/// Resolves on SIGINT or SIGTERM.
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        if let Ok(mut term) = signal(SignalKind::terminate()) {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+            return;
+        }
+    }
+    let _ = tokio::signal::ctrl_c().await;
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -116,6 +162,37 @@ fn main() -> Result<()> {
             } else {
                 print!("{}", dryrun::render_table(&run, &plan, &robots));
             }
+        }
+        Command::Run {
+            config,
+            time_limit,
+            log_format,
+        } => {
+            init_logs(&log_format)?;
+            anyhow::ensure!(
+                time_limit.is_finite() && time_limit > 0.0,
+                "--time-limit must be positive"
+            );
+            let cfg = puzzleswarm::config::LabConfig::load(&config)?;
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let outcome = rt.block_on(async move {
+                let (tx, rx) = tokio::sync::watch::channel(false);
+                tokio::spawn(async move {
+                    wait_for_signal().await;
+                    let _ = tx.send(true);
+                });
+                puzzleswarm::station::run_form(&cfg, time_limit, rx).await
+            })?;
+            println!("{}", serde_json::to_string_pretty(&outcome)?);
+            anyhow::ensure!(
+                outcome.formed,
+                "the goal was not formed: {}/{} pairs connected",
+                outcome.pairs.0,
+                outcome.pairs.1
+            );
         }
         Command::CheckConfig { file } => {
             let cfg = puzzleswarm::config::LabConfig::load(&file)?;

@@ -147,6 +147,8 @@ pub struct LabStats {
     pub hard_collisions: u64,
     /// Latches formed at the end.
     pub latches: usize,
+    /// The command each robot holds at the end.
+    pub last_commands: Vec<WheelCommand>,
 }
 
 /// A lab with its sockets bound (their actual addresses are known), ready
@@ -284,6 +286,7 @@ impl Lab {
         stats.sim_time = self.world.time;
         stats.hard_collisions = self.world.hard_collisions;
         stats.latches = self.world.latches.len();
+        stats.last_commands = self.world.robots.iter().map(|r| r.command).collect();
         stats
     }
 }

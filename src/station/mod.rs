@@ -1,0 +1,294 @@
+//! The ground-station daemon's I/O: the only place with sockets and a clock.
+//!
+//! One task moves bytes and time between the wire and the pure core:
+//! Vicon datagrams → `wire::vicon` → `FrameAssembler` → `safety::Supervisor`
+//! → `ConfigurationController::tick` → Eq. 10 → `wire::command` → robots.
+//! Between frames it watches for a mocap blackout (every robot stopped,
+//! repeatedly); on shutdown it sends stops to every robot several times.
+//!
+//! This first version runs the `form` stage over UDP; the legacy TCP
+//! transport, the control socket and missions come next (issue 4, 6).
+
+use crate::config::{LabConfig, Transport};
+use crate::control::{ConfigurationController, ControlError, PairPhase};
+use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
+use crate::safety::Supervisor;
+use crate::wire::{command, vicon};
+use serde::Serialize;
+use std::net::SocketAddr;
+use std::time::Duration;
+use thiserror::Error;
+use tokio::net::UdpSocket;
+use tokio::time::Instant;
+
+/// Errors of the station.
+#[derive(Debug, Error)]
+pub enum StationError {
+    /// A socket could not be opened.
+    #[error("cannot bind {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: SocketAddr,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// The configuration asks for something this version cannot do.
+    #[error("not supported yet: {0}")]
+    Unsupported(String),
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The controller rejected its input (should not happen: poses are checked).
+    #[error(transparent)]
+    Control(#[from] ControlError),
+}
+
+/// Counters of one run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct StationStats {
+    /// Mocap datagrams received.
+    pub datagrams: u64,
+    /// Dropped: not a valid Vicon datagram.
+    pub dropped_malformed: u64,
+    /// Dropped: from a source not in `mocap_allow`.
+    pub dropped_source: u64,
+    /// Objects with names of no configured robot.
+    pub unknown_objects: u64,
+    /// Datagrams of frames already handed out.
+    pub late: u64,
+    /// Frames handed to the controller.
+    pub frames: u64,
+    /// Controller ticks.
+    pub ticks: u64,
+    /// Command datagrams sent.
+    pub commands_sent: u64,
+    /// Robot answers received.
+    pub answers: u64,
+    /// Stop rounds sent because the mocap stream was gone.
+    pub blackout_stops: u64,
+    /// QP fallbacks.
+    pub qp_fallbacks: u64,
+    /// Median and 99th percentile tick time, s.
+    pub tick_p50: f64,
+    /// See `tick_p50`.
+    pub tick_p99: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StationOutcome {
+    /// Every goal pair connected (per the controller).
+    pub formed: bool,
+    /// Seconds from the first frame to formed.
+    pub time_to_formed: Option<f64>,
+    /// Goal pairs connected at the end, and in all.
+    pub pairs: (usize, usize),
+    /// Counters.
+    pub stats: StationStats,
+}
+
+/// How many times the stops are sent on the way out (UDP loses datagrams).
+pub const STOP_REPEATS: usize = 3;
+
+async fn send_all(
+    sock: &UdpSocket,
+    addrs: &[SocketAddr],
+    cmds: &[WheelCommand],
+    stats: &mut StationStats,
+) {
+    for (a, c) in addrs.iter().zip(cmds) {
+        if sock
+            .send_to(command::encode(*c).as_bytes(), a)
+            .await
+            .is_ok()
+        {
+            stats.commands_sent += 1;
+        }
+    }
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Runs the `form` stage until formed, `time_limit` seconds pass, or
+/// `shutdown` fires; every robot is sent stops on the way out.
+pub async fn run_form(
+    cfg: &LabConfig,
+    time_limit: f64,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<StationOutcome, StationError> {
+    cfg.validate()?;
+    if cfg.network.transport == Transport::TcpLegacy {
+        return Err(StationError::Unsupported(
+            "transport = \"tcp-legacy\"".into(),
+        ));
+    }
+    for w in cfg.warnings() {
+        tracing::warn!("{w}");
+    }
+    let goal = cfg.goal()?;
+    let specs = cfg.specs();
+    let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    let addrs: Vec<SocketAddr> = cfg.robots.iter().map(|r| r.address).collect();
+    let mocap = UdpSocket::bind(cfg.network.mocap_listen)
+        .await
+        .map_err(|source| StationError::Bind {
+            addr: cfg.network.mocap_listen,
+            source,
+        })?;
+    let local: SocketAddr = if addrs.iter().all(|a| a.ip().is_loopback()) {
+        "127.0.0.1:0".parse().unwrap()
+    } else {
+        "0.0.0.0:0".parse().unwrap()
+    };
+    let robots = UdpSocket::bind(local)
+        .await
+        .map_err(|source| StationError::Bind {
+            addr: local,
+            source,
+        })?;
+    let weights = PwmWeights {
+        mu_v: cfg.control.mu_v,
+        mu_omega: cfg.control.mu_omega,
+    };
+    let body = crate::geometry::RobotBody::new(cfg.goal.body_side);
+    let n = specs.len();
+
+    let start = Instant::now();
+    let now = || start.elapsed().as_secs_f64();
+    let mut safety = Supervisor::new(cfg.safety, vec![crate::geometry::Pose::default(); n]);
+    let mut assembler = vicon::FrameAssembler::new(names.clone());
+    let mut ctl: Option<ConfigurationController> = None;
+    let mut stats = StationStats::default();
+    let mut tick_times = Vec::new();
+    let mut first_frame: Option<f64> = None;
+    let mut formed_at = None;
+    let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
+    let mut answer = [0u8; 64];
+    let mut watchdog = tokio::time::interval(Duration::from_millis(20));
+    let mut last_status = 0.0;
+    let deadline = start + Duration::from_secs_f64(time_limit.max(0.0));
+
+    loop {
+        tokio::select! {
+            r = mocap.recv_from(&mut buf) => {
+                let Ok((len, from)) = r else { continue };
+                stats.datagrams += 1;
+                if !cfg.network.mocap_allow.is_empty() && !cfg.network.mocap_allow.contains(&from.ip()) {
+                    stats.dropped_source += 1;
+                    continue;
+                }
+                let d = match vicon::decode(&buf[..len]) {
+                    Ok(d) => d,
+                    Err(e) => {
+                        stats.dropped_malformed += 1;
+                        if stats.dropped_malformed.is_power_of_two() {
+                            tracing::warn!("dropped a mocap datagram from {from}: {e} ({} so far)", stats.dropped_malformed);
+                        }
+                        continue;
+                    }
+                };
+                for frame in assembler.push(d) {
+                    stats.frames += 1;
+                    let t = now();
+                    let mut poses = vec![None; n];
+                    for o in &frame.objects {
+                        match names.iter().position(|nm| *nm == o.name) {
+                            Some(k) => poses[k] = o.pose(),
+                            None => stats.unknown_objects += 1,
+                        }
+                    }
+                    safety.observe(t, &poses);
+                    if ctl.is_none() && (0..n).all(|k| safety.age(k, t).is_finite()) {
+                        ctl = Some(ConfigurationController::for_goal(&goal, specs.clone(), safety.poses(), &body, cfg.goal.heading, cfg.control)?);
+                        first_frame = Some(t);
+                        tracing::info!("all {n} robots seen; forming {}", cfg.goal.shape);
+                    }
+                    let Some(c) = ctl.as_mut() else { continue };
+                    let t0 = std::time::Instant::now();
+                    let out = c.tick(t, safety.poses())?;
+                    let mut cmds: Vec<WheelCommand> = (0..n)
+                        .map(|k| {
+                            let cal = &specs[k].calibration;
+                            to_wire(cal, map_twist(cal, &weights, out.commands[k][0], out.commands[k][1]))
+                        })
+                        .collect();
+                    let links: Vec<[usize; 2]> = c.plan().pairs.iter().zip(c.phases())
+                        .filter(|(_, ph)| **ph != PairPhase::Pending)
+                        .map(|(p, _)| p.robots)
+                        .collect();
+                    let formed = out.report.formed;
+                    if formed {
+                        cmds = vec![WheelCommand::STOP; n];
+                    }
+                    Supervisor::apply(&safety.holds(t, &links), &mut cmds);
+                    tick_times.push(t0.elapsed().as_secs_f64());
+                    stats.ticks += 1;
+                    stats.qp_fallbacks = c.fallbacks;
+                    send_all(&robots, &addrs, &cmds, &mut stats).await;
+                    if formed && formed_at.is_none() {
+                        formed_at = Some(t - first_frame.unwrap_or(t));
+                    }
+                    if t - last_status >= 1.0 {
+                        last_status = t;
+                        let connected = c.phases().iter().filter(|p| **p == PairPhase::Connected).count();
+                        tracing::info!("t={t:.1}s pairs {connected}/{} frames {} ticks {} drops {}", c.phases().len(), stats.frames, stats.ticks, stats.dropped_malformed + stats.dropped_source);
+                    }
+                }
+                stats.late = assembler.late;
+                if formed_at.is_some() {
+                    break;
+                }
+            }
+            r = robots.recv_from(&mut answer) => {
+                if let Ok((len, _)) = r {
+                    if command::decode(&answer[..len]).is_ok() {
+                        stats.answers += 1;
+                    }
+                }
+            }
+            _ = watchdog.tick() => {
+                if safety.blackout_stop_due(now()) {
+                    stats.blackout_stops += 1;
+                    send_all(&robots, &addrs, &vec![WheelCommand::STOP; n], &mut stats).await;
+                }
+                if Instant::now() >= deadline {
+                    tracing::warn!("time limit of {time_limit} s reached");
+                    break;
+                }
+            }
+            changed = shutdown.changed() => {
+                if changed.is_err() || *shutdown.borrow() {
+                    tracing::info!("shutting down");
+                    break;
+                }
+            }
+        }
+    }
+    for _ in 0..STOP_REPEATS {
+        send_all(&robots, &addrs, &vec![WheelCommand::STOP; n], &mut stats).await;
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    tick_times.sort_by(|a, b| a.total_cmp(b));
+    stats.tick_p50 = percentile(&tick_times, 0.5);
+    stats.tick_p99 = percentile(&tick_times, 0.99);
+    let pairs = ctl.as_ref().map_or((0, 0), |c| {
+        (
+            c.phases()
+                .iter()
+                .filter(|p| **p == PairPhase::Connected)
+                .count(),
+            c.phases().len(),
+        )
+    });
+    Ok(StationOutcome {
+        formed: formed_at.is_some(),
+        time_to_formed: formed_at,
+        pairs,
+        stats,
+    })
+}
