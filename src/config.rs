@@ -298,6 +298,12 @@ impl LabConfig {
                 "must be a positive number of seconds",
             ));
         }
+        if !(s.link_timeout.is_finite() && s.link_timeout > 0.0) {
+            return Err(invalid(
+                "safety.link_timeout",
+                "must be a positive number of seconds",
+            ));
+        }
         if let Some([lo, hi]) = s.arena {
             if !(lo[0] < hi[0] && lo[1] < hi[1]) || lo.iter().chain(&hi).any(|v| !v.is_finite()) {
                 return Err(invalid(

@@ -27,6 +27,9 @@ pub struct SafetyParams {
     /// Optional arena `[[x_min, y_min], [x_max, y_max]]` (m): a robot whose
     /// centre leaves it is stopped.
     pub arena: Option<[[f64; 2]; 2]>,
+    /// A robot that has not answered a command for this long (s) is taken
+    /// as out of reach and held, with its partners.
+    pub link_timeout: f64,
 }
 
 impl Default for SafetyParams {
@@ -35,6 +38,7 @@ impl Default for SafetyParams {
             stale_after: 0.15,
             repeat_stop: 0.2,
             arena: None,
+            link_timeout: 0.5,
         }
     }
 }
@@ -49,6 +53,8 @@ pub enum HoldReason {
     OutOfArena,
     /// Coupled to, or executing a pair with, a held robot.
     Partner,
+    /// Its link is silent: no answer for `link_timeout`.
+    LinkLost,
     /// Operator stop.
     Operator,
 }
@@ -62,18 +68,23 @@ pub struct Supervisor {
     last_frame: Option<f64>,
     last_blackout_stop: Option<f64>,
     operator_stop: bool,
+    first_command: Option<f64>,
+    last_answer: Vec<Option<f64>>,
 }
 
 impl Supervisor {
     /// A supervisor for `n` robots whose last known poses start at `initial`.
     pub fn new(params: SafetyParams, initial: Vec<Pose>) -> Self {
+        let n = initial.len();
         Supervisor {
             params,
-            last_seen: vec![None; initial.len()],
+            last_seen: vec![None; n],
             last_pose: initial,
             last_frame: None,
             last_blackout_stop: None,
             operator_stop: false,
+            first_command: None,
+            last_answer: vec![None; n],
         }
     }
 
@@ -87,6 +98,27 @@ impl Supervisor {
         }
         self.last_frame = Some(now);
         self.last_blackout_stop = None;
+    }
+
+    /// Records that commands went out at `now` (starts the link clocks).
+    pub fn commands_sent(&mut self, now: f64) {
+        self.first_command.get_or_insert(now);
+    }
+
+    /// Records an answer from `robot` at `now`.
+    pub fn answered(&mut self, robot: usize, now: f64) {
+        if let Some(a) = self.last_answer.get_mut(robot) {
+            *a = Some(now);
+        }
+    }
+
+    /// Whether `robot`'s link has been silent for `link_timeout` at `now`.
+    pub fn link_lost(&self, robot: usize, now: f64) -> bool {
+        let Some(t0) = self.first_command else {
+            return false;
+        };
+        let since = self.last_answer[robot].unwrap_or(t0);
+        now - since > self.params.link_timeout
     }
 
     /// The last known pose of every robot (what the controller ticks on).
@@ -121,6 +153,9 @@ impl Supervisor {
                 }
                 if self.age(k, now) > self.params.stale_after {
                     return Some(HoldReason::Stale);
+                }
+                if self.link_lost(k, now) {
+                    return Some(HoldReason::LinkLost);
                 }
                 let p = self.last_pose[k];
                 match self.params.arena {
@@ -257,6 +292,27 @@ mod tests {
             .holds(0.0, &[])
             .iter()
             .all(|h| *h == Some(HoldReason::Operator)));
+    }
+
+    #[test]
+    fn a_silent_link_holds_the_robot_and_its_partners() {
+        let mut s = sup(3);
+        let all = vec![Some(Pose::default()); 3];
+        s.observe(0.0, &all);
+        s.commands_sent(0.0);
+        for k in 0..3 {
+            s.answered(k, 0.1);
+        }
+        s.observe(0.7, &all);
+        s.answered(0, 0.65);
+        s.answered(2, 0.65);
+        // robot 1 last answered at 0.1: silent for 0.6 s > 0.5 s
+        assert_eq!(
+            s.holds(0.7, &[[0, 1]]),
+            vec![Some(HoldReason::Partner), Some(HoldReason::LinkLost), None]
+        );
+        s.answered(1, 0.7);
+        assert!(s.holds(0.7, &[[0, 1]]).iter().all(|h| h.is_none()));
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! separate tokio tasks, speaking only the wire formats.
 
 use puzzleswarm::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use puzzleswarm::drive::WheelCommand;
 use puzzleswarm::geometry::Pose;
 use puzzleswarm::plan::GoalHeading;
 use puzzleswarm::robot::RobotKind;
@@ -18,13 +19,10 @@ fn free_udp_port() -> u16 {
         .port()
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
+/// A two-robot lab on loopback and a station config that drives it.
+async fn setup(starts: &[Pose]) -> (Lab, LabConfig) {
     let mocap_port = free_udp_port();
     let mocap_addr: SocketAddr = format!("127.0.0.1:{mocap_port}").parse().unwrap();
-    // An easy start: the plumbing is under test here, the controller's
-    // robustness in `bench formation`.
-    let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.2, 0.004, 0.02)];
     let lab_robots: Vec<LabRobot> = starts
         .iter()
         .enumerate()
@@ -58,7 +56,7 @@ async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
             ..Network::default()
         },
         goal: GoalConfig {
-            shape: "line:2".into(),
+            shape: format!("line:{}", starts.len()),
             pin_pilots: "none".into(),
             heading: GoalHeading::Fixed(0.0),
             body_side: 0.05,
@@ -77,6 +75,17 @@ async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
             })
             .collect(),
     };
+    (lab, cfg)
+}
+
+/// An easy start: the plumbing is under test here, the controller's
+/// robustness in `bench formation`.
+const EASY: [Pose; 2] = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.2, 0.004, 0.02)];
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
+    let (lab, cfg) = setup(&EASY).await;
+    let mocap_addr = cfg.network.mocap_listen;
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let lab_task = tokio::spawn(lab.run(lab_rx));
 
@@ -119,4 +128,86 @@ async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
         lab_stats.last_commands
     );
     assert_eq!(lab_stats.latches, 1);
+}
+
+/// Stops a robot's held command must reach it by `t` (world seconds).
+fn stopped_by(log: &[(f64, usize, WheelCommand)], robot: usize, from: f64, to: f64) -> bool {
+    log.iter()
+        .any(|(t, r, c)| *r == robot && *t >= from && *t <= to && c.is_stop())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mocap_blackout_stops_every_robot_and_the_run_resumes() {
+    let (lab, cfg) = setup(&EASY).await;
+    let paused = lab.mocap_paused.clone();
+    let log = lab.command_log.clone();
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let t0 = std::time::Instant::now();
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    let blackout = tokio::spawn(async move {
+        tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+        paused.store(true, std::sync::atomic::Ordering::Relaxed);
+        let start = t0.elapsed().as_secs_f64();
+        tokio::time::sleep(std::time::Duration::from_millis(1000)).await;
+        paused.store(false, std::sync::atomic::Ordering::Relaxed);
+        start
+    });
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let outcome = puzzleswarm::station::run_form(&cfg, 40.0, stop_rx)
+        .await
+        .unwrap();
+    let start = blackout.await.unwrap();
+    lab_stop.send(true).unwrap();
+    lab_task.await.unwrap();
+    assert!(
+        outcome.formed,
+        "the run resumes after the blackout: {outcome:?}"
+    );
+    assert!(
+        outcome.stats.blackout_stops >= 3,
+        "stops repeat while the stream is gone: {:?}",
+        outcome.stats
+    );
+    let log = log.lock().unwrap().clone();
+    let stale = cfg.safety.stale_after;
+    for robot in 0..2 {
+        // within stale_after + one frame (+ scheduling slack), a stop
+        assert!(
+            stopped_by(&log, robot, start, start + stale + 0.01 + 0.05),
+            "robot {robot}"
+        );
+        // and nothing but stops until the stream returns
+        assert!(
+            log.iter()
+                .filter(|(t, r, _)| *r == robot && *t > start + stale + 0.06 && *t < start + 0.95)
+                .all(|(_, _, c)| c.is_stop()),
+            "robot {robot} was driven during the blackout"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_robot_link_holds_its_assembly() {
+    let (lab, cfg) = setup(&EASY).await;
+    lab.silent.lock().unwrap().push(1);
+    let log = lab.command_log.clone();
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let outcome = puzzleswarm::station::run_form(&cfg, 3.0, stop_rx)
+        .await
+        .unwrap();
+    lab_stop.send(true).unwrap();
+    let stats = lab_task.await.unwrap();
+    assert!(!outcome.formed);
+    assert_eq!(outcome.stats.answers_per_robot[1], 0);
+    assert!(outcome.stats.answers_per_robot[0] > 0);
+    // robot 0 docks with the silent robot 1: it is held too once the link times out
+    let log = log.lock().unwrap().clone();
+    let late: Vec<_> = log.iter().filter(|(t, r, _)| *r == 0 && *t > 1.0).collect();
+    assert!(
+        !late.is_empty() && late.iter().all(|(_, _, c)| c.is_stop()),
+        "{late:?}"
+    );
+    assert!(stats.last_commands.iter().all(|c| c.is_stop()));
 }

@@ -154,6 +154,12 @@ pub struct LabStats {
 /// A lab with its sockets bound (their actual addresses are known), ready
 /// to run.
 pub struct Lab {
+    /// Set to hold the mocap stream (a blackout); cleared to resume.
+    pub mocap_paused: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// Every command applied: (simulated time s, robot, command).
+    pub command_log: std::sync::Arc<std::sync::Mutex<Vec<(f64, usize, WheelCommand)>>>,
+    /// Robots that ignore commands and never answer (a dead WiFi link).
+    pub silent: std::sync::Arc<std::sync::Mutex<Vec<usize>>>,
     cfg: LabConfig,
     world: World,
     mocap: Mocap,
@@ -205,6 +211,9 @@ impl Lab {
             })
             .collect();
         Ok(Lab {
+            mocap_paused: Default::default(),
+            command_log: Default::default(),
+            silent: Default::default(),
             world: World::new(cfg.world, robots),
             mocap: Mocap::new(cfg.mocap, cfg.seed),
             cfg,
@@ -245,8 +254,12 @@ impl Lab {
                 }
             }
             // Commands that arrived: apply and answer, like the firmware.
+            let silent = self.silent.lock().map(|s| s.clone()).unwrap_or_default();
             for (k, sock) in self.robot_sockets.iter().enumerate() {
                 while let Ok((len, from)) = sock.try_recv_from(&mut buf) {
+                    if silent.contains(&k) {
+                        continue;
+                    }
                     match command::decode(&buf[..len]) {
                         Ok(cmd) => {
                             let applied = WheelCommand {
@@ -255,6 +268,9 @@ impl Lab {
                             };
                             self.world.set_command(k, applied);
                             stats.commands += 1;
+                            if let Ok(mut log) = self.command_log.lock() {
+                                log.push((self.world.time, k, applied));
+                            }
                             if is_loopback(&from) {
                                 let _ = sock.try_send_to(command::encode(applied).as_bytes(), from);
                             }
@@ -269,7 +285,8 @@ impl Lab {
             while self.world.time + dt <= due && steps < 200 {
                 self.world.step(dt);
                 steps += 1;
-                if let Some(frame) = self.mocap.poll(&self.world) {
+                let paused = self.mocap_paused.load(std::sync::atomic::Ordering::Relaxed);
+                if let Some(frame) = self.mocap.poll(&self.world).filter(|_| !paused) {
                     let objects: Vec<vicon::ViconObject> = frame
                         .poses
                         .iter()

@@ -64,6 +64,8 @@ pub struct StationStats {
     pub commands_sent: u64,
     /// Robot answers received.
     pub answers: u64,
+    /// Per robot: answers received.
+    pub answers_per_robot: Vec<u64>,
     /// Stop rounds sent because the mocap stream was gone.
     pub blackout_stops: u64,
     /// QP fallbacks.
@@ -163,7 +165,10 @@ pub async fn run_form(
     let mut safety = Supervisor::new(cfg.safety, vec![crate::geometry::Pose::default(); n]);
     let mut assembler = vicon::FrameAssembler::new(names.clone());
     let mut ctl: Option<ConfigurationController> = None;
-    let mut stats = StationStats::default();
+    let mut stats = StationStats {
+        answers_per_robot: vec![0; n],
+        ..StationStats::default()
+    };
     let mut tick_times = Vec::new();
     let mut first_frame: Option<f64> = None;
     let mut formed_at = None;
@@ -230,6 +235,7 @@ pub async fn run_form(
                     stats.ticks += 1;
                     stats.qp_fallbacks = c.fallbacks;
                     send_all(&robots, &addrs, &cmds, &mut stats).await;
+                    safety.commands_sent(t);
                     if formed && formed_at.is_none() {
                         formed_at = Some(t - first_frame.unwrap_or(t));
                     }
@@ -245,9 +251,11 @@ pub async fn run_form(
                 }
             }
             r = robots.recv_from(&mut answer) => {
-                if let Ok((len, _)) = r {
-                    if command::decode(&answer[..len]).is_ok() {
+                if let Ok((len, from)) = r {
+                    if let (Ok(_), Some(k)) = (command::decode(&answer[..len]), addrs.iter().position(|a| *a == from)) {
                         stats.answers += 1;
+                        stats.answers_per_robot[k] += 1;
+                        safety.answered(k, now());
                     }
                 }
             }
