@@ -53,6 +53,7 @@ async fn setup(starts: &[Pose]) -> (Lab, LabConfig) {
         network: Network {
             mocap_listen: mocap_addr,
             mocap_allow: vec!["127.0.0.1".parse().unwrap()],
+            control_socket: format!("127.0.0.1:{}", free_udp_port()).parse().unwrap(),
             ..Network::default()
         },
         goal: GoalConfig {
@@ -209,5 +210,109 @@ async fn a_silent_robot_link_holds_its_assembly() {
         !late.is_empty() && late.iter().all(|(_, _, c)| c.is_stop()),
         "{late:?}"
     );
+    assert!(stats.last_commands.iter().all(|c| c.is_stop()));
+}
+
+/// Sends one request to the station's control socket and reads the reply.
+async fn ctl(addr: SocketAddr, request: &str) -> serde_json::Value {
+    let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    sock.send_to(request.as_bytes(), addr).await.unwrap();
+    let mut buf = vec![0u8; 65_536];
+    let (len, _) =
+        tokio::time::timeout(std::time::Duration::from_secs(2), sock.recv_from(&mut buf))
+            .await
+            .expect("the station answers")
+            .unwrap();
+    serde_json::from_slice(&buf[..len]).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ctl_stop_holds_every_robot_until_resume() {
+    let (lab, cfg) = setup(&EASY).await;
+    let log = lab.command_log.clone();
+    let control = cfg.network.control_socket;
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let t0 = std::time::Instant::now();
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let station =
+        tokio::spawn(async move { puzzleswarm::station::run_form(&cfg, 40.0, stop_rx).await });
+    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    let r = ctl(control, "stop").await;
+    assert_eq!(r["stopped"], true);
+    let stopped_at = t0.elapsed().as_secs_f64();
+    tokio::time::sleep(std::time::Duration::from_millis(800)).await;
+    let status = ctl(control, "status").await;
+    assert_eq!(status["stage"], "form");
+    assert_eq!(status["stopped"], true);
+    assert_eq!(status["robots"].as_array().unwrap().len(), 2);
+    assert!(status["frame_rate_hz"].as_u64().unwrap() > 50, "{status}");
+    assert_eq!(ctl(control, "dance").await["ok"], false);
+    let resumed_at = t0.elapsed().as_secs_f64();
+    assert_eq!(ctl(control, "resume").await["stopped"], false);
+    let outcome = station.await.unwrap().unwrap();
+    lab_stop.send(true).unwrap();
+    lab_task.await.unwrap();
+    assert!(outcome.formed, "{outcome:?}");
+    let log = log.lock().unwrap().clone();
+    for robot in 0..2 {
+        let during: Vec<_> = log
+            .iter()
+            .filter(|(t, r, _)| *r == robot && *t > stopped_at + 0.05 && *t < resumed_at - 0.05)
+            .collect();
+        assert!(
+            !during.is_empty() && during.iter().all(|(_, _, c)| c.is_stop()),
+            "robot {robot}"
+        );
+    }
+}
+
+#[test]
+fn sigterm_sends_stops_before_exit() {
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (lab, cfg) = rt.block_on(setup(&EASY));
+    let log = lab.command_log.clone();
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let lab_task = rt.spawn(lab.run(lab_rx));
+    let path =
+        std::env::temp_dir().join(format!("puzzleswarm-sigterm-{}.toml", std::process::id()));
+    std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args([
+            "run",
+            "--config",
+            path.to_str().unwrap(),
+            "--time-limit",
+            "60",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let before = log.lock().unwrap().len();
+    assert!(before > 0, "the station drove the robots");
+    let status = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    let _ = std::fs::remove_file(&path);
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    lab_stop.send(true).unwrap();
+    let stats = rt.block_on(lab_task).unwrap();
+    assert!(
+        !exit.success(),
+        "not formed in 0.7 s: a non-zero exit with the reason"
+    );
+    let log = log.lock().unwrap().clone();
+    for robot in 0..2 {
+        let stops = log[before..]
+            .iter()
+            .filter(|(_, r, c)| *r == robot && c.is_stop())
+            .count();
+        assert!(stops >= 1, "robot {robot} got no stop after SIGTERM");
+    }
     assert!(stats.last_commands.iter().all(|c| c.is_stop()));
 }

@@ -174,6 +174,14 @@ pub async fn run_form(
     let mut formed_at = None;
     let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
     let mut answer = [0u8; 64];
+    let control = UdpSocket::bind(cfg.network.control_socket)
+        .await
+        .map_err(|source| StationError::Bind {
+            addr: cfg.network.control_socket,
+            source,
+        })?;
+    let mut ctl_buf = [0u8; 256];
+    let mut frame_times: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
     let mut watchdog = tokio::time::interval(Duration::from_millis(20));
     let mut last_status = 0.0;
     let deadline = start + Duration::from_secs_f64(time_limit.max(0.0));
@@ -208,6 +216,10 @@ pub async fn run_form(
                         }
                     }
                     safety.observe(t, &poses);
+                    frame_times.push_back(t);
+                    while frame_times.front().is_some_and(|f| t - f > 1.0) {
+                        frame_times.pop_front();
+                    }
                     if ctl.is_none() && (0..n).all(|k| safety.age(k, t).is_finite()) {
                         ctl = Some(ConfigurationController::for_goal(&goal, specs.clone(), safety.poses(), &body, cfg.goal.heading, cfg.control)?);
                         first_frame = Some(t);
@@ -268,6 +280,57 @@ pub async fn run_form(
                     tracing::warn!("time limit of {time_limit} s reached");
                     break;
                 }
+            }
+            r = control.recv_from(&mut ctl_buf) => {
+                let Ok((len, from)) = r else { continue };
+                if !from.ip().is_loopback() {
+                    continue; // the control socket answers localhost only
+                }
+                let request = String::from_utf8_lossy(&ctl_buf[..len]).trim().to_string();
+                let reply = match request.as_str() {
+                    "stop" => {
+                        safety.set_operator_stop(true);
+                        send_all(&robots, &addrs, &vec![WheelCommand::STOP; n], &mut stats).await;
+                        tracing::warn!("operator stop: every robot held until `ctl resume`");
+                        serde_json::json!({"ok": true, "stopped": true})
+                    }
+                    "resume" => {
+                        safety.set_operator_stop(false);
+                        tracing::info!("operator resume");
+                        serde_json::json!({"ok": true, "stopped": false})
+                    }
+                    "status" => {
+                        let t = now();
+                        let mut sorted = tick_times.clone();
+                        sorted.sort_by(|a, b| a.total_cmp(b));
+                        let (connected, total) = ctl.as_ref().map_or((0, 0), |c| {
+                            (c.phases().iter().filter(|p| **p == PairPhase::Connected).count(), c.phases().len())
+                        });
+                        let robots_status: Vec<serde_json::Value> = (0..n)
+                            .map(|k| serde_json::json!({
+                                "name": names[k],
+                                "pose_age_s": safety.age(k, t),
+                                "answers": stats.answers_per_robot[k],
+                                "link_lost": safety.link_lost(k, t),
+                            }))
+                            .collect();
+                        serde_json::json!({
+                            "ok": true,
+                            "stage": if ctl.is_none() { "waiting-for-mocap" } else if formed_at.is_some() { "formed" } else { "form" },
+                            "stopped": safety.operator_stop(),
+                            "pairs_connected": connected,
+                            "pairs_total": total,
+                            "frame_rate_hz": frame_times.len(),
+                            "tick_p50_s": percentile(&sorted, 0.5),
+                            "tick_p99_s": percentile(&sorted, 0.99),
+                            "qp_fallbacks": stats.qp_fallbacks,
+                            "dropped_datagrams": stats.dropped_malformed + stats.dropped_source,
+                            "robots": robots_status,
+                        })
+                    }
+                    other => serde_json::json!({"ok": false, "error": format!("unknown request `{other}` (stop, resume, status)")}),
+                };
+                let _ = control.send_to(reply.to_string().as_bytes(), from).await;
             }
             changed = shutdown.changed() => {
                 if changed.is_err() || *shutdown.borrow() {
