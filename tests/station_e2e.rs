@@ -316,3 +316,120 @@ fn sigterm_sends_stops_before_exit() {
     }
     assert!(stats.last_commands.iter().all(|c| c.is_stop()));
 }
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A robot on the legacy TCP firmware, played by a bridge: it connects to
+/// the station from `source` and relays command lines to the simulated
+/// robot's UDP address, and its answers back. After `drop_after` it drops
+/// the connection once and reconnects `pause` later.
+async fn tcp_robot(
+    source: std::net::IpAddr,
+    station: SocketAddr,
+    sim_robot: SocketAddr,
+    drop_after: Option<std::time::Duration>,
+    pause: std::time::Duration,
+) {
+    use tokio::io::{AsyncBufReadExt, AsyncWriteExt};
+    let udp = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let mut dropped = false;
+    let start = tokio::time::Instant::now();
+    loop {
+        let sock = tokio::net::TcpSocket::new_v4().unwrap();
+        sock.bind(SocketAddr::new(source, 0)).unwrap();
+        let Ok(stream) = sock.connect(station).await else {
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+            continue;
+        };
+        let (read, mut write) = stream.into_split();
+        let mut lines = tokio::io::BufReader::new(read).lines();
+        let mut buf = [0u8; 64];
+        loop {
+            let deadline = drop_after.filter(|_| !dropped).map(|d| start + d);
+            tokio::select! {
+                line = lines.next_line() => {
+                    let Ok(Some(line)) = line else { return };
+                    udp.send_to(format!("{line}\n").as_bytes(), sim_robot).await.unwrap();
+                }
+                r = udp.recv_from(&mut buf) => {
+                    let (len, _) = r.unwrap();
+                    if write.write_all(&buf[..len]).await.is_err() {
+                        return;
+                    }
+                }
+                _ = async { tokio::time::sleep_until(deadline.unwrap()).await }, if deadline.is_some() => {
+                    dropped = true;
+                    break; // drop the connection
+                }
+            }
+        }
+        drop(lines);
+        drop(write);
+        tokio::time::sleep(pause).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn legacy_tcp_robots_connect_drop_and_reconnect() {
+    let (lab, mut cfg) = setup(&EASY).await;
+    let sim_addrs = lab.robot_addresses();
+    let tcp: SocketAddr = format!("127.0.0.1:{}", free_tcp_port()).parse().unwrap();
+    cfg.network.transport = puzzleswarm::config::Transport::TcpLegacy;
+    cfg.network.tcp_listen = tcp;
+    let sources: Vec<std::net::IpAddr> =
+        vec!["127.0.0.11".parse().unwrap(), "127.0.0.12".parse().unwrap()];
+    for (r, ip) in cfg.robots.iter_mut().zip(&sources) {
+        r.address = SocketAddr::new(*ip, 47000);
+    }
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    // robot 1 connects late (after robot 0), drops at 0.8 s and is back 0.3 s later
+    let r0 = tokio::spawn(tcp_robot(
+        sources[0],
+        tcp,
+        sim_addrs[0],
+        None,
+        std::time::Duration::ZERO,
+    ));
+    let r1 = tokio::spawn(async move {
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+        tcp_robot(
+            sources[1],
+            tcp,
+            sim_addrs[1],
+            Some(std::time::Duration::from_millis(800)),
+            std::time::Duration::from_millis(300),
+        )
+        .await
+    });
+    // a stranger connects too and is refused
+    let stranger = tokio::spawn(async move {
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        let s = tokio::net::TcpSocket::new_v4().unwrap();
+        s.bind("127.0.0.99:0".parse().unwrap()).unwrap();
+        let _ = s.connect(tcp).await;
+    });
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let outcome = puzzleswarm::station::run_form(&cfg, 40.0, stop_rx)
+        .await
+        .unwrap();
+    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    lab_stop.send(true).unwrap();
+    let stats = lab_task.await.unwrap();
+    r0.abort();
+    r1.abort();
+    stranger.abort();
+    assert!(outcome.formed, "{outcome:?}");
+    assert!(outcome.stats.answers_per_robot.iter().all(|a| *a > 0));
+    assert!(
+        stats.last_commands.iter().all(|c| c.is_stop()),
+        "{:?}",
+        stats.last_commands
+    );
+}

@@ -6,14 +6,16 @@
 //! Between frames it watches for a mocap blackout (every robot stopped,
 //! repeatedly); on shutdown it sends stops to every robot several times.
 //!
-//! This first version runs the `form` stage over UDP; the legacy TCP
-//! transport, the control socket and missions come next (issue 4, 6).
+//! This first version runs the `form` stage, over UDP or the legacy TCP
+//! transport (`links`); missions come next (issue 6).
 
-use crate::config::{LabConfig, Transport};
+pub mod links;
+
+use crate::config::LabConfig;
 use crate::control::{ConfigurationController, ControlError, PairPhase};
 use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
 use crate::safety::Supervisor;
-use crate::wire::{command, vicon};
+use crate::wire::vicon;
 use serde::Serialize;
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -32,9 +34,6 @@ pub enum StationError {
         /// The reason.
         source: std::io::Error,
     },
-    /// The configuration asks for something this version cannot do.
-    #[error("not supported yet: {0}")]
-    Unsupported(String),
     /// The configuration is invalid.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
@@ -92,23 +91,6 @@ pub struct StationOutcome {
 /// How many times the stops are sent on the way out (UDP loses datagrams).
 pub const STOP_REPEATS: usize = 3;
 
-async fn send_all(
-    sock: &UdpSocket,
-    addrs: &[SocketAddr],
-    cmds: &[WheelCommand],
-    stats: &mut StationStats,
-) {
-    for (a, c) in addrs.iter().zip(cmds) {
-        if sock
-            .send_to(command::encode(*c).as_bytes(), a)
-            .await
-            .is_ok()
-        {
-            stats.commands_sent += 1;
-        }
-    }
-}
-
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
@@ -124,35 +106,19 @@ pub async fn run_form(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<StationOutcome, StationError> {
     cfg.validate()?;
-    if cfg.network.transport == Transport::TcpLegacy {
-        return Err(StationError::Unsupported(
-            "transport = \"tcp-legacy\"".into(),
-        ));
-    }
     for w in cfg.warnings() {
         tracing::warn!("{w}");
     }
     let goal = cfg.goal()?;
     let specs = cfg.specs();
     let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
-    let addrs: Vec<SocketAddr> = cfg.robots.iter().map(|r| r.address).collect();
     let mocap = UdpSocket::bind(cfg.network.mocap_listen)
         .await
         .map_err(|source| StationError::Bind {
             addr: cfg.network.mocap_listen,
             source,
         })?;
-    let local: SocketAddr = if addrs.iter().all(|a| a.ip().is_loopback()) {
-        "127.0.0.1:0".parse().unwrap()
-    } else {
-        "0.0.0.0:0".parse().unwrap()
-    };
-    let robots = UdpSocket::bind(local)
-        .await
-        .map_err(|source| StationError::Bind {
-            addr: local,
-            source,
-        })?;
+    let mut robots = links::RobotLinks::open(cfg).await?;
     let weights = PwmWeights {
         mu_v: cfg.control.mu_v,
         mu_omega: cfg.control.mu_omega,
@@ -173,7 +139,6 @@ pub async fn run_form(
     let mut first_frame: Option<f64> = None;
     let mut formed_at = None;
     let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
-    let mut answer = [0u8; 64];
     let control = UdpSocket::bind(cfg.network.control_socket)
         .await
         .map_err(|source| StationError::Bind {
@@ -246,7 +211,7 @@ pub async fn run_form(
                     tick_times.push(t0.elapsed().as_secs_f64());
                     stats.ticks += 1;
                     stats.qp_fallbacks = c.fallbacks;
-                    send_all(&robots, &addrs, &cmds, &mut stats).await;
+                    robots.send(&cmds, &mut stats).await;
                     safety.commands_sent(t);
                     if formed && formed_at.is_none() {
                         formed_at = Some(t - first_frame.unwrap_or(t));
@@ -262,19 +227,24 @@ pub async fn run_form(
                     break;
                 }
             }
-            r = robots.recv_from(&mut answer) => {
-                if let Ok((len, from)) = r {
-                    if let (Ok(_), Some(k)) = (command::decode(&answer[..len]), addrs.iter().position(|a| *a == from)) {
+            Some(event) = robots.next_event() => {
+                match event {
+                    links::LinkEvent::Answer(k) => {
                         stats.answers += 1;
                         stats.answers_per_robot[k] += 1;
                         safety.answered(k, now());
+                    }
+                    links::LinkEvent::Connected(k) => tracing::info!("{} connected", names[k]),
+                    links::LinkEvent::Disconnected(k) => tracing::warn!("{} disconnected", names[k]),
+                    links::LinkEvent::Stranger(peer) => {
+                        tracing::warn!("refused a robot connection from {peer}: no configured robot has that address")
                     }
                 }
             }
             _ = watchdog.tick() => {
                 if safety.blackout_stop_due(now()) {
                     stats.blackout_stops += 1;
-                    send_all(&robots, &addrs, &vec![WheelCommand::STOP; n], &mut stats).await;
+                    robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
                 }
                 if Instant::now() >= deadline {
                     tracing::warn!("time limit of {time_limit} s reached");
@@ -290,7 +260,7 @@ pub async fn run_form(
                 let reply = match request.as_str() {
                     "stop" => {
                         safety.set_operator_stop(true);
-                        send_all(&robots, &addrs, &vec![WheelCommand::STOP; n], &mut stats).await;
+                        robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
                         tracing::warn!("operator stop: every robot held until `ctl resume`");
                         serde_json::json!({"ok": true, "stopped": true})
                     }
@@ -341,7 +311,7 @@ pub async fn run_form(
         }
     }
     for _ in 0..STOP_REPEATS {
-        send_all(&robots, &addrs, &vec![WheelCommand::STOP; n], &mut stats).await;
+        robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
         tokio::time::sleep(Duration::from_millis(5)).await;
     }
     tick_times.sort_by(|a, b| a.total_cmp(b));
