@@ -22,6 +22,7 @@
 //! - [`sim`]: physics world, mocap model, in-process closed loop.
 //! - [`wire`]: Vicon UDP Object Stream and firmware command line, sans-IO.
 //! - [`station`]: the daemon's sockets and clock around the pure core.
+//! - [`demo`]: the sim lab and the station in one process over loopback.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -29,6 +30,7 @@
 
 pub mod config;
 pub mod control;
+pub mod demo;
 pub mod drive;
 pub mod dryrun;
 pub mod geometry;

@@ -74,6 +74,22 @@ enum Command {
         #[arg(long)]
         address: Option<std::net::SocketAddr>,
     },
+    /// The simulated lab and the station in one process over loopback UDP:
+    /// robots at random unaligned starts form the goal. Exits 0 when formed.
+    Demo {
+        /// Goal shape.
+        #[arg(long, default_value = "mesh:2,2")]
+        goal: String,
+        /// Pilots: 0, 1 (at the front) or 2 (front and back).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(0..=2))]
+        pilots: u8,
+        /// Seed of the start poses and the mocap noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Give up after this many seconds.
+        #[arg(long, default_value_t = 120.0)]
+        time_limit: f64,
+    },
     /// Validates a lab's configuration file and prints the effective
     /// configuration (every default filled in) as TOML.
     CheckConfig {
@@ -238,6 +254,51 @@ fn main() -> Result<()> {
             let reply: serde_json::Value = serde_json::from_slice(&buf[..len])?;
             println!("{}", serde_json::to_string_pretty(&reply)?);
             anyhow::ensure!(reply["ok"] == true, "the station refused `{request}`");
+        }
+        Command::Demo {
+            goal,
+            pilots,
+            seed,
+            time_limit,
+        } => {
+            init_logs("text")?;
+            anyhow::ensure!(
+                time_limit.is_finite() && time_limit > 0.0,
+                "--time-limit must be positive"
+            );
+            let opts = puzzleswarm::demo::DemoOptions {
+                goal,
+                pilots: pilots as usize,
+                seed,
+                time_limit,
+                ..Default::default()
+            };
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let outcome = rt.block_on(puzzleswarm::demo::run_demo(&opts))?;
+            let s = &outcome.stats;
+            println!(
+                "demo {}: {}/{} pairs connected{}; {} frames, {} ticks (p50 {:.0} µs, p99 {:.0} µs), {} QP fallbacks, {} commands sent, {} answers",
+                opts.goal,
+                outcome.pairs.0,
+                outcome.pairs.1,
+                outcome.time_to_formed.map_or(String::new(), |t| format!(" in {t:.1} s")),
+                s.frames,
+                s.ticks,
+                s.tick_p50 * 1e6,
+                s.tick_p99 * 1e6,
+                s.qp_fallbacks,
+                s.commands_sent,
+                s.answers
+            );
+            anyhow::ensure!(
+                outcome.formed,
+                "the goal was not formed within {time_limit} s ({}/{} pairs); formation in the physics simulator is not yet reliable, see docs/performance.md",
+                outcome.pairs.0,
+                outcome.pairs.1
+            );
         }
         Command::CheckConfig { file } => {
             let cfg = puzzleswarm::config::LabConfig::load(&file)?;

@@ -1,0 +1,153 @@
+//! `puzzleswarm demo`: the sim lab and the station in one process, talking
+//! over loopback UDP exactly as they would across a lab network.
+
+use crate::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use crate::plan::GoalHeading;
+use crate::robot::RobotKind;
+use crate::sim::lab::{Lab, LabConfig as SimLabConfig, LabError, LabRobot};
+use crate::sim::runner::random_starts;
+use crate::sim::{MocapParams, WorldParams};
+use crate::station::{run_form, StationError, StationOutcome};
+use rand::SeedableRng;
+use std::net::SocketAddr;
+use thiserror::Error;
+
+/// Errors of the demo.
+#[derive(Debug, Error)]
+pub enum DemoError {
+    /// The goal or the starts are unusable.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    /// The goal text is unusable.
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
+    /// The sim lab failed to start.
+    #[error(transparent)]
+    Lab(#[from] LabError),
+    /// The station failed.
+    #[error(transparent)]
+    Station(#[from] StationError),
+    /// No free loopback port.
+    #[error("no free loopback port: {0}")]
+    Port(std::io::Error),
+}
+
+/// What to demonstrate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoOptions {
+    /// Goal shape.
+    pub goal: String,
+    /// Pilots (0, 1 at the front, 2 at front and back).
+    pub pilots: usize,
+    /// Seed of the start poses and the mocap noise.
+    pub seed: u64,
+    /// Side of the start square, m.
+    pub spread: f64,
+    /// Give up after this many seconds.
+    pub time_limit: f64,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        DemoOptions {
+            goal: "mesh:2,2".into(),
+            pilots: 1,
+            seed: 1,
+            spread: 0.35,
+            time_limit: 120.0,
+        }
+    }
+}
+
+fn free_port() -> Result<u16, DemoError> {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").map_err(DemoError::Port)?;
+    Ok(s.local_addr().map_err(DemoError::Port)?.port())
+}
+
+/// Runs the demo: random unaligned starts, the sim lab on 127.0.0.11, …,
+/// the station forming the goal. Robots are stopped at the end.
+pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
+    let body = crate::geometry::RobotBody::default();
+    let n = crate::plan::Goal::parse(&opts.goal, &body)?.len();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(opts.seed);
+    let starts = random_starts(n, opts.spread, body.side, &mut rng)?;
+    let mocap: SocketAddr = SocketAddr::from(([127, 0, 0, 1], free_port()?));
+    let robots: Vec<LabRobot> = starts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| LabRobot {
+            name: format!("p{}", 11 + k),
+            kind: if k < opts.pilots {
+                RobotKind::Pilot
+            } else {
+                RobotKind::NonPilot
+            },
+            address: SocketAddr::from(([127, 0, 0, 11 + (k as u8 % 200)], 0)),
+            pose: *p,
+            plant: None,
+        })
+        .collect();
+    let lab = Lab::bind(SimLabConfig {
+        mocap_to: mocap,
+        physics_hz: 1000.0,
+        speed: 1.0,
+        seed: opts.seed,
+        world: WorldParams::default(),
+        mocap: MocapParams::default(),
+        robots: robots.clone(),
+    })
+    .await?;
+    let addresses = lab.robot_addresses();
+    let pins = match opts.pilots {
+        0 => "none",
+        1 => "front",
+        _ => "front,back",
+    };
+    let cfg = LabConfig {
+        network: Network {
+            mocap_listen: mocap,
+            mocap_allow: vec![mocap.ip()],
+            control_socket: SocketAddr::from(([127, 0, 0, 1], free_port()?)),
+            ..Network::default()
+        },
+        goal: GoalConfig {
+            shape: opts.goal.clone(),
+            pin_pilots: pins.into(),
+            heading: GoalHeading::Fixed(0.0),
+            body_side: body.side,
+        },
+        control: Default::default(),
+        safety: Default::default(),
+        robots: robots
+            .iter()
+            .zip(&addresses)
+            .map(|(r, a)| RobotConfig {
+                name: r.name.clone(),
+                kind: r.kind,
+                address: *a,
+                calibration: None,
+                region: None,
+            })
+            .collect(),
+    };
+    tracing::info!(
+        "demo: {} robots ({} pilot(s)) at random starts (seed {}), goal {}; control socket {}",
+        n,
+        opts.pilots,
+        opts.seed,
+        opts.goal,
+        cfg.network.control_socket
+    );
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let signal = tokio::spawn(async move {
+        let _ = tokio::signal::ctrl_c().await;
+        let _ = stop_tx.send(true);
+    });
+    let outcome = run_form(&cfg, opts.time_limit, stop_rx).await;
+    signal.abort();
+    let _ = lab_stop.send(true);
+    let _ = lab_task.await;
+    Ok(outcome?)
+}
