@@ -151,7 +151,9 @@ pub async fn run_form(
     let mut last_status = 0.0;
     let deadline = start + Duration::from_secs_f64(time_limit.max(0.0));
 
-    loop {
+    // Errors end the loop but never skip the stops below.
+    let mut failure: Option<StationError> = None;
+    'run: loop {
         tokio::select! {
             r = mocap.recv_from(&mut buf) => {
                 let Ok((len, from)) = r else { continue };
@@ -186,13 +188,25 @@ pub async fn run_form(
                         frame_times.pop_front();
                     }
                     if ctl.is_none() && (0..n).all(|k| safety.age(k, t).is_finite()) {
-                        ctl = Some(ConfigurationController::for_goal(&goal, specs.clone(), safety.poses(), &body, cfg.goal.heading, cfg.control)?);
+                        match ConfigurationController::for_goal(&goal, specs.clone(), safety.poses(), &body, cfg.goal.heading, cfg.control) {
+                            Ok(c) => ctl = Some(c),
+                            Err(e) => {
+                                failure = Some(e.into());
+                                break 'run;
+                            }
+                        }
                         first_frame = Some(t);
                         tracing::info!("all {n} robots seen; forming {}", cfg.goal.shape);
                     }
                     let Some(c) = ctl.as_mut() else { continue };
                     let t0 = std::time::Instant::now();
-                    let out = c.tick(t, safety.poses())?;
+                    let out = match c.tick(t, safety.poses()) {
+                        Ok(out) => out,
+                        Err(e) => {
+                            failure = Some(e.into());
+                            break 'run;
+                        }
+                    };
                     let mut cmds: Vec<WheelCommand> = (0..n)
                         .map(|k| {
                             let cal = &specs[k].calibration;
@@ -326,6 +340,9 @@ pub async fn run_form(
             c.phases().len(),
         )
     });
+    if let Some(e) = failure {
+        return Err(e);
+    }
     Ok(StationOutcome {
         formed: formed_at.is_some(),
         time_to_formed: formed_at,
