@@ -64,6 +64,37 @@ fn free_port() -> Result<u16, DemoError> {
     Ok(s.local_addr().map_err(DemoError::Port)?.port())
 }
 
+/// A station configuration that drives `lab`: its robots at the addresses
+/// they listen on, mocap from the lab's stream (allow-listed), defaults for
+/// the gains and safety rules.
+pub fn station_config(lab: &Lab, goal: GoalConfig, control_socket: SocketAddr) -> LabConfig {
+    let mocap = lab.config().mocap_to;
+    LabConfig {
+        network: Network {
+            mocap_listen: mocap,
+            mocap_allow: vec![mocap.ip()],
+            control_socket,
+            ..Network::default()
+        },
+        goal,
+        control: Default::default(),
+        safety: Default::default(),
+        robots: lab
+            .config()
+            .robots
+            .iter()
+            .zip(lab.robot_addresses())
+            .map(|(r, address)| RobotConfig {
+                name: r.name.clone(),
+                kind: r.kind,
+                address,
+                calibration: None,
+                region: None,
+            })
+            .collect(),
+    }
+}
+
 /// Runs the demo: random unaligned starts, the sim lab on 127.0.0.11, …,
 /// the station forming the goal. Robots are stopped at the end.
 pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
@@ -97,39 +128,18 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
         robots: robots.clone(),
     })
     .await?;
-    let addresses = lab.robot_addresses();
     let pins = match opts.pilots {
         0 => "none",
         1 => "front",
         _ => "front,back",
     };
-    let cfg = LabConfig {
-        network: Network {
-            mocap_listen: mocap,
-            mocap_allow: vec![mocap.ip()],
-            control_socket: SocketAddr::from(([127, 0, 0, 1], free_port()?)),
-            ..Network::default()
-        },
-        goal: GoalConfig {
-            shape: opts.goal.clone(),
-            pin_pilots: pins.into(),
-            heading: GoalHeading::Fixed(0.0),
-            body_side: body.side,
-        },
-        control: Default::default(),
-        safety: Default::default(),
-        robots: robots
-            .iter()
-            .zip(&addresses)
-            .map(|(r, a)| RobotConfig {
-                name: r.name.clone(),
-                kind: r.kind,
-                address: *a,
-                calibration: None,
-                region: None,
-            })
-            .collect(),
+    let goal = GoalConfig {
+        shape: opts.goal.clone(),
+        pin_pilots: pins.into(),
+        heading: GoalHeading::Fixed(0.0),
+        body_side: body.side,
     };
+    let cfg = station_config(&lab, goal, SocketAddr::from(([127, 0, 0, 1], free_port()?)));
     tracing::info!(
         "demo: {} robots ({} pilot(s)) at random starts (seed {}), goal {}; control socket {}",
         n,

@@ -1,7 +1,7 @@
 //! End to end over real loopback UDP: the sim lab and the station as
 //! separate tokio tasks, speaking only the wire formats.
 
-use puzzleswarm::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use puzzleswarm::config::{GoalConfig, LabConfig};
 use puzzleswarm::drive::WheelCommand;
 use puzzleswarm::geometry::Pose;
 use puzzleswarm::plan::GoalHeading;
@@ -44,38 +44,18 @@ async fn setup(starts: &[Pose]) -> (Lab, LabConfig) {
             occlusion: 0.0,
             ..MocapParams::default()
         },
-        robots: lab_robots.clone(),
+        robots: lab_robots,
     })
     .await
     .unwrap();
-    let robot_addrs = lab.robot_addresses();
-    let cfg = LabConfig {
-        network: Network {
-            mocap_listen: mocap_addr,
-            mocap_allow: vec!["127.0.0.1".parse().unwrap()],
-            control_socket: format!("127.0.0.1:{}", free_udp_port()).parse().unwrap(),
-            ..Network::default()
-        },
-        goal: GoalConfig {
-            shape: format!("line:{}", starts.len()),
-            pin_pilots: "none".into(),
-            heading: GoalHeading::Fixed(0.0),
-            body_side: 0.05,
-        },
-        control: Default::default(),
-        safety: Default::default(),
-        robots: lab_robots
-            .iter()
-            .zip(&robot_addrs)
-            .map(|(r, a)| RobotConfig {
-                name: r.name.clone(),
-                kind: r.kind,
-                address: *a,
-                calibration: None,
-                region: None,
-            })
-            .collect(),
+    let goal = GoalConfig {
+        shape: format!("line:{}", starts.len()),
+        pin_pilots: "none".into(),
+        heading: GoalHeading::Fixed(0.0),
+        body_side: 0.05,
     };
+    let control: SocketAddr = format!("127.0.0.1:{}", free_udp_port()).parse().unwrap();
+    let cfg = puzzleswarm::demo::station_config(&lab, goal, control);
     (lab, cfg)
 }
 

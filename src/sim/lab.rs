@@ -230,6 +230,11 @@ impl Lab {
             .collect()
     }
 
+    /// The lab's configuration.
+    pub fn config(&self) -> &LabConfig {
+        &self.cfg
+    }
+
     /// The world, for inspection.
     pub fn world(&self) -> &World {
         &self.world
