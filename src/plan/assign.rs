@@ -42,7 +42,7 @@ pub fn mean_heading(robots: &[Pose]) -> f64 {
 }
 
 /// Assigns robots to slots: `result[slot] = robot`, minimising
-/// Σ ‖p'_g[slot] − p[robot]‖² over the assignments in which every pinned slot
+/// `Σ ‖p'_g(slot) − p(robot)‖²` over the assignments in which every pinned slot
 /// holds a robot of its kind (Hungarian / Jonker–Volgenant via `lsap`).
 pub fn assign_slots(
     aligned: &[Pose],
