@@ -121,6 +121,8 @@ fn stopped_by(log: &[(f64, usize, WheelCommand)], robot: usize, from: f64, to: f
 async fn a_mocap_blackout_stops_every_robot_and_the_run_resumes() {
     let (lab, cfg) = setup(&EASY).await;
     let paused = lab.mocap_paused.clone();
+    lab.record_commands
+        .store(true, std::sync::atomic::Ordering::Relaxed);
     let log = lab.command_log.clone();
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let t0 = std::time::Instant::now();
@@ -171,6 +173,8 @@ async fn a_mocap_blackout_stops_every_robot_and_the_run_resumes() {
 async fn a_silent_robot_link_holds_its_assembly() {
     let (lab, cfg) = setup(&EASY).await;
     lab.silent.lock().unwrap().push(1);
+    lab.record_commands
+        .store(true, std::sync::atomic::Ordering::Relaxed);
     let log = lab.command_log.clone();
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let lab_task = tokio::spawn(lab.run(lab_rx));
@@ -209,6 +213,8 @@ async fn ctl(addr: SocketAddr, request: &str) -> serde_json::Value {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn ctl_stop_holds_every_robot_until_resume() {
     let (lab, cfg) = setup(&EASY).await;
+    lab.record_commands
+        .store(true, std::sync::atomic::Ordering::Relaxed);
     let log = lab.command_log.clone();
     let control = cfg.network.control_socket;
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
@@ -251,6 +257,8 @@ async fn ctl_stop_holds_every_robot_until_resume() {
 fn sigterm_sends_stops_before_exit() {
     let rt = tokio::runtime::Runtime::new().unwrap();
     let (lab, cfg) = rt.block_on(setup(&EASY));
+    lab.record_commands
+        .store(true, std::sync::atomic::Ordering::Relaxed);
     let log = lab.command_log.clone();
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let lab_task = rt.spawn(lab.run(lab_rx));

@@ -156,8 +156,12 @@ pub struct LabStats {
 pub struct Lab {
     /// Set to hold the mocap stream (a blackout); cleared to resume.
     pub mocap_paused: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    /// Every command applied: (simulated time s, robot, command).
+    /// Every command applied while `record_commands` is set:
+    /// (simulated time s, robot, command). Off by default: a sim lab left
+    /// running would otherwise grow it for ever.
     pub command_log: std::sync::Arc<std::sync::Mutex<Vec<(f64, usize, WheelCommand)>>>,
+    /// Whether to fill `command_log`.
+    pub record_commands: std::sync::Arc<std::sync::atomic::AtomicBool>,
     /// Robots that ignore commands and never answer (a dead WiFi link).
     pub silent: std::sync::Arc<std::sync::Mutex<Vec<usize>>>,
     cfg: LabConfig,
@@ -213,6 +217,7 @@ impl Lab {
         Ok(Lab {
             mocap_paused: Default::default(),
             command_log: Default::default(),
+            record_commands: Default::default(),
             silent: Default::default(),
             world: World::new(cfg.world, robots),
             mocap: Mocap::new(cfg.mocap, cfg.seed),
@@ -273,8 +278,13 @@ impl Lab {
                             };
                             self.world.set_command(k, applied);
                             stats.commands += 1;
-                            if let Ok(mut log) = self.command_log.lock() {
-                                log.push((self.world.time, k, applied));
+                            if self
+                                .record_commands
+                                .load(std::sync::atomic::Ordering::Relaxed)
+                            {
+                                if let Ok(mut log) = self.command_log.lock() {
+                                    log.push((self.world.time, k, applied));
+                                }
                             }
                             if is_loopback(&from) {
                                 let _ = sock.try_send_to(command::encode(applied).as_bytes(), from);

@@ -69,7 +69,8 @@ pub struct StationStats {
     pub blackout_stops: u64,
     /// QP fallbacks.
     pub qp_fallbacks: u64,
-    /// Median and 99th percentile tick time, s.
+    /// Median and 99th percentile tick time over the last
+    /// [`TICK_WINDOW`] ticks, s.
     pub tick_p50: f64,
     /// See `tick_p50`.
     pub tick_p99: f64,
@@ -87,6 +88,9 @@ pub struct StationOutcome {
     /// Counters.
     pub stats: StationStats,
 }
+
+/// Ticks kept for the tick-time percentiles.
+pub const TICK_WINDOW: usize = 10_000;
 
 /// How many times the stops are sent on the way out (UDP loses datagrams).
 pub const STOP_REPEATS: usize = 3;
@@ -135,7 +139,10 @@ pub async fn run_form(
         answers_per_robot: vec![0; n],
         ..StationStats::default()
     };
-    let mut tick_times = Vec::new();
+    // The most recent tick times, for the percentiles (bounded: the daemon
+    // may run for days).
+    let mut tick_times: std::collections::VecDeque<f64> =
+        std::collections::VecDeque::with_capacity(TICK_WINDOW);
     let mut first_frame: Option<f64> = None;
     let mut formed_at = None;
     let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
@@ -222,7 +229,10 @@ pub async fn run_form(
                         cmds = vec![WheelCommand::STOP; n];
                     }
                     Supervisor::apply(&safety.holds(t, &links), &mut cmds);
-                    tick_times.push(t0.elapsed().as_secs_f64());
+                    if tick_times.len() == TICK_WINDOW {
+                        tick_times.pop_front();
+                    }
+                    tick_times.push_back(t0.elapsed().as_secs_f64());
                     stats.ticks += 1;
                     stats.qp_fallbacks = c.fallbacks;
                     robots.send(&cmds, &mut stats).await;
@@ -285,7 +295,7 @@ pub async fn run_form(
                     }
                     "status" => {
                         let t = now();
-                        let mut sorted = tick_times.clone();
+                        let mut sorted: Vec<f64> = tick_times.iter().copied().collect();
                         sorted.sort_by(|a, b| a.total_cmp(b));
                         let (connected, total) = ctl.as_ref().map_or((0, 0), |c| {
                             (c.phases().iter().filter(|p| **p == PairPhase::Connected).count(), c.phases().len())
@@ -328,9 +338,10 @@ pub async fn run_form(
         robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
         tokio::time::sleep(Duration::from_millis(5)).await;
     }
-    tick_times.sort_by(|a, b| a.total_cmp(b));
-    stats.tick_p50 = percentile(&tick_times, 0.5);
-    stats.tick_p99 = percentile(&tick_times, 0.99);
+    let mut sorted: Vec<f64> = tick_times.into_iter().collect();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    stats.tick_p50 = percentile(&sorted, 0.5);
+    stats.tick_p99 = percentile(&sorted, 0.99);
     let pairs = ctl.as_ref().map_or((0, 0), |c| {
         (
             c.phases()
