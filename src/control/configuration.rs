@@ -247,6 +247,18 @@ impl ConfigurationController {
         &self.phase
     }
 
+    /// Robot pairs that are coupled or docking (connected or executing goal
+    /// pairs): a robot that must stop stops these partners too.
+    pub fn links(&self) -> Vec<[usize; 2]> {
+        self.plan
+            .pairs
+            .iter()
+            .zip(&self.phase)
+            .filter(|(_, ph)| **ph != PairPhase::Pending)
+            .map(|(p, _)| p.robots)
+            .collect()
+    }
+
     /// Whether every goal pair is connected.
     pub fn formed(&self) -> bool {
         self.phase.iter().all(|p| *p == PairPhase::Connected)

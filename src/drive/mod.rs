@@ -2,4 +2,4 @@
 
 pub mod pwm;
 
-pub use pwm::{map_twist, to_wire, PwmWeights, WheelCommand};
+pub use pwm::{map_twist, to_wire, wheel_commands, PwmWeights, WheelCommand};

@@ -138,6 +138,21 @@ pub fn map_twist(cal: &Calibration, w: &PwmWeights, v: f64, omega: f64) -> Wheel
     best
 }
 
+/// The wire commands for one tick: Eq. 10 on each robot's (v, ω) with its
+/// calibration, then its wiring. The simulation and the daemon both call
+/// this, so the same twists give the same commands.
+pub fn wheel_commands(
+    robots: &[crate::robot::RobotSpec],
+    w: &PwmWeights,
+    twists: &[[f64; 2]],
+) -> Vec<WheelCommand> {
+    robots
+        .iter()
+        .zip(twists)
+        .map(|(r, u)| to_wire(&r.calibration, map_twist(&r.calibration, w, u[0], u[1])))
+        .collect()
+}
+
 /// Applies the robot's wiring: swaps left and right when `swap_wheels`.
 pub fn to_wire(cal: &Calibration, cmd: WheelCommand) -> WheelCommand {
     if cal.swap_wheels {

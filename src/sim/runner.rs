@@ -9,7 +9,7 @@
 use super::mocap::{Mocap, MocapParams};
 use super::world::{Plant, SimRobot, World, WorldParams};
 use crate::control::{ConfigurationController, ControlParams, PairPhase};
-use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
+use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
 use crate::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
 use crate::plan::{Goal, GoalHeading, PilotPins, PlanError};
 use crate::robot::{RobotKind, RobotSpec};
@@ -231,22 +231,9 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
         safety.observe(frame.capture_time, &frame.poses);
         let out = ctl.tick(frame.delivery_time, safety.poses())?;
         ticks += 1;
-        let mut commands: Vec<WheelCommand> = (0..n)
-            .map(|k| {
-                let cal = &specs[k].calibration;
-                to_wire(
-                    cal,
-                    map_twist(cal, &weights, out.commands[k][0], out.commands[k][1]),
-                )
-            })
-            .collect();
+        let mut commands = wheel_commands(&specs, &weights, &out.commands);
         // Stale robots stop, with every robot coupled or docking with them.
-        let links: Vec<[usize; 2]> = pairs
-            .iter()
-            .zip(ctl.phases())
-            .filter(|(_, ph)| **ph != PairPhase::Pending)
-            .map(|(p, _)| p.robots)
-            .collect();
+        let links = ctl.links();
         Supervisor::apply(&safety.holds(frame.delivery_time, &links), &mut commands);
         for (k, cmd) in commands.into_iter().enumerate() {
             world.set_command(k, cmd);

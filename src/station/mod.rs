@@ -13,7 +13,7 @@ pub mod links;
 
 use crate::config::LabConfig;
 use crate::control::{ConfigurationController, ControlError, PairPhase};
-use crate::drive::{map_twist, to_wire, PwmWeights, WheelCommand};
+use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
 use crate::safety::Supervisor;
 use crate::wire::vicon;
 use serde::Serialize;
@@ -214,16 +214,8 @@ pub async fn run_form(
                             break 'run;
                         }
                     };
-                    let mut cmds: Vec<WheelCommand> = (0..n)
-                        .map(|k| {
-                            let cal = &specs[k].calibration;
-                            to_wire(cal, map_twist(cal, &weights, out.commands[k][0], out.commands[k][1]))
-                        })
-                        .collect();
-                    let links: Vec<[usize; 2]> = c.plan().pairs.iter().zip(c.phases())
-                        .filter(|(_, ph)| **ph != PairPhase::Pending)
-                        .map(|(p, _)| p.robots)
-                        .collect();
+                    let mut cmds = wheel_commands(&specs, &weights, &out.commands);
+                    let links = c.links();
                     let formed = out.report.formed;
                     if formed {
                         cmds = vec![WheelCommand::STOP; n];
