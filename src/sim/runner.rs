@@ -146,14 +146,19 @@ pub fn random_starts(
 pub fn world_formed(world: &World, pairs: &[crate::plan::GoalPair]) -> bool {
     pairs.iter().all(|p| {
         let [a, b] = p.robots;
-        if !world.latched(a, b) {
-            return false;
-        }
-        let rel = world.robots[a].pose.relative(&world.robots[b].pose);
-        (rel.x - p.relative.x).abs() < 0.003
-            && (rel.y - p.relative.y).abs() < 0.003
-            && wrap_angle(rel.theta - p.relative.theta).abs() < 3f64.to_radians()
+        world.latched(a, b)
+            && in_relation(
+                &world.robots[a].pose.relative(&world.robots[b].pose),
+                &p.relative,
+            )
     })
+}
+
+/// Whether a relative pose is within 3 mm and 3° of the wanted one.
+fn in_relation(have: &Pose, want: &Pose) -> bool {
+    (have.x - want.x).abs() < 0.003
+        && (have.y - want.y).abs() < 0.003
+        && wrap_angle(have.theta - want.theta).abs() < 3f64.to_radians()
 }
 
 /// The robots of a case: nominal specs for the controller, perturbed plants
@@ -260,11 +265,13 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
             .latches
             .iter()
             .filter(|l| {
-                !pairs.iter().any(|p| {
-                    let [a, b] = p.robots;
-                    (l.robots == [a, b] || l.robots == [b, a])
-                        && world_formed(&world, std::slice::from_ref(p))
-                })
+                // planned: the two robots sit as their goal slots do (tree
+                // pairs and the mesh's other neighbours alike)
+                let [a, b] = l.robots;
+                let plan = ctl.plan();
+                let want = plan.slot_poses[plan.robot_slot[a]]
+                    .relative(&plan.slot_poses[plan.robot_slot[b]]);
+                !in_relation(&world.robots[a].pose.relative(&world.robots[b].pose), &want)
             })
             .count(),
     })
