@@ -143,14 +143,6 @@ pub struct Plan {
     pub stage_side: Vec<f64>,
 }
 
-impl Plan {
-    /// Goal pose of `robot` relative to the root robot's goal pose.
-    pub fn relative_to_root(&self, robot: usize) -> Pose {
-        let root_slot = self.robot_slot[self.root];
-        self.slot_poses[root_slot].relative(&self.slot_poses[self.robot_slot[robot]])
-    }
-}
-
 /// Builds the plan: validates the goal, aligns it (Eq. 9), finds its
 /// connection pairs (Alg. 1), assigns robots to slots (Alg. 2), sorts the
 /// pairs and orients them away from the root.

@@ -27,7 +27,7 @@
 //!    more (knobs engage when pushed in, not when sliding past a face).
 
 use crate::drive::WheelCommand;
-use crate::geometry::{dist, penetration, wrap_quarter, Pose, RobotBody};
+use crate::geometry::{penetration, wrap_quarter, Pose, RobotBody};
 use crate::plan::pairs::min_distance_pair;
 use crate::robot::{RobotKind, FIRMWARE_PWM_LIMIT};
 use serde::{Deserialize, Serialize};
@@ -524,23 +524,6 @@ impl World {
     pub fn contact_distance(&self, a: usize, b: usize) -> f64 {
         let body = RobotBody::new(self.params.body_side);
         min_distance_pair(&body, &self.robots[a].pose, &self.robots[b].pose).1
-    }
-
-    /// Smallest centre distance between two robots of different assemblies.
-    pub fn min_gap(&self) -> f64 {
-        let comp = self.assemblies();
-        let mut best = f64::INFINITY;
-        for a in 0..self.robots.len() {
-            for b in a + 1..self.robots.len() {
-                if comp[a] != comp[b] {
-                    best = best.min(dist(
-                        self.robots[a].pose.position(),
-                        self.robots[b].pose.position(),
-                    ));
-                }
-            }
-        }
-        best
     }
 }
 
