@@ -194,10 +194,11 @@ pub fn penetration_depth(side: f64, a: &Pose, b: &Pose) -> f64 {
     penetration(side, a, b).map_or(0.0, |(d, _)| d)
 }
 
-/// Overlap of two squares of side `side` by the separating-axis test: the
-/// depth and the unit axis along which pushing `b` (and `a` the other way)
-/// separates them fastest, pointing from `a` to `b`. `None` when apart.
-pub fn penetration(side: f64, a: &Pose, b: &Pose) -> Option<(f64, Vec2)> {
+/// The four separating axes of two squares of side `side` (the face normals
+/// of `a`, then of `b`), each with the gap of the two bodies' projections
+/// along it (negative when the projections overlap) and the unit axis
+/// pointing from `a` towards `b`.
+fn sat_gaps(side: f64, a: &Pose, b: &Pose) -> [(f64, Vec2); 4] {
     let h = side / 2.0;
     let corners = |p: &Pose| -> [Vec2; 4] {
         [
@@ -209,7 +210,8 @@ pub fn penetration(side: f64, a: &Pose, b: &Pose) -> Option<(f64, Vec2)> {
     };
     let ca = corners(a);
     let cb = corners(b);
-    let mut best: Option<(f64, Vec2)> = None;
+    let mut out = [(0.0, [0.0, 0.0]); 4];
+    let mut k = 0;
     for p in [a, b] {
         let (s, c) = p.theta.sin_cos();
         for axis in [[c, s], [-s, c]] {
@@ -225,22 +227,43 @@ pub fn penetration(side: f64, a: &Pose, b: &Pose) -> Option<(f64, Vec2)> {
             };
             let (alo, ahi) = proj(&ca);
             let (blo, bhi) = proj(&cb);
-            let overlap = ahi.min(bhi) - alo.max(blo);
-            if overlap <= 0.0 {
-                return None;
-            }
-            if best.is_none_or(|(d, _)| overlap < d) {
-                let toward = (b.x - a.x) * axis[0] + (b.y - a.y) * axis[1];
-                let dir = if toward >= 0.0 {
-                    axis
-                } else {
-                    [-axis[0], -axis[1]]
-                };
-                best = Some((overlap, dir));
-            }
+            let toward = (b.x - a.x) * axis[0] + (b.y - a.y) * axis[1];
+            let dir = if toward >= 0.0 {
+                axis
+            } else {
+                [-axis[0], -axis[1]]
+            };
+            out[k] = (alo.max(blo) - ahi.min(bhi), dir);
+            k += 1;
+        }
+    }
+    out
+}
+
+/// Overlap of two squares of side `side` by the separating-axis test: the
+/// depth and the unit axis along which pushing `b` (and `a` the other way)
+/// separates them fastest, pointing from `a` to `b`. `None` when apart.
+pub fn penetration(side: f64, a: &Pose, b: &Pose) -> Option<(f64, Vec2)> {
+    let mut best: Option<(f64, Vec2)> = None;
+    for (gap, dir) in sat_gaps(side, a, b) {
+        if gap >= 0.0 {
+            return None;
+        }
+        if best.is_none_or(|(d, _)| -gap < d) {
+            best = Some((-gap, dir));
         }
     }
     best
+}
+
+/// Signed separation of two squares of side `side`, m: the largest gap along
+/// a separating axis when apart (a lower bound on their distance, exact for
+/// parallel faces), minus the penetration depth when overlapping.
+pub fn separation(side: f64, a: &Pose, b: &Pose) -> f64 {
+    sat_gaps(side, a, b)
+        .iter()
+        .map(|(gap, _)| *gap)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 #[cfg(test)]
@@ -284,5 +307,9 @@ mod tests {
         let c = a.compose(&Pose::new(-body.side * 0.9, 0.0, 0.0));
         assert!(body.overlaps(&a, &c, 1e-9));
         assert!((penetration_depth(body.side, &a, &c) - 0.1 * body.side).abs() < 1e-9);
+        assert!((separation(body.side, &a, &c) + 0.1 * body.side).abs() < 1e-9);
+        let d = a.compose(&Pose::new(-body.side - 0.007, 0.01, 0.0));
+        assert!((separation(body.side, &a, &d) - 0.007).abs() < 1e-9);
+        assert!(separation(body.side, &a, &b).abs() < 1e-9);
     }
 }
