@@ -130,6 +130,13 @@ pub struct Approach {
     pub side: f64,
     /// Times the approach gave up inserting and went back to pre-dock.
     pub retries: u32,
+    /// The point the last command steered towards (pre-dock point, pursuit
+    /// carrot or the target itself), world frame, m.
+    pub aim: [f64; 2],
+    /// Where the target's side neighbours are, in the target frame: +1 a
+    /// robot the target touches on its left, −1 on its right, 0 none or both
+    /// (see [`Approach::set_neighbour_side`]).
+    pub neighbour_side: f64,
     on_axis: bool,
     settle: u32,
 }
@@ -141,9 +148,36 @@ impl Approach {
             phase: ApproachPhase::Predock,
             side: if side > 0.0 { 1.0 } else { -1.0 },
             retries: 0,
+            aim: [0.0, 0.0],
+            neighbour_side: 0.0,
             on_axis: false,
             settle: 0,
         }
+    }
+
+    /// Tells the approach on which side of the target a robot touches it
+    /// side on (+1 left, −1 right, 0 none or both). Within four insert
+    /// lengths of the target the insert phase then aims its heading
+    /// `side_press` rad towards that neighbour, so that the robot arrives
+    /// pressing its knobs in sideways. (A lateral offset into the neighbour
+    /// would not do: blocked by the face, a tilted body's centre sits further
+    /// out, which the path law answers with more tilt.)
+    pub fn set_neighbour_side(&mut self, side: f64) {
+        self.neighbour_side = side.signum();
+    }
+
+    /// Chooses the side the approach comes from (−1 behind, +1 in front);
+    /// only while the robot is still in the far field.
+    pub fn set_side(&mut self, side: f64) {
+        if self.far_field() {
+            self.side = if side > 0.0 { 1.0 } else { -1.0 };
+        }
+    }
+
+    /// Whether the approach is in its far field (Eq. 2 towards the pre-dock
+    /// pose, not yet following the target's axis).
+    pub fn far_field(&self) -> bool {
+        self.phase == ApproachPhase::Predock && !self.on_axis
     }
 
     /// Target input for this tick. `can_steer` is false for an assembly of
@@ -207,6 +241,7 @@ impl Approach {
                     }
                 }
                 let speed = g.k_rho * 2.0 * g.lookahead;
+                self.aim = predock;
                 if !self.on_axis {
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
@@ -217,16 +252,23 @@ impl Approach {
                     // target, driving the way the robot must finally face.
                     let reach = (g.lookahead * g.lookahead - e.y * e.y).max(0.0).sqrt();
                     let carrot = target.transform_point([self.side * (along - reach), 0.0]);
+                    self.aim = carrot;
                     pure_pursuit(robot, carrot, -self.side, speed, g.lookahead)
                 }
             }
             ApproachPhase::Insert => {
+                self.aim = target.position();
                 let mut v = -g.k_rho * e.x;
                 if e.x.abs() > g.settle_distance && v.abs() < min_speed {
                     v = min_speed.copysign(v);
                 }
                 let l = g.insert_length;
-                let omega = -v * e.y / (l * l) - 2.0 * v.abs() * heading_err / l;
+                let press = if along < 4.0 * l {
+                    g.side_press * self.neighbour_side
+                } else {
+                    0.0
+                };
+                let omega = -v * e.y / (l * l) - 2.0 * v.abs() * (heading_err - press) / l;
                 [v, omega]
             }
         }

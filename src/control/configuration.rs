@@ -32,10 +32,12 @@
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
 
-use super::align::{jacobian_pinv, Approach};
+use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
+use super::avoid::{guard, path_clear, AvoidSettings};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
-use crate::geometry::{dist, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
+use super::route::{point_along, route, segment_clear, RouteSettings};
+use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
 use crate::robot::{RobotKind, RobotSpec};
 use serde::Serialize;
@@ -155,10 +157,44 @@ pub struct ConfigurationController {
     /// Per goal pair: the parent's approach to its staging pose.
     pre_approach: Vec<Approach>,
     last_now: Option<f64>,
+    /// Per robot: the side (+1 left, −1 right) the clearance guard last
+    /// turned to, so a robot keeps going round an obstacle the same way.
+    turn_pref: Vec<f64>,
     /// Total QP fallbacks since the start.
     pub fallbacks: u64,
     /// Total pop-outs (connected pairs found broken) since the start.
     pub pop_outs: u64,
+}
+
+/// Grid cell of the router, m.
+const ROUTE_CELL: f64 = 0.01;
+/// How far along its route a detouring robot aims, m.
+const ROUTE_LOOKAHEAD: f64 = 0.05;
+/// Fastest a detouring robot drives, m/s.
+const ROUTE_SPEED: f64 = 0.08;
+
+/// Where a moving robot is going this tick, for the clearance guard.
+#[derive(Debug, Clone, Copy)]
+struct Heading {
+    /// Its target pose.
+    pose: Pose,
+    /// The point its command steers towards.
+    aim: [f64; 2],
+    /// Whether it is inserting into the target pose.
+    inserting: bool,
+    /// Whether it is in the far field of its approach (free to be routed).
+    far: bool,
+}
+
+impl Heading {
+    fn of(pose: Pose, a: &Approach) -> Self {
+        Heading {
+            pose,
+            aim: a.aim,
+            inserting: a.phase == ApproachPhase::Insert,
+            far: a.far_field(),
+        }
+    }
 }
 
 /// Union–find root.
@@ -205,6 +241,7 @@ impl ConfigurationController {
             approach: vec![Approach::new(-1.0); pair_count],
             pre_approach: vec![Approach::new(-1.0); pair_count],
             last_now: None,
+            turn_pref: vec![1.0; n],
             fallbacks: 0,
             pop_outs: 0,
         };
@@ -326,21 +363,41 @@ impl ConfigurationController {
         poses[root].compose(&g_root.relative(&staged))
     }
 
-    /// The side a robot pre-positions from: from behind its slot (−1) unless
-    /// the slot just behind it in the goal holds a robot already in place,
-    /// whose body would block that corridor; then from in front (+1).
-    fn staging_side(&self, robot: usize) -> f64 {
-        let slots = &self.plan.slot_poses;
-        let g = slots[self.plan.robot_slot[robot]];
-        let l = self.plan.body.side;
-        let behind = g.compose(&Pose::new(-l, 0.0, 0.0));
-        let blocked = (0..slots.len()).any(|s| {
-            slots[s].distance(&behind) < 1e-6 * l.max(1e-3) && self.placed[self.plan.slot_robot[s]]
-        });
-        if blocked {
+    /// The side (−1 behind, +1 in front, along the target's axis) from which
+    /// `robot` comes into `target`: the one whose corridor (the pre-dock
+    /// distance straight into the target) runs along or through other
+    /// robots' bodies least, `default` on a tie. Sliding along a face passes
+    /// connection points that match at the wrong offset, and a body in the
+    /// corridor blocks it.
+    fn approach_side(&self, target: &Pose, robot: usize, poses: &[Pose], default: f64) -> f64 {
+        let side = self.plan.body.side;
+        let steps = 20;
+        let cost = |s: f64| -> f64 {
+            let mut c = 0.0;
+            for k in 1..=steps {
+                let t = self.params.predock_distance * k as f64 / steps as f64;
+                let p = target.compose(&Pose::new(s * t, 0.0, 0.0));
+                for (j, q) in poses.iter().enumerate() {
+                    if j == robot {
+                        continue;
+                    }
+                    let d = separation(side, &p, q);
+                    if d < -0.002 {
+                        c += 10.0; // through a body
+                    } else if d < 0.002 {
+                        c += 1.0; // along a face
+                    }
+                }
+            }
+            c
+        };
+        let (back, front) = (cost(-1.0), cost(1.0));
+        if back < front {
+            -1.0
+        } else if front < back {
             1.0
         } else {
-            -1.0
+            default
         }
     }
 
@@ -486,10 +543,14 @@ impl ConfigurationController {
                 continue;
             }
             self.phase[k] = PairPhase::Executing;
-            // Come in from the side of the target away from the parent.
+            // Come in from the side of the target away from the parent
+            // unless the other side's corridor is clearer.
             let parent_seen_from_target = pairs[k].relative.inverse();
-            self.approach[k] = Approach::new(-parent_seen_from_target.x.signum());
-            self.pre_approach[k] = Approach::new(self.staging_side(pairs[k].robots[0]));
+            let goal = poses[parent].compose(&pairs[k].relative);
+            let side = self.approach_side(&goal, child, poses, -parent_seen_from_target.x.signum());
+            self.approach[k] = Approach::new(side);
+            let staged = self.staged_target(parent, poses);
+            self.pre_approach[k] = Approach::new(self.approach_side(&staged, parent, poses, -1.0));
             self.busy[parent] = true;
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;
@@ -504,6 +565,7 @@ impl ConfigurationController {
         }
         let mut target = vec![[0.0f64; 2]; n];
         let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
+        let mut heading_for: Vec<Option<Heading>> = vec![None; n];
         for (k, p) in pairs.iter().enumerate() {
             if self.phase[k] != PairPhase::Executing {
                 continue;
@@ -513,14 +575,37 @@ impl ConfigurationController {
                 let goal = poses[parent].compose(&p.relative);
                 let can_steer = comp_size[comp[child]] == 1;
                 let min_speed = self.min_speed(child);
+                if self.approach[k].far_field() {
+                    let default = -p.relative.inverse().x.signum();
+                    let side = self.approach_side(&goal, child, poses, default);
+                    self.approach[k].set_side(side);
+                }
+                let side = if can_steer {
+                    self.neighbour_side(&goal, child, &comp, poses)
+                } else {
+                    0.0
+                };
+                self.approach[k].set_neighbour_side(side);
                 target[child] =
                     self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
+                heading_for[child] = Some(Heading::of(goal, &self.approach[k]));
             } else {
                 // The parent first drives to its staging pose; the child waits.
                 let tp = self.staged_target(parent, poses);
                 let min_speed = self.min_speed(parent);
+                if self.pre_approach[k].far_field() {
+                    let side = self.approach_side(&tp, parent, poses, -1.0);
+                    self.pre_approach[k].set_side(side);
+                }
+                let side = if comp_size[comp[parent]] == 1 {
+                    self.neighbour_side(&tp, parent, &comp, poses)
+                } else {
+                    0.0
+                };
+                self.pre_approach[k].set_neighbour_side(side);
                 target[parent] =
                     self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
+                heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));
             }
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;
@@ -531,6 +616,9 @@ impl ConfigurationController {
                 let region = &self.robots[r].region;
                 target[r] = region.fit_curvature(target[r], region.v_max);
             }
+        }
+        if prm.avoid_margin > 0.0 {
+            self.keep_clear(&mut target, &heading_for, &comp, poses);
         }
         for r in 0..n {
             let l = leader[comp[r]];
@@ -653,6 +741,129 @@ impl ConfigurationController {
                 formed: self.formed(),
             },
         })
+    }
+
+    /// The clearance guard (`control::avoid`) on every moving robot: a single
+    /// robot steers round robots in its way; an assembly, which cannot
+    /// steer, waits while its path is blocked. While inserting into its
+    /// target pose, the assemblies that pose touches are no obstacle.
+    fn keep_clear(
+        &mut self,
+        target: &mut [[f64; 2]],
+        heading_for: &[Option<Heading>],
+        comp: &[usize],
+        poses: &[Pose],
+    ) {
+        let prm = self.params;
+        let side = self.plan.body.side;
+        let n = poses.len();
+        for r in 0..n {
+            let Some(h) = heading_for[r] else { continue };
+            let mut excluded = vec![false; n];
+            if h.inserting {
+                for j in 0..n {
+                    if separation(side, &h.pose, &poses[j]) < 2.0 * prm.avoid_margin {
+                        excluded[comp[j]] = true;
+                    }
+                }
+            }
+            excluded[comp[r]] = true;
+            let members: Vec<usize> = (0..n).filter(|&m| comp[m] == comp[r]).collect();
+            let mut aim = h.aim;
+            if h.far && members.len() == 1 {
+                let all: Vec<Pose> = (0..n)
+                    .filter(|&j| !excluded[comp[j]])
+                    .map(|j| poses[j])
+                    .collect();
+                if let Some(carrot) = self.detour(poses[r], h.aim, &all) {
+                    aim = carrot;
+                    let local = poses[r].inverse().transform_point(carrot);
+                    let dir = if local[0] < -0.5 * side { -1.0 } else { 1.0 };
+                    let speed = (prm.k_rho * dist(poses[r].position(), carrot))
+                        .clamp(1.2 * self.min_speed(r), ROUTE_SPEED);
+                    let region = &self.robots[r].region;
+                    target[r] = region.fit_curvature(
+                        pure_pursuit(&poses[r], carrot, dir, speed, prm.lookahead),
+                        region.v_max,
+                    );
+                }
+            }
+            let reach = 2.0 * side + self.robots[r].region.v_max * prm.avoid_horizon;
+            let obstacles: Vec<Pose> = (0..n)
+                .filter(|&j| !excluded[comp[j]] && poses[j].distance(&poses[r]) < reach)
+                .map(|j| poses[j])
+                .collect();
+            if obstacles.is_empty() {
+                continue;
+            }
+            let settings = AvoidSettings {
+                side,
+                horizon: prm.avoid_horizon,
+                margin: prm.avoid_margin,
+                min_speed: self.min_speed(r),
+            };
+            if members.len() == 1 {
+                target[r] = guard(
+                    &poses[r],
+                    target[r],
+                    aim,
+                    &obstacles,
+                    &self.robots[r].region,
+                    &settings,
+                    &mut self.turn_pref[r],
+                );
+            } else if members
+                .iter()
+                .any(|&m| !path_clear(&poses[m], target[r], &obstacles, &settings))
+            {
+                target[r] = [0.0, 0.0];
+            }
+        }
+    }
+
+    /// The side (`Approach::set_neighbour_side`) on which `target` touches
+    /// robots of other assemblies than `robot`'s side on: +1 left, −1 right,
+    /// 0 none or both.
+    fn neighbour_side(&self, target: &Pose, robot: usize, comp: &[usize], poses: &[Pose]) -> f64 {
+        let l = self.plan.body.side;
+        let (mut left, mut right) = (false, false);
+        for (j, p) in poses.iter().enumerate() {
+            if comp[j] == comp[robot] {
+                continue;
+            }
+            let rel = target.relative(p);
+            if (rel.y.abs() - l).abs() < 0.2 * l
+                && rel.x.abs() < 0.9 * l
+                && crate::geometry::wrap_quarter(rel.theta).abs() < 0.2
+            {
+                if rel.y > 0.0 {
+                    left = true;
+                } else {
+                    right = true;
+                }
+            }
+        }
+        match (left, right) {
+            (true, false) => 1.0,
+            (false, true) => -1.0,
+            _ => 0.0,
+        }
+    }
+
+    /// If the straight way from `robot` at `pose` to `aim` passes too close
+    /// to another robot, the point one look-ahead along a route round them.
+    fn detour(&self, pose: Pose, aim: [f64; 2], obstacles: &[Pose]) -> Option<[f64; 2]> {
+        let side = self.plan.body.side;
+        let s = RouteSettings {
+            side,
+            clearance: side * std::f64::consts::FRAC_1_SQRT_2 + self.params.avoid_margin,
+            cell: ROUTE_CELL,
+        };
+        if segment_clear(pose.position(), aim, obstacles, &s) {
+            return None;
+        }
+        let path = route(pose.position(), aim, obstacles, &s)?;
+        Some(point_along(&path, ROUTE_LOOKAHEAD))
     }
 
     fn spread_placement(&mut self, comp: &[usize]) {

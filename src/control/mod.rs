@@ -3,9 +3,11 @@
 //! come in as values, (v, ω) commands go out.
 
 pub mod align;
+pub mod avoid;
 pub mod configuration;
 pub mod params;
 pub mod qp;
+pub mod route;
 
 pub use configuration::{ConfigurationController, ControlError, PairPhase, TickOutput, TickReport};
 pub use params::ControlParams;

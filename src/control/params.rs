@@ -56,6 +56,19 @@ pub struct ControlParams {
     /// A staged column is turned by this much (rad) towards the column it
     /// will join, so that it presses in sideways at the end of its drive.
     pub staging_tilt: f64,
+    /// A robot docking into a pose that touches another robot side on aims
+    /// its heading this much (rad) towards that robot over its last few
+    /// insert lengths, so that it ends pressing its knobs in sideways.
+    /// Off (0) by default: in the simulator it did not raise the formation
+    /// rate (`docs/performance.md`).
+    pub side_press: f64,
+    /// Clearance (m) a moving robot keeps to robots it is not docking with;
+    /// 0 switches the guard off (see `control::avoid`). Off by default:
+    /// in the simulator it cut hard collisions and helped lines form but
+    /// lowered the `mesh:2,2` rate (`docs/performance.md`); 0.006 turns it on.
+    pub avoid_margin: f64,
+    /// How far ahead (s) the guard predicts a moving robot's path.
+    pub avoid_horizon: f64,
     /// A pre-positioned robot counts as in place within this distance (m)
     /// across its axis (four times this along it) ...
     pub place_distance: f64,
@@ -104,6 +117,9 @@ impl Default for ControlParams {
             settle_distance: 0.0005,
             staging_distance: 0.08,
             staging_tilt: 0.03,
+            side_press: 0.0,
+            avoid_margin: 0.0,
+            avoid_horizon: 0.3,
             place_distance: 0.001,
             place_heading: 0.015,
             weight_v: 1.0,
@@ -139,6 +155,7 @@ impl ControlParams {
             ("corridor_heading", self.corridor_heading),
             ("settle_distance", self.settle_distance),
             ("place_heading", self.place_heading),
+            ("avoid_horizon", self.avoid_horizon),
             ("weight_v", self.weight_v),
             ("weight_omega", self.weight_omega),
             ("slack_quadratic", self.slack_quadratic),
@@ -158,6 +175,8 @@ impl ControlParams {
             ("slack_linear", self.slack_linear),
             ("corridor_slope", self.corridor_slope),
             ("staging_tilt", self.staging_tilt),
+            ("avoid_margin", self.avoid_margin),
+            ("side_press", self.side_press),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -1,0 +1,202 @@
+//! Routes round other robots for a moving robot (our addition; the paper
+//! has none).
+//!
+//! The clearance guard (`control::avoid`) only looks a fraction of a second
+//! ahead, so a robot whose target lies behind another robot stops in front
+//! of it. When the straight segment to where the approach is heading passes
+//! too close to another robot, the controller asks for a route: A* on a grid
+//! over the floor (cells of `cell` m, 8-connected) in which cells closer
+//! than `clearance` to a robot's body cost many times their length (they are
+//! not forbidden, so a robot that starts or must end close to another one
+//! still gets a route out). The robot then steers at a point one look-ahead
+//! along that route.
+
+use crate::geometry::{dist, Pose, Vec2};
+use pathfinding::directed::astar::astar;
+
+/// Settings of the router.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RouteSettings {
+    /// Body side L, m.
+    pub side: f64,
+    /// Distance (m) a route keeps between the robot's centre and any other
+    /// robot's body: half the body's diagonal plus a margin.
+    pub clearance: f64,
+    /// Grid cell, m.
+    pub cell: f64,
+}
+
+/// How much more a cell inside the clearance costs than a free one.
+const CROWDED_COST: u32 = 40;
+/// Free floor around the robots and the goal in which routes may run, m.
+const BORDER: f64 = 0.15;
+
+/// Distance from `p` to the body of a robot at `o` (0 inside it), m.
+pub fn distance_to_body(side: f64, o: &Pose, p: Vec2) -> f64 {
+    let q = o.inverse().transform_point(p);
+    let h = side / 2.0;
+    let dx = (q[0].abs() - h).max(0.0);
+    let dy = (q[1].abs() - h).max(0.0);
+    dx.hypot(dy)
+}
+
+/// Whether the straight segment from `a` to `b` keeps `clearance` from every
+/// obstacle (sampled every half cell).
+pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) -> bool {
+    let len = dist(a, b);
+    let steps = (len / (0.5 * s.cell)).ceil().max(1.0) as usize;
+    (0..=steps).all(|k| {
+        let t = k as f64 / steps as f64;
+        let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+        obstacles
+            .iter()
+            .all(|o| distance_to_body(s.side, o, p) >= s.clearance)
+    })
+}
+
+/// A route from `from` to `to` round `obstacles`, as points from `from` to
+/// `to` (cell centres in between), or `None` if the grid holds no route.
+pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Option<Vec<Vec2>> {
+    let (mut lo, mut hi) = (
+        [from[0].min(to[0]), from[1].min(to[1])],
+        [from[0].max(to[0]), from[1].max(to[1])],
+    );
+    for o in obstacles {
+        lo = [lo[0].min(o.x), lo[1].min(o.y)];
+        hi = [hi[0].max(o.x), hi[1].max(o.y)];
+    }
+    let origin = [lo[0] - BORDER, lo[1] - BORDER];
+    let nx = ((hi[0] - lo[0] + 2.0 * BORDER) / s.cell).ceil() as i32 + 1;
+    let ny = ((hi[1] - lo[1] + 2.0 * BORDER) / s.cell).ceil() as i32 + 1;
+    if nx <= 0 || ny <= 0 || nx as i64 * ny as i64 > 1_000_000 {
+        return None;
+    }
+    let centre = |c: (i32, i32)| {
+        [
+            origin[0] + c.0 as f64 * s.cell,
+            origin[1] + c.1 as f64 * s.cell,
+        ]
+    };
+    let crowded: Vec<bool> = (0..nx * ny)
+        .map(|k| {
+            let p = centre((k % nx, k / nx));
+            obstacles
+                .iter()
+                .any(|o| distance_to_body(s.side, o, p) < s.clearance)
+        })
+        .collect();
+    let cell_of = |p: Vec2| {
+        (
+            (((p[0] - origin[0]) / s.cell).round() as i32).clamp(0, nx - 1),
+            (((p[1] - origin[1]) / s.cell).round() as i32).clamp(0, ny - 1),
+        )
+    };
+    let (start, goal) = (cell_of(from), cell_of(to));
+    // costs in tenths of a cell: 10 straight, 14 diagonal
+    let step_cost = |c: (i32, i32), diagonal: bool| {
+        let base = if diagonal { 14 } else { 10 };
+        if crowded[(c.1 * nx + c.0) as usize] {
+            base * CROWDED_COST
+        } else {
+            base
+        }
+    };
+    let (cells, _) = astar(
+        &start,
+        |&(x, y)| {
+            let mut next = Vec::with_capacity(8);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    let c = (x + dx, y + dy);
+                    if (dx, dy) == (0, 0) || c.0 < 0 || c.1 < 0 || c.0 >= nx || c.1 >= ny {
+                        continue;
+                    }
+                    next.push((c, step_cost(c, dx != 0 && dy != 0)));
+                }
+            }
+            next
+        },
+        |&(x, y)| {
+            let (dx, dy) = ((x - goal.0).unsigned_abs(), (y - goal.1).unsigned_abs());
+            10 * dx.max(dy) + 4 * dx.min(dy)
+        },
+        |c| *c == goal,
+    )?;
+    let mut points: Vec<Vec2> = Vec::with_capacity(cells.len() + 1);
+    points.push(from);
+    points.extend(cells.iter().skip(1).map(|&c| centre(c)));
+    if let Some(last) = points.last_mut() {
+        *last = to;
+    }
+    Some(points)
+}
+
+/// The point `lookahead` m along `route` from its start (its end if shorter).
+pub fn point_along(route: &[Vec2], lookahead: f64) -> Vec2 {
+    let mut left = lookahead;
+    for w in route.windows(2) {
+        let d = dist(w[0], w[1]);
+        if d >= left && d > 0.0 {
+            let t = left / d;
+            return [
+                w[0][0] + t * (w[1][0] - w[0][0]),
+                w[0][1] + t * (w[1][1] - w[0][1]),
+            ];
+        }
+        left -= d;
+    }
+    route.last().copied().unwrap_or([0.0, 0.0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> RouteSettings {
+        RouteSettings {
+            side: 0.05,
+            clearance: 0.041,
+            cell: 0.01,
+        }
+    }
+
+    #[test]
+    fn body_distance() {
+        let o = Pose::new(1.0, 0.0, std::f64::consts::FRAC_PI_2);
+        assert_eq!(distance_to_body(0.05, &o, [1.0, 0.0]), 0.0);
+        assert!((distance_to_body(0.05, &o, [1.1, 0.0]) - 0.075).abs() < 1e-12);
+        let corner = distance_to_body(0.05, &o, [1.125, 0.125]);
+        assert!((corner - 0.1 * std::f64::consts::SQRT_2).abs() < 1e-12);
+    }
+
+    /// The route round a robot standing between start and goal keeps the
+    /// clearance everywhere but at its ends, and is not much longer than
+    /// the way round.
+    #[test]
+    fn routes_round_a_robot_in_the_way() {
+        let s = settings();
+        let obstacles = [Pose::new(0.0, 0.0, 0.3)];
+        let (a, b) = ([-0.15, 0.0], [0.15, 0.0]);
+        assert!(!segment_clear(a, b, &obstacles, &s));
+        let r = route(a, b, &obstacles, &s).expect("a route");
+        assert_eq!(r[0], a);
+        assert_eq!(*r.last().unwrap(), b);
+        for p in &r {
+            assert!(
+                distance_to_body(s.side, &obstacles[0], *p) >= s.clearance - 1e-9,
+                "{p:?}"
+            );
+        }
+        let length: f64 = r.windows(2).map(|w| dist(w[0], w[1])).sum();
+        assert!(length < 0.45, "{length}");
+        let carrot = point_along(&r, 0.05);
+        assert!((dist(a, carrot) - 0.05).abs() < 0.011);
+    }
+
+    #[test]
+    fn a_free_segment_is_clear() {
+        let s = settings();
+        let obstacles = [Pose::new(0.0, 0.3, 0.0)];
+        assert!(segment_clear([-0.15, 0.0], [0.15, 0.0], &obstacles, &s));
+    }
+}
