@@ -49,6 +49,10 @@ pub struct WorldParams {
     /// ... and they are pushed together across the touching face at least
     /// this fast, m/s (knobs engage when pushed in, not when sliding past).
     pub press_speed: f64,
+    /// ... and slide along that face slower than this, m/s (a knob riding
+    /// over a hole faster does not drop in). The default, 1 m/s, is faster
+    /// than any robot drives: the check is off until a lab measures it.
+    pub slide_speed: f64,
     /// Weight of sideways slip against rolling mismatch (dimensionless).
     pub slip_weight: f64,
     /// A latch pops when its robots pull apart faster than this, m/s ...
@@ -57,6 +61,9 @@ pub struct WorldParams {
     pub pop_time: f64,
     /// A contact starting at a closing speed above this is hard, m/s.
     pub hard_collision_speed: f64,
+    /// In a contact, a braked robot (command `0,0`) resists being pushed like
+    /// this many more free robots (its locked wheels' friction).
+    pub brake_weight: f64,
 }
 
 impl Default for WorldParams {
@@ -68,10 +75,12 @@ impl Default for WorldParams {
             latch_angle: 0.06,
             latch_overlap: 0.0005,
             press_speed: 0.001,
+            slide_speed: 1.0,
             slip_weight: 50.0,
             pop_speed: 0.02,
             pop_time: 0.3,
             hard_collision_speed: 0.08,
+            brake_weight: 4.0,
         }
     }
 }
@@ -376,9 +385,14 @@ impl World {
         let mut touching = Vec::new();
         for _pass in 0..3 {
             let comp = self.assemblies();
-            let mut size = vec![0usize; n];
-            for &c in &comp {
-                size[c] += 1;
+            let mut size = vec![0.0f64; n];
+            for (r, &c) in comp.iter().enumerate() {
+                let braked = self.robots[r].command == WheelCommand::STOP;
+                size[c] += if braked {
+                    1.0 + self.params.brake_weight
+                } else {
+                    1.0
+                };
             }
             let mut any = false;
             for a in 0..n {
@@ -400,7 +414,7 @@ impl World {
                     if !touching.contains(&key(a, b)) {
                         touching.push(key(a, b));
                     }
-                    let (wa, wb) = (size[comp[a]] as f64, size[comp[b]] as f64);
+                    let (wa, wb) = (size[comp[a]], size[comp[b]]);
                     let push_a = depth * wb / (wa + wb);
                     let push_b = depth * wa / (wa + wb);
                     let (ca, cb) = (comp[a], comp[b]);
@@ -473,6 +487,12 @@ impl World {
                 let closing = -((velocity[b][0] - velocity[a][0]) * normal[0]
                     + (velocity[b][1] - velocity[a][1]) * normal[1]);
                 if closing < p.press_speed {
+                    continue;
+                }
+                let slide = ((velocity[b][0] - velocity[a][0]) * normal[1]
+                    - (velocity[b][1] - velocity[a][1]) * normal[0])
+                    .abs();
+                if slide > p.slide_speed {
                     continue;
                 }
                 self.snap(a, b);
