@@ -25,8 +25,30 @@ fn main() {
         let mut coll = 0;
         let mut pops = 0;
         let mut fails = vec![];
-        for seed in 0..seeds {
-            let r = run_formation(&FormationCase::new(&g, p, seed)).unwrap();
+        let list: Vec<u64> = std::env::var("PS_SEEDS")
+            .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+            .unwrap_or((0..seeds).collect());
+        for seed in list {
+            let mut case = FormationCase::new(&g, p, seed);
+            if let Ok(v) = std::env::var("PS_STAGING") {
+                case.control.staging_distance = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("PS_TILT") {
+                case.control.staging_tilt = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("PS_MARGIN") {
+                case.control.avoid_margin = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("PS_PRESS") {
+                case.control.side_press = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("PS_SLIDE") {
+                case.world.slide_speed = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("PS_BRAKE") {
+                case.world.brake_weight = v.parse().unwrap();
+            }
+            let r = run_formation(&case).unwrap();
             if r.formed {
                 ok += 1;
                 times.push(r.time_to_formed.unwrap());

@@ -1,0 +1,146 @@
+//! Debug trace of one physics formation run: latches, collisions, pair phases.
+use puzzleswarm::control::{ConfigurationController, PairPhase};
+use puzzleswarm::drive::{wheel_commands, PwmWeights};
+use puzzleswarm::geometry::{penetration_depth, RobotBody};
+use puzzleswarm::plan::{Goal, GoalHeading};
+use puzzleswarm::safety::Supervisor;
+use puzzleswarm::sim::mocap::Mocap;
+use puzzleswarm::sim::runner::{make_robots, random_starts};
+use puzzleswarm::sim::{FormationCase, World};
+use rand::SeedableRng;
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let goal = a[1].clone();
+    let pilots: usize = a[2].parse().unwrap();
+    let seed: u64 = a[3].parse().unwrap();
+    let mut case = FormationCase::new(&goal, pilots, seed);
+    if let Ok(v) = std::env::var("PS_STAGING") {
+        case.control.staging_distance = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("PS_TILT") {
+        case.control.staging_tilt = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("PS_MARGIN") {
+        case.control.avoid_margin = v.parse().unwrap();
+    }
+    let body = RobotBody::new(case.world.body_side);
+    let mut g = Goal::parse(&case.goal, &body).unwrap();
+    g.pin_pilots(case.pins).unwrap();
+    let n = g.len();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(case.seed);
+    let starts = random_starts(n, case.spread, body.side, &mut rng).unwrap();
+    let (specs, sims) = make_robots(&case, n, &starts, &mut rng);
+    let mut ctl = ConfigurationController::for_goal(
+        &g,
+        specs.clone(),
+        &starts,
+        &body,
+        GoalHeading::Fixed(0.0),
+        case.control,
+    )
+    .unwrap();
+    let plan = ctl.plan().clone();
+    println!(
+        "root {} pairs {:?}",
+        plan.root,
+        plan.pairs.iter().map(|p| p.robots).collect::<Vec<_>>()
+    );
+    for (k, s) in starts.iter().enumerate() {
+        println!("start {k} {:.3} {:.3} {:.2}", s.x, s.y, s.theta);
+    }
+    let mut world = World::new(case.world, sims);
+    let mut mocap = Mocap::new(case.mocap, case.seed);
+    let weights = PwmWeights {
+        mu_v: case.control.mu_v,
+        mu_omega: case.control.mu_omega,
+    };
+    let mut safety = Supervisor::new(case.safety, starts.clone());
+    let mut latches: Vec<[usize; 2]> = vec![];
+    let mut hard = 0;
+    let mut phases: Vec<PairPhase> = ctl.phases().to_vec();
+    let mut next_dump = 0.0;
+    while world.time < 60.0 {
+        world.step(0.001);
+        let now: Vec<[usize; 2]> = world.latches.iter().map(|l| l.robots).collect();
+        for l in &now {
+            if !latches.contains(l) {
+                let [x, y] = *l;
+                let want = plan.slot_poses[plan.robot_slot[x]]
+                    .relative(&plan.slot_poses[plan.robot_slot[y]]);
+                let have = world.robots[x].pose.relative(&world.robots[y].pose);
+                let ok = (have.x - want.x).abs() < 0.003 && (have.y - want.y).abs() < 0.003;
+                println!(
+                    "{:7.2} LATCH {:?} {}",
+                    world.time,
+                    l,
+                    if ok { "planned" } else { "ACCIDENTAL" }
+                );
+            }
+        }
+        for l in &latches {
+            if !now.contains(l) {
+                println!("{:7.2} POP {:?}", world.time, l);
+            }
+        }
+        latches = now;
+        if world.hard_collisions > hard {
+            hard = world.hard_collisions;
+            let mut who = vec![];
+            for x in 0..n {
+                for y in x + 1..n {
+                    if penetration_depth(
+                        body.side * 1.02,
+                        &world.robots[x].pose,
+                        &world.robots[y].pose,
+                    ) > 0.0
+                    {
+                        who.push([x, y]);
+                    }
+                }
+            }
+            println!("{:7.2} HARD {:?}", world.time, who);
+        }
+        let Some(frame) = mocap.poll(&world) else {
+            continue;
+        };
+        safety.observe(frame.capture_time, &frame.poses);
+        let out = ctl.tick(frame.delivery_time, safety.poses()).unwrap();
+        for (k, p) in out.report.pairs.iter().enumerate() {
+            if p.phase != phases[k] {
+                println!(
+                    "{:7.2} pair {k} {:?} -> {:?}",
+                    world.time, p.robots, p.phase
+                );
+            }
+        }
+        phases = out.report.pairs.iter().map(|p| p.phase).collect();
+        if world.time >= next_dump {
+            next_dump += 2.0;
+            let s: Vec<String> = world
+                .robots
+                .iter()
+                .map(|r| {
+                    format!(
+                        "({:.3},{:.3},{:.0}°)",
+                        r.pose.x,
+                        r.pose.y,
+                        r.pose.theta.to_degrees()
+                    )
+                })
+                .collect();
+            println!("{:7.2} poses {}", world.time, s.join(" "));
+        }
+        let mut commands = wheel_commands(&specs, &weights, &out.commands);
+        Supervisor::apply(
+            &safety.holds(frame.delivery_time, &ctl.links()),
+            &mut commands,
+        );
+        for (k, c) in commands.into_iter().enumerate() {
+            world.set_command(k, c);
+        }
+        if out.report.formed {
+            println!("{:7.2} controller says formed", world.time);
+            break;
+        }
+    }
+}
