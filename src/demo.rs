@@ -3,11 +3,12 @@
 
 use crate::config::{GoalConfig, LabConfig, Network, RobotConfig};
 use crate::plan::GoalHeading;
+use crate::record::{RecordError, Recorder};
 use crate::robot::RobotKind;
 use crate::sim::lab::{Lab, LabConfig as SimLabConfig, LabError, LabRobot};
 use crate::sim::runner::random_starts;
 use crate::sim::{MocapParams, WorldParams};
-use crate::station::{run_form, StationError, StationOutcome};
+use crate::station::{run_form_recorded, StationError, StationOutcome};
 use rand::SeedableRng;
 use std::net::SocketAddr;
 use thiserror::Error;
@@ -27,6 +28,9 @@ pub enum DemoError {
     /// The station failed.
     #[error(transparent)]
     Station(#[from] StationError),
+    /// The recording cannot be created.
+    #[error(transparent)]
+    Record(#[from] RecordError),
     /// No free loopback port.
     #[error("no free loopback port: {0}")]
     Port(std::io::Error),
@@ -45,6 +49,8 @@ pub struct DemoOptions {
     pub spread: f64,
     /// Give up after this many seconds.
     pub time_limit: f64,
+    /// Record the run to this MCAP file (`None`: no recording).
+    pub record: Option<std::path::PathBuf>,
 }
 
 impl Default for DemoOptions {
@@ -55,6 +61,7 @@ impl Default for DemoOptions {
             seed: 1,
             spread: 0.35,
             time_limit: 120.0,
+            record: None,
         }
     }
 }
@@ -148,6 +155,21 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
         opts.goal,
         cfg.network.control_socket
     );
+    let recorder = match &opts.record {
+        Some(path) => Some(Recorder::create(
+            path,
+            run_metadata(
+                "demo",
+                &cfg,
+                &[
+                    ("seed", opts.seed.to_string()),
+                    ("goal", opts.goal.clone()),
+                    ("pilots", opts.pilots.to_string()),
+                ],
+            ),
+        )?),
+        None => None,
+    };
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let lab_task = tokio::spawn(lab.run(lab_rx));
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
@@ -155,9 +177,25 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
         let _ = tokio::signal::ctrl_c().await;
         let _ = stop_tx.send(true);
     });
-    let outcome = run_form(&cfg, opts.time_limit, stop_rx).await;
+    let outcome = run_form_recorded(&cfg, opts.time_limit, recorder, stop_rx).await;
     signal.abort();
     let _ = lab_stop.send(true);
     let _ = lab_task.await;
     Ok(outcome?)
+}
+
+/// The `puzzleswarm.run` metadata of a recording: the command, the
+/// effective configuration as TOML (what `replay` runs with), and `extra`.
+pub fn run_metadata(
+    command: &str,
+    cfg: &LabConfig,
+    extra: &[(&str, String)],
+) -> std::collections::BTreeMap<String, String> {
+    let mut m = std::collections::BTreeMap::new();
+    m.insert("command".to_string(), command.to_string());
+    m.insert("config".to_string(), cfg.to_toml());
+    for (k, v) in extra {
+        m.insert(k.to_string(), v.clone());
+    }
+    m
 }

@@ -23,6 +23,8 @@
 //! - [`wire`]: Vicon UDP Object Stream and firmware command line, sans-IO.
 //! - [`station`]: the daemon's sockets and clock around the pure core.
 //! - [`demo`]: the sim lab and the station in one process over loopback.
+//! - [`record`]: run recordings as MCAP (write, read, salvage, info).
+//! - [`replay`]: a recording's datagrams through the station's pipeline again.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -35,6 +37,8 @@ pub mod drive;
 pub mod dryrun;
 pub mod geometry;
 pub mod plan;
+pub mod record;
+pub mod replay;
 pub mod robot;
 pub mod safety;
 pub mod sim;

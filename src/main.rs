@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use puzzleswarm::dryrun;
 use puzzleswarm::geometry::RobotBody;
 use puzzleswarm::plan::{GoalHeading, PilotPins};
+use puzzleswarm::record::{Recorder, Recording};
 use puzzleswarm::sim::bench;
 use std::path::PathBuf;
 
@@ -61,6 +62,12 @@ enum Command {
         /// Log format: `text` (default) or `json`.
         #[arg(long, default_value = "text")]
         log_format: String,
+        /// Record the run to this MCAP file (default: `runs/<UTC time>-run.mcap`).
+        #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
+        record: Option<PathBuf>,
+        /// Do not record the run.
+        #[arg(long)]
+        no_record: bool,
     },
     /// Talks to a running station over its control socket (localhost only).
     Ctl {
@@ -89,6 +96,63 @@ enum Command {
         /// Give up after this many seconds.
         #[arg(long, default_value_t = 120.0)]
         time_limit: f64,
+        /// Record the run to this MCAP file (default: `runs/<UTC time>-demo.mcap`).
+        #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
+        record: Option<PathBuf>,
+        /// Do not record the run.
+        #[arg(long)]
+        no_record: bool,
+    },
+    /// Feeds a recording's mocap datagrams, robot answers and operator
+    /// commands through the station's pipeline again on the recorded clock
+    /// (nothing is sent to any robot) and prints the run's summary.
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Use this lab configuration instead of the one recorded in the file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Replay at this multiple of real time (default: as fast as possible).
+        #[arg(long, conflicts_with = "fast")]
+        speed: Option<f64>,
+        /// Replay as fast as possible (the default).
+        #[arg(long)]
+        fast: bool,
+        /// Compare every tick's wheel commands with the recorded ones; exit
+        /// non-zero at the first difference.
+        #[arg(long)]
+        check: bool,
+    },
+    /// Records the mocap stream only (raw datagrams and decoded frames); no
+    /// control, nothing sent to any robot. Stops on Ctrl-C or after `--duration`.
+    Record {
+        /// The lab's TOML file (mocap address, allow-list, robot names).
+        #[arg(long)]
+        config: PathBuf,
+        /// The MCAP file (default: `runs/<UTC time>-record.mcap`).
+        #[arg(long, value_name = "FILE.mcap")]
+        out: Option<PathBuf>,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// Summarises a recording: duration, robots, frames, frame rate, drops,
+    /// stages reached, events.
+    Info {
+        /// The recording.
+        file: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Salvages the readable part of an unfinished recording (the daemon was
+    /// killed) into a finished MCAP file.
+    Recover {
+        /// The unfinished recording.
+        file: PathBuf,
+        /// Where to write the finished copy (default: `<file>.recovered.mcap`).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
     },
     /// Validates a lab's configuration file and prints the effective
     /// configuration (every default filled in) as TOML.
@@ -162,6 +226,78 @@ async fn wait_for_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
+/// Where to record: `--record FILE`, nothing with `--no-record`, otherwise
+/// a timestamped file under `runs/`.
+fn recording_path(record: Option<PathBuf>, no_record: bool, command: &str) -> Option<PathBuf> {
+    if no_record {
+        return None;
+    }
+    Some(record.unwrap_or_else(|| puzzleswarm::record::writer::default_path(command)))
+}
+
+/// Says where the recording went and whether anything went wrong with it.
+fn report_recording(summary: &Option<puzzleswarm::record::RecordSummary>) {
+    let Some(s) = summary else { return };
+    match &s.error {
+        Some(e) => eprintln!(
+            "recording {} FAILED: {e} ({} messages written, {} dropped)",
+            s.path.display(),
+            s.messages,
+            s.dropped
+        ),
+        None if s.dropped > 0 => eprintln!(
+            "recording: {} ({} messages, {} dropped: queue full)",
+            s.path.display(),
+            s.messages,
+            s.dropped
+        ),
+        None => eprintln!("recording: {} ({} messages)", s.path.display(), s.messages),
+    }
+}
+
+/// `puzzleswarm info` as text.
+fn render_info(i: &puzzleswarm::record::reader::Info) -> String {
+    let mut out = String::new();
+    let events: Vec<String> = i.events.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    out += &format!("file        {}\n", i.path.display());
+    out += &format!(
+        "recorded by {} ({})\n",
+        if i.command.is_empty() {
+            "?"
+        } else {
+            &i.command
+        },
+        if i.finished {
+            "finished"
+        } else {
+            "UNFINISHED: run `puzzleswarm recover`"
+        }
+    );
+    out += &format!("duration    {:.2} s\n", i.duration_s);
+    out += &format!("robots      {}\n", i.robots.join(", "));
+    out += &format!(
+        "frames      {} ({} incomplete), {:.1} Hz\n",
+        i.frames, i.incomplete_frames, i.frame_rate_hz
+    );
+    out += &format!(
+        "datagrams   {} ({} malformed)\n",
+        i.datagrams, i.malformed_datagrams
+    );
+    out += &format!(
+        "ticks       {}, command rounds {}\n",
+        i.ticks, i.command_rounds
+    );
+    out += &format!("stages      {}\n", i.stages.join(" → "));
+    out += &format!("events      {}\n", events.join(", "));
+    for (topic, (count, bytes)) in &i.topics {
+        out += &format!(
+            "  {topic:<18} {count:>7} messages {:>9.1} kB\n",
+            *bytes as f64 / 1e3
+        );
+    }
+    out
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -195,6 +331,8 @@ fn main() -> Result<()> {
             config,
             time_limit,
             log_format,
+            record,
+            no_record,
         } => {
             init_logs(&log_format)?;
             anyhow::ensure!(
@@ -202,6 +340,16 @@ fn main() -> Result<()> {
                 "--time-limit must be positive"
             );
             let cfg = puzzleswarm::config::LabConfig::load(&config)?;
+            cfg.validate()?;
+            let recorder = match recording_path(record, no_record, "run") {
+                Some(path) => {
+                    let meta = puzzleswarm::demo::run_metadata("run", &cfg, &[]);
+                    let r = Recorder::create(&path, meta)?;
+                    tracing::info!("recording to {}", path.display());
+                    Some(r)
+                }
+                None => None,
+            };
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .worker_threads(2)
                 .enable_all()
@@ -212,9 +360,10 @@ fn main() -> Result<()> {
                     wait_for_signal().await;
                     let _ = tx.send(true);
                 });
-                puzzleswarm::station::run_form(&cfg, time_limit, rx).await
+                puzzleswarm::station::run_form_recorded(&cfg, time_limit, recorder, rx).await
             })?;
             println!("{}", serde_json::to_string_pretty(&outcome)?);
+            report_recording(&outcome.recording);
             anyhow::ensure!(
                 outcome.formed,
                 "the goal was not formed: {}/{} pairs connected",
@@ -260,6 +409,8 @@ fn main() -> Result<()> {
             pilots,
             seed,
             time_limit,
+            record,
+            no_record,
         } => {
             init_logs("text")?;
             anyhow::ensure!(
@@ -271,6 +422,7 @@ fn main() -> Result<()> {
                 pilots: pilots as usize,
                 seed,
                 time_limit,
+                record: recording_path(record, no_record, "demo"),
                 ..Default::default()
             };
             let rt = tokio::runtime::Builder::new_multi_thread()
@@ -293,12 +445,125 @@ fn main() -> Result<()> {
                 s.commands_sent,
                 s.answers
             );
+            report_recording(&outcome.recording);
             anyhow::ensure!(
                 outcome.formed,
                 "the goal was not formed within {time_limit} s ({}/{} pairs); formation in the physics simulator is not yet reliable, see docs/performance.md",
                 outcome.pairs.0,
                 outcome.pairs.1
             );
+        }
+        Command::Replay {
+            file,
+            config,
+            speed,
+            fast: _,
+            check,
+        } => {
+            init_logs("text")?;
+            let rec = Recording::read(&file)?;
+            if let Some(why) = &rec.unfinished {
+                eprintln!(
+                    "warning: {} is unfinished ({why}); replaying its readable part",
+                    file.display()
+                );
+            }
+            let cfg = match config {
+                Some(c) => Some(puzzleswarm::config::LabConfig::load(&c)?),
+                None => None,
+            };
+            let pace = match speed {
+                Some(x) => {
+                    anyhow::ensure!(
+                        x.is_finite() && x > 0.0,
+                        "--speed must be a positive number"
+                    );
+                    puzzleswarm::replay::Pace::Speed(x)
+                }
+                None => puzzleswarm::replay::Pace::Fast,
+            };
+            let r = puzzleswarm::replay::replay(&rec, cfg.as_ref(), pace, check)?;
+            println!("{}", serde_json::to_string_pretty(&r)?);
+            if check {
+                if let Some(d) = &r.first_difference {
+                    anyhow::bail!(
+                        "tick {} at t = {:.3} s differs: recorded {:?}, replayed {:?}",
+                        d.tick,
+                        d.t,
+                        d.recorded,
+                        d.replayed
+                    );
+                }
+                eprintln!(
+                    "check: the commands of all {} ticks match the recording",
+                    r.ticks_compared
+                );
+            }
+        }
+        Command::Record {
+            config,
+            out,
+            duration,
+        } => {
+            init_logs("text")?;
+            if let Some(d) = duration {
+                anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be positive");
+            }
+            let cfg = puzzleswarm::config::LabConfig::load(&config)?;
+            cfg.validate()?;
+            let path = out.unwrap_or_else(|| puzzleswarm::record::writer::default_path("record"));
+            let recorder =
+                Recorder::create(&path, puzzleswarm::demo::run_metadata("record", &cfg, &[]))?;
+            eprintln!(
+                "recording the mocap stream on {} to {}; Ctrl-C stops",
+                cfg.network.mocap_listen,
+                path.display()
+            );
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let (stats, summary) = rt.block_on(async move {
+                let (tx, rx) = tokio::sync::watch::channel(false);
+                tokio::spawn(async move {
+                    wait_for_signal().await;
+                    let _ = tx.send(true);
+                });
+                puzzleswarm::station::record_mocap(&cfg, recorder, duration, rx).await
+            })?;
+            println!(
+                "{}",
+                serde_json::to_string_pretty(
+                    &serde_json::json!({"stats": stats, "recording": summary})
+                )?
+            );
+            report_recording(&summary);
+        }
+        Command::Info { file, json } => {
+            let rec = Recording::read(&file)?;
+            let info = rec.info()?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print!("{}", render_info(&info));
+            }
+        }
+        Command::Recover { file, out } => {
+            let rec = Recording::read(&file)?;
+            let out = out.unwrap_or_else(|| file.with_extension("recovered.mcap"));
+            let n = rec.write_copy(&out)?;
+            match &rec.unfinished {
+                Some(why) => eprintln!(
+                    "{}: unfinished ({why}); {n} messages salvaged into {}",
+                    file.display(),
+                    out.display()
+                ),
+                None => eprintln!(
+                    "{}: already finished; {n} messages copied into {}",
+                    file.display(),
+                    out.display()
+                ),
+            }
         }
         Command::CheckConfig { file } => {
             let cfg = puzzleswarm::config::LabConfig::load(&file)?;

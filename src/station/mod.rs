@@ -6,16 +6,24 @@
 //! Between frames it watches for a mocap blackout (every robot stopped,
 //! repeatedly); on shutdown it sends stops to every robot several times.
 //!
-//! This first version runs the `form` stage, over UDP or the legacy TCP
-//! transport (`links`); missions come next (issue 6).
+//! The decisions live in `pipeline` (no sockets, no clock), which `replay`
+//! runs too. Everything that comes in and goes out can be recorded
+//! (`record`). This version runs the `form` stage, over UDP or the legacy
+//! TCP transport (`links`); missions come next (issue 6).
 
 pub mod links;
+pub mod pipeline;
 
 use crate::config::LabConfig;
-use crate::control::{ConfigurationController, ControlError, PairPhase};
-use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
-use crate::safety::Supervisor;
+use crate::control::ControlError;
+use crate::drive::WheelCommand;
+use crate::record::channels::{
+    scene_update, Answer, CommandCause, Commands, Event, PoseFrame, RawDatagram, TickMessage,
+};
+use crate::record::reader::encode_base64;
+use crate::record::{RecordSummary, Recorder, Topic};
 use crate::wire::vicon;
+use pipeline::{FrameStep, Pipeline};
 use serde::Serialize;
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -87,6 +95,8 @@ pub struct StationOutcome {
     pub pairs: (usize, usize),
     /// Counters.
     pub stats: StationStats,
+    /// The recording, if the run was recorded.
+    pub recording: Option<RecordSummary>,
 }
 
 /// Ticks kept for the tick-time percentiles.
@@ -95,7 +105,7 @@ pub const TICK_WINDOW: usize = 10_000;
 /// How many times the stops are sent on the way out (UDP loses datagrams).
 pub const STOP_REPEATS: usize = 3;
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
+pub(crate) fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
     }
@@ -107,15 +117,139 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 pub async fn run_form(
     cfg: &LabConfig,
     time_limit: f64,
+    shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<StationOutcome, StationError> {
+    run_form_recorded(cfg, time_limit, None, shutdown).await
+}
+
+/// What the station records, in one place so live runs and `record` write
+/// the same messages.
+pub(crate) struct Tape {
+    rec: Option<Recorder>,
+    names: Vec<String>,
+    kinds: Vec<crate::robot::RobotKind>,
+    body: crate::geometry::RobotBody,
+    last_scene: std::cell::Cell<f64>,
+}
+
+/// The Foxglove scene is published at most this often, s (enough to watch;
+/// every frame's poses are in `/mocap/frame`).
+pub const SCENE_PERIOD: f64 = 0.1;
+
+impl Tape {
+    pub(crate) fn new(rec: Option<Recorder>, cfg: &LabConfig) -> Self {
+        Tape {
+            rec,
+            names: cfg.robots.iter().map(|r| r.name.clone()).collect(),
+            kinds: cfg.robots.iter().map(|r| r.kind).collect(),
+            body: crate::geometry::RobotBody::new(cfg.goal.body_side),
+            last_scene: std::cell::Cell::new(f64::NEG_INFINITY),
+        }
+    }
+
+    pub(crate) fn datagram(&self, t: f64, from: SocketAddr, bytes: &[u8]) {
+        if let Some(r) = &self.rec {
+            let msg = RawDatagram {
+                t,
+                source: from.to_string(),
+                data: encode_base64(bytes),
+            };
+            r.record(Topic::MocapRaw, t, &msg);
+        }
+    }
+
+    pub(crate) fn frame(&self, step: &FrameStep, stage: &str) {
+        let Some(r) = &self.rec else { return };
+        let f = PoseFrame::new(
+            step.t,
+            step.frame_number,
+            step.complete,
+            &self.names,
+            &step.poses,
+        );
+        r.record(Topic::MocapFrame, step.t, &f);
+        if step.t - self.last_scene.get() >= SCENE_PERIOD - 1e-9 {
+            self.last_scene.set(step.t);
+            let scene = scene_update(
+                r.log_time(step.t),
+                &self.names,
+                &self.kinds,
+                &self.body,
+                &step.poses,
+            );
+            r.record(Topic::Scene, step.t, &scene);
+        }
+        if let Some(tick) = &step.tick {
+            let msg = TickMessage {
+                t: step.t,
+                stage,
+                tick_time_s: tick.tick_time_s,
+                holds: &tick.holds,
+                report: &tick.report,
+            };
+            r.record(Topic::Tick, step.t, &msg);
+            self.commands(step.t, CommandCause::Tick, &tick.commands);
+        }
+    }
+
+    pub(crate) fn commands(&self, t: f64, cause: CommandCause, cmds: &[WheelCommand]) {
+        if let Some(r) = &self.rec {
+            r.record(
+                Topic::Commands,
+                t,
+                &Commands::new(t, cause, &self.names, cmds),
+            );
+        }
+    }
+
+    pub(crate) fn answer(&self, t: f64, robot: usize) {
+        if let (Some(r), Some(name)) = (&self.rec, self.names.get(robot)) {
+            r.record(
+                Topic::Answer,
+                t,
+                &Answer {
+                    t,
+                    robot: name.clone(),
+                },
+            );
+        }
+    }
+
+    pub(crate) fn event(&self, t: f64, kind: &str, detail: impl Into<String>) {
+        if let Some(r) = &self.rec {
+            let e = Event {
+                t,
+                kind: kind.into(),
+                detail: detail.into(),
+            };
+            r.record(Topic::Event, t, &e);
+        }
+    }
+
+    pub(crate) fn finish(self) -> Option<RecordSummary> {
+        self.rec.map(Recorder::finish)
+    }
+}
+
+/// The stops of one round to every robot.
+fn all_stop(n: usize) -> Vec<WheelCommand> {
+    vec![WheelCommand::STOP; n]
+}
+
+/// [`run_form`], recording everything to `recorder` when one is given.
+pub async fn run_form_recorded(
+    cfg: &LabConfig,
+    time_limit: f64,
+    recorder: Option<Recorder>,
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<StationOutcome, StationError> {
-    cfg.validate()?;
+    let mut pipe = Pipeline::new(cfg)?;
     for w in cfg.warnings() {
         tracing::warn!("{w}");
     }
-    let goal = cfg.goal()?;
-    let specs = cfg.specs();
-    let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    let tape = Tape::new(recorder, cfg);
+    let names = pipe.names().to_vec();
+    let n = pipe.len();
     let mocap = UdpSocket::bind(cfg.network.mocap_listen)
         .await
         .map_err(|source| StationError::Bind {
@@ -123,39 +257,20 @@ pub async fn run_form(
             source,
         })?;
     let mut robots = links::RobotLinks::open(cfg).await?;
-    let weights = PwmWeights {
-        mu_v: cfg.control.mu_v,
-        mu_omega: cfg.control.mu_omega,
-    };
-    let body = crate::geometry::RobotBody::new(cfg.goal.body_side);
-    let n = specs.len();
-
-    let start = Instant::now();
-    let now = || start.elapsed().as_secs_f64();
-    let mut safety = Supervisor::new(cfg.safety, vec![crate::geometry::Pose::default(); n]);
-    let mut assembler = vicon::FrameAssembler::new(names.clone());
-    let mut ctl: Option<ConfigurationController> = None;
-    let mut stats = StationStats {
-        answers_per_robot: vec![0; n],
-        ..StationStats::default()
-    };
-    // The most recent tick times, for the percentiles (bounded: the daemon
-    // may run for days).
-    let mut tick_times: std::collections::VecDeque<f64> =
-        std::collections::VecDeque::with_capacity(TICK_WINDOW);
-    let mut first_frame: Option<f64> = None;
-    let mut formed_at = None;
-    let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
     let control = UdpSocket::bind(cfg.network.control_socket)
         .await
         .map_err(|source| StationError::Bind {
             addr: cfg.network.control_socket,
             source,
         })?;
+
+    let start = Instant::now();
+    let now = || start.elapsed().as_secs_f64();
+    let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
     let mut ctl_buf = [0u8; 256];
-    let mut frame_times: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
     let mut watchdog = tokio::time::interval(Duration::from_millis(20));
     let mut last_status = 0.0;
+    let mut in_blackout = false;
     let deadline = start + Duration::from_secs_f64(time_limit.max(0.0));
 
     // Errors end the loop but never skip the stops below.
@@ -164,106 +279,74 @@ pub async fn run_form(
         tokio::select! {
             r = mocap.recv_from(&mut buf) => {
                 let Ok((len, from)) = r else { continue };
-                stats.datagrams += 1;
-                if !cfg.network.mocap_allow.is_empty() && !cfg.network.mocap_allow.contains(&from.ip()) {
-                    stats.dropped_source += 1;
-                    continue;
-                }
-                let d = match vicon::decode(&buf[..len]) {
-                    Ok(d) => d,
+                let t = now();
+                tape.datagram(t, from, &buf[..len]);
+                let steps = match pipe.datagram(t, from, &buf[..len]) {
+                    Ok(s) => s,
                     Err(e) => {
-                        stats.dropped_malformed += 1;
-                        if stats.dropped_malformed.is_power_of_two() {
-                            tracing::warn!("dropped a mocap datagram from {from}: {e} ({} so far)", stats.dropped_malformed);
-                        }
-                        continue;
+                        tape.event(t, "fault", e.to_string());
+                        failure = Some(e);
+                        break 'run;
                     }
                 };
-                for frame in assembler.push(d) {
-                    stats.frames += 1;
-                    let t = now();
-                    let mut poses = vec![None; n];
-                    for o in &frame.objects {
-                        match names.iter().position(|nm| *nm == o.name) {
-                            Some(k) => poses[k] = o.pose(),
-                            None => stats.unknown_objects += 1,
-                        }
+                for step in &steps {
+                    if in_blackout {
+                        in_blackout = false;
+                        tape.event(t, "stream-back", "mocap frames arrive again");
                     }
-                    safety.observe(t, &poses);
-                    frame_times.push_back(t);
-                    while frame_times.front().is_some_and(|f| t - f > 1.0) {
-                        frame_times.pop_front();
-                    }
-                    if ctl.is_none() && (0..n).all(|k| safety.age(k, t).is_finite()) {
-                        match ConfigurationController::for_goal(&goal, specs.clone(), safety.poses(), &body, cfg.goal.heading, cfg.control) {
-                            Ok(c) => ctl = Some(c),
-                            Err(e) => {
-                                failure = Some(e.into());
-                                break 'run;
-                            }
-                        }
-                        first_frame = Some(t);
-                        tracing::info!("all {n} robots seen; forming {}", cfg.goal.shape);
-                    }
-                    let Some(c) = ctl.as_mut() else { continue };
-                    let t0 = std::time::Instant::now();
-                    let out = match c.tick(t, safety.poses()) {
-                        Ok(out) => out,
-                        Err(e) => {
-                            failure = Some(e.into());
-                            break 'run;
-                        }
+                    let Some(tick) = &step.tick else {
+                        tape.frame(step, pipe.stage().name());
+                        continue;
                     };
-                    let mut cmds = wheel_commands(&specs, &weights, &out.commands);
-                    let links = c.links();
-                    let formed = out.report.formed;
-                    if formed {
-                        cmds = vec![WheelCommand::STOP; n];
-                    }
-                    Supervisor::apply(&safety.holds(t, &links), &mut cmds);
-                    if tick_times.len() == TICK_WINDOW {
-                        tick_times.pop_front();
-                    }
-                    tick_times.push_back(t0.elapsed().as_secs_f64());
-                    stats.ticks += 1;
-                    stats.qp_fallbacks = c.fallbacks;
-                    robots.send(&cmds, &mut stats).await;
-                    safety.commands_sent(t);
-                    if formed && formed_at.is_none() {
-                        formed_at = Some(t - first_frame.unwrap_or(t));
-                    }
+                    robots.send(&tick.commands, &mut pipe.stats).await;
+                    tape.frame(step, pipe.stage().name());
                     if t - last_status >= 1.0 {
                         last_status = t;
-                        let connected = c.phases().iter().filter(|p| **p == PairPhase::Connected).count();
-                        tracing::info!("t={t:.1}s pairs {connected}/{} frames {} ticks {} drops {}", c.phases().len(), stats.frames, stats.ticks, stats.dropped_malformed + stats.dropped_source);
+                        let (connected, total) = pipe.pairs();
+                        let s = &pipe.stats;
+                        tracing::info!("t={t:.1}s pairs {connected}/{total} frames {} ticks {} drops {}", s.frames, s.ticks, s.dropped_malformed + s.dropped_source);
                     }
                 }
-                stats.late = assembler.late;
-                if formed_at.is_some() {
+                if pipe.stage() == pipeline::Stage::Formed {
+                    tape.event(t, "formed", format!("every goal pair connected after {:.2} s", pipe.outcome().time_to_formed.unwrap_or(0.0)));
                     break;
                 }
             }
             Some(event) = robots.next_event() => {
                 match event {
                     links::LinkEvent::Answer(k) => {
-                        stats.answers += 1;
-                        stats.answers_per_robot[k] += 1;
-                        safety.answered(k, now());
+                        let t = now();
+                        tape.answer(t, k);
+                        pipe.answer(t, k);
                     }
-                    links::LinkEvent::Connected(k) => tracing::info!("{} connected", names[k]),
-                    links::LinkEvent::Disconnected(k) => tracing::warn!("{} disconnected", names[k]),
+                    links::LinkEvent::Connected(k) => {
+                        tracing::info!("{} connected", names[k]);
+                        tape.event(now(), "connected", names[k].clone());
+                    }
+                    links::LinkEvent::Disconnected(k) => {
+                        tracing::warn!("{} disconnected", names[k]);
+                        tape.event(now(), "disconnected", names[k].clone());
+                    }
                     links::LinkEvent::Stranger(peer) => {
                         tracing::warn!("refused a robot connection from {peer}: no configured robot has that address")
                     }
                 }
             }
             _ = watchdog.tick() => {
-                if safety.blackout_stop_due(now()) {
-                    stats.blackout_stops += 1;
-                    robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
+                let t = now();
+                if pipe.blackout_stop_due(t) {
+                    if !in_blackout && pipe.stage() != pipeline::Stage::WaitingForMocap {
+                        in_blackout = true;
+                        tracing::warn!("no mocap frame for {} ms: every robot stopped", (cfg.safety.stale_after * 1000.0).round());
+                        tape.event(t, "blackout", "no mocap frame for stale_ms: every robot stopped");
+                    }
+                    let stops = all_stop(n);
+                    robots.send(&stops, &mut pipe.stats).await;
+                    tape.commands(t, CommandCause::Blackout, &stops);
                 }
                 if Instant::now() >= deadline {
                     tracing::warn!("time limit of {time_limit} s reached");
+                    tape.event(t, "time-limit", format!("{time_limit} s"));
                     break;
                 }
             }
@@ -272,48 +355,25 @@ pub async fn run_form(
                 if !from.ip().is_loopback() {
                     continue; // the control socket answers localhost only
                 }
+                let t = now();
                 let request = String::from_utf8_lossy(&ctl_buf[..len]).trim().to_string();
                 let reply = match request.as_str() {
                     "stop" => {
-                        safety.set_operator_stop(true);
-                        robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
+                        pipe.set_operator_stop(true);
+                        let stops = all_stop(n);
+                        robots.send(&stops, &mut pipe.stats).await;
+                        tape.event(t, "operator-stop", format!("from {from}"));
+                        tape.commands(t, CommandCause::Operator, &stops);
                         tracing::warn!("operator stop: every robot held until `ctl resume`");
                         serde_json::json!({"ok": true, "stopped": true})
                     }
                     "resume" => {
-                        safety.set_operator_stop(false);
+                        pipe.set_operator_stop(false);
+                        tape.event(t, "operator-resume", format!("from {from}"));
                         tracing::info!("operator resume");
                         serde_json::json!({"ok": true, "stopped": false})
                     }
-                    "status" => {
-                        let t = now();
-                        let mut sorted: Vec<f64> = tick_times.iter().copied().collect();
-                        sorted.sort_by(|a, b| a.total_cmp(b));
-                        let (connected, total) = ctl.as_ref().map_or((0, 0), |c| {
-                            (c.phases().iter().filter(|p| **p == PairPhase::Connected).count(), c.phases().len())
-                        });
-                        let robots_status: Vec<serde_json::Value> = (0..n)
-                            .map(|k| serde_json::json!({
-                                "name": names[k],
-                                "pose_age_s": safety.age(k, t),
-                                "answers": stats.answers_per_robot[k],
-                                "link_lost": safety.link_lost(k, t),
-                            }))
-                            .collect();
-                        serde_json::json!({
-                            "ok": true,
-                            "stage": if ctl.is_none() { "waiting-for-mocap" } else if formed_at.is_some() { "formed" } else { "form" },
-                            "stopped": safety.operator_stop(),
-                            "pairs_connected": connected,
-                            "pairs_total": total,
-                            "frame_rate_hz": frame_times.len(),
-                            "tick_p50_s": percentile(&sorted, 0.5),
-                            "tick_p99_s": percentile(&sorted, 0.99),
-                            "qp_fallbacks": stats.qp_fallbacks,
-                            "dropped_datagrams": stats.dropped_malformed + stats.dropped_source,
-                            "robots": robots_status,
-                        })
-                    }
+                    "status" => pipe.status(t),
                     other => serde_json::json!({"ok": false, "error": format!("unknown request `{other}` (stop, resume, status)")}),
                 };
                 let _ = control.send_to(reply.to_string().as_bytes(), from).await;
@@ -321,35 +381,94 @@ pub async fn run_form(
             changed = shutdown.changed() => {
                 if changed.is_err() || *shutdown.borrow() {
                     tracing::info!("shutting down");
+                    tape.event(now(), "shutdown", "signal");
                     break;
                 }
             }
         }
     }
     for _ in 0..STOP_REPEATS {
-        robots.send(&vec![WheelCommand::STOP; n], &mut stats).await;
+        let stops = all_stop(n);
+        robots.send(&stops, &mut pipe.stats).await;
+        tape.commands(now(), CommandCause::Shutdown, &stops);
         tokio::time::sleep(Duration::from_millis(5)).await;
     }
-    let mut sorted: Vec<f64> = tick_times.into_iter().collect();
-    sorted.sort_by(|a, b| a.total_cmp(b));
-    stats.tick_p50 = percentile(&sorted, 0.5);
-    stats.tick_p99 = percentile(&sorted, 0.99);
-    let pairs = ctl.as_ref().map_or((0, 0), |c| {
-        (
-            c.phases()
-                .iter()
-                .filter(|p| **p == PairPhase::Connected)
-                .count(),
-            c.phases().len(),
-        )
-    });
+    let mut outcome = pipe.outcome();
+    tape.event(
+        now(),
+        "summary",
+        serde_json::to_string(&outcome).unwrap_or_default(),
+    );
+    outcome.recording = tape.finish();
     if let Some(e) = failure {
         return Err(e);
     }
-    Ok(StationOutcome {
-        formed: formed_at.is_some(),
-        time_to_formed: formed_at,
-        pairs,
-        stats,
-    })
+    Ok(outcome)
+}
+
+/// `puzzleswarm record`: records the mocap stream only (raw datagrams and
+/// decoded frames), sending nothing to any robot, until `duration` seconds
+/// pass (if given) or `shutdown` fires. Returns the datagrams received.
+pub async fn record_mocap(
+    cfg: &LabConfig,
+    recorder: Recorder,
+    duration: Option<f64>,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<(StationStats, Option<RecordSummary>), StationError> {
+    cfg.validate()?;
+    let names: Vec<String> = cfg.robots.iter().map(|r| r.name.clone()).collect();
+    let tape = Tape::new(Some(recorder), cfg);
+    let mocap = UdpSocket::bind(cfg.network.mocap_listen)
+        .await
+        .map_err(|source| StationError::Bind {
+            addr: cfg.network.mocap_listen,
+            source,
+        })?;
+    let mut assembler = vicon::FrameAssembler::new(names.clone());
+    let mut stats = StationStats::default();
+    let start = Instant::now();
+    let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
+    let until = duration.map(|d| start + Duration::from_secs_f64(d.max(0.0)));
+    loop {
+        let sleep = async {
+            match until {
+                Some(u) => tokio::time::sleep_until(u).await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            r = mocap.recv_from(&mut buf) => {
+                let Ok((len, from)) = r else { continue };
+                let t = start.elapsed().as_secs_f64();
+                stats.datagrams += 1;
+                let allow = &cfg.network.mocap_allow;
+                if !allow.is_empty() && !allow.contains(&from.ip()) {
+                    stats.dropped_source += 1;
+                    continue;
+                }
+                tape.datagram(t, from, &buf[..len]);
+                let Ok(d) = vicon::decode(&buf[..len]) else {
+                    stats.dropped_malformed += 1;
+                    continue;
+                };
+                for frame in assembler.push(d) {
+                    stats.frames += 1;
+                    let poses: Vec<_> = names
+                        .iter()
+                        .map(|nm| frame.objects.iter().find(|o| o.name == *nm).and_then(|o| o.pose()))
+                        .collect();
+                    let step = FrameStep { t, frame_number: frame.frame_number, complete: frame.complete, poses, tick: None };
+                    tape.frame(&step, "record");
+                }
+            }
+            _ = sleep => break,
+            changed = shutdown.changed() => {
+                if changed.is_err() || *shutdown.borrow() {
+                    break;
+                }
+            }
+        }
+    }
+    stats.late = assembler.late;
+    Ok((stats, tape.finish()))
 }

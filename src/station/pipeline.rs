@@ -1,0 +1,338 @@
+//! The station's decisions, without sockets or clocks: what the live
+//! daemon and `replay` both run, so that the same datagrams at the same
+//! times give the same wheel commands.
+//!
+//! Vicon bytes → `wire::vicon::decode` → `FrameAssembler` → `Supervisor`
+//! → `ConfigurationController::tick` → Eq. 10 → held robots stopped.
+//! Time comes in as seconds since the station started.
+
+use super::{percentile, StationError, StationOutcome, StationStats, TICK_WINDOW};
+use crate::config::LabConfig;
+use crate::control::{ConfigurationController, PairPhase, TickReport};
+use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
+use crate::geometry::{Pose, RobotBody};
+use crate::plan::{Goal, GoalHeading};
+use crate::robot::RobotSpec;
+use crate::safety::{HoldReason, Supervisor};
+use crate::wire::vicon;
+use std::collections::VecDeque;
+use std::net::SocketAddr;
+
+/// One motion-capture frame handed on by the assembler, and the tick it
+/// caused (none until every robot has been seen once).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameStep {
+    /// Station time the frame completed, s.
+    pub t: f64,
+    /// Vicon FrameNumber.
+    pub frame_number: u32,
+    /// Whether every configured robot's datagram arrived.
+    pub complete: bool,
+    /// This frame's pose of each robot (`None`: occluded or missing), m/rad.
+    pub poses: Vec<Option<Pose>>,
+    /// The controller tick on this frame.
+    pub tick: Option<TickStep>,
+}
+
+/// One controller tick: what it decided and what was sent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickStep {
+    /// Wheel command per robot, after the safety holds.
+    pub commands: Vec<WheelCommand>,
+    /// Why each held robot was held.
+    pub holds: Vec<Option<HoldReason>>,
+    /// The controller's report (pairs, busy flags, QP status and time).
+    pub report: TickReport,
+    /// Wall time the tick took, s (diagnostic; not part of the decisions).
+    pub tick_time_s: f64,
+}
+
+/// What the daemon is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Not every robot has been seen yet.
+    WaitingForMocap,
+    /// Forming the goal.
+    Form,
+    /// Every goal pair connected.
+    Formed,
+}
+
+impl Stage {
+    /// The name used in status, logs and recordings.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::WaitingForMocap => "waiting-for-mocap",
+            Stage::Form => "form",
+            Stage::Formed => "formed",
+        }
+    }
+}
+
+/// The station's state between events.
+pub struct Pipeline {
+    cfg: LabConfig,
+    names: Vec<String>,
+    specs: Vec<RobotSpec>,
+    goal: Goal,
+    body: RobotBody,
+    weights: PwmWeights,
+    safety: Supervisor,
+    assembler: vicon::FrameAssembler,
+    ctl: Option<ConfigurationController>,
+    first_frame: Option<f64>,
+    formed_at: Option<f64>,
+    frame_times: VecDeque<f64>,
+    tick_times: VecDeque<f64>,
+    /// Counters of the run.
+    pub stats: StationStats,
+}
+
+impl Pipeline {
+    /// A pipeline for a validated configuration.
+    pub fn new(cfg: &LabConfig) -> Result<Self, StationError> {
+        cfg.validate()?;
+        let goal = cfg.goal()?;
+        let specs = cfg.specs();
+        let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+        let n = names.len();
+        Ok(Pipeline {
+            cfg: cfg.clone(),
+            goal,
+            body: RobotBody::new(cfg.goal.body_side),
+            weights: PwmWeights {
+                mu_v: cfg.control.mu_v,
+                mu_omega: cfg.control.mu_omega,
+            },
+            safety: Supervisor::new(cfg.safety, vec![Pose::default(); n]),
+            assembler: vicon::FrameAssembler::new(names.clone()),
+            ctl: None,
+            first_frame: None,
+            formed_at: None,
+            frame_times: VecDeque::new(),
+            tick_times: VecDeque::with_capacity(TICK_WINDOW),
+            stats: StationStats {
+                answers_per_robot: vec![0; n],
+                ..StationStats::default()
+            },
+            names,
+            specs,
+        })
+    }
+
+    /// The robots' names (mocap object names), in configuration order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Number of robots.
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Whether no robot is configured (never: the configuration needs one).
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// One mocap datagram received at `t` from `from`: dropped (counted,
+    /// warned at powers of two) if it is from a source not allowed or is not
+    /// a valid Vicon datagram; otherwise the frames it completes, each with
+    /// its tick.
+    pub fn datagram(
+        &mut self,
+        t: f64,
+        from: SocketAddr,
+        bytes: &[u8],
+    ) -> Result<Vec<FrameStep>, StationError> {
+        self.stats.datagrams += 1;
+        let allow = &self.cfg.network.mocap_allow;
+        if !allow.is_empty() && !allow.contains(&from.ip()) {
+            self.stats.dropped_source += 1;
+            if self.stats.dropped_source.is_power_of_two() {
+                tracing::warn!(
+                    "ignored a mocap datagram from {from}: not in mocap_allow ({} so far)",
+                    self.stats.dropped_source
+                );
+            }
+            return Ok(Vec::new());
+        }
+        let d = match vicon::decode(bytes) {
+            Ok(d) => d,
+            Err(e) => {
+                self.stats.dropped_malformed += 1;
+                if self.stats.dropped_malformed.is_power_of_two() {
+                    tracing::warn!(
+                        "dropped a mocap datagram from {from}: {e} ({} so far)",
+                        self.stats.dropped_malformed
+                    );
+                }
+                return Ok(Vec::new());
+            }
+        };
+        let mut steps = Vec::new();
+        for frame in self.assembler.push(d) {
+            steps.push(self.frame(t, frame)?);
+        }
+        self.stats.late = self.assembler.late;
+        Ok(steps)
+    }
+
+    fn frame(&mut self, t: f64, frame: vicon::AssembledFrame) -> Result<FrameStep, StationError> {
+        let n = self.len();
+        self.stats.frames += 1;
+        let mut poses = vec![None; n];
+        for o in &frame.objects {
+            match self.names.iter().position(|nm| *nm == o.name) {
+                Some(k) => poses[k] = o.pose(),
+                None => self.stats.unknown_objects += 1,
+            }
+        }
+        self.safety.observe(t, &poses);
+        self.frame_times.push_back(t);
+        while self.frame_times.front().is_some_and(|f| t - f > 1.0) {
+            self.frame_times.pop_front();
+        }
+        let mut step = FrameStep {
+            t,
+            frame_number: frame.frame_number,
+            complete: frame.complete,
+            poses,
+            tick: None,
+        };
+        if self.ctl.is_none() && (0..n).all(|k| self.safety.age(k, t).is_finite()) {
+            let heading: GoalHeading = self.cfg.goal.heading;
+            self.ctl = Some(ConfigurationController::for_goal(
+                &self.goal,
+                self.specs.clone(),
+                self.safety.poses(),
+                &self.body,
+                heading,
+                self.cfg.control,
+            )?);
+            self.first_frame = Some(t);
+            tracing::info!("all {n} robots seen; forming {}", self.cfg.goal.shape);
+        }
+        let Some(c) = self.ctl.as_mut() else {
+            return Ok(step);
+        };
+        let t0 = std::time::Instant::now();
+        let out = c.tick(t, self.safety.poses())?;
+        let mut commands = wheel_commands(&self.specs, &self.weights, &out.commands);
+        let formed = out.report.formed;
+        if formed {
+            commands = vec![WheelCommand::STOP; n];
+        }
+        let holds = self.safety.holds(t, &c.links());
+        Supervisor::apply(&holds, &mut commands);
+        let tick_time_s = t0.elapsed().as_secs_f64();
+        if self.tick_times.len() == TICK_WINDOW {
+            self.tick_times.pop_front();
+        }
+        self.tick_times.push_back(tick_time_s);
+        self.stats.ticks += 1;
+        self.stats.qp_fallbacks = c.fallbacks;
+        self.safety.commands_sent(t);
+        if formed && self.formed_at.is_none() {
+            self.formed_at = Some(t - self.first_frame.unwrap_or(t));
+        }
+        step.tick = Some(TickStep {
+            commands,
+            holds,
+            report: out.report,
+            tick_time_s,
+        });
+        Ok(step)
+    }
+
+    /// Robot `robot` answered at `t`.
+    pub fn answer(&mut self, t: f64, robot: usize) {
+        if robot < self.len() {
+            self.stats.answers += 1;
+            self.stats.answers_per_robot[robot] += 1;
+            self.safety.answered(robot, t);
+        }
+    }
+
+    /// Call between frames: whether a round of stops to every robot is due
+    /// at `t` because the mocap stream is gone (counted).
+    pub fn blackout_stop_due(&mut self, t: f64) -> bool {
+        let due = self.safety.blackout_stop_due(t);
+        if due {
+            self.stats.blackout_stops += 1;
+        }
+        due
+    }
+
+    /// Sets (`stop`) or clears (`resume`) the operator stop.
+    pub fn set_operator_stop(&mut self, stop: bool) {
+        self.safety.set_operator_stop(stop);
+    }
+
+    /// The stage.
+    pub fn stage(&self) -> Stage {
+        match (&self.ctl, self.formed_at) {
+            (None, _) => Stage::WaitingForMocap,
+            (Some(_), None) => Stage::Form,
+            (Some(_), Some(_)) => Stage::Formed,
+        }
+    }
+
+    /// Goal pairs connected, and in all (0, 0 before planning).
+    pub fn pairs(&self) -> (usize, usize) {
+        self.ctl.as_ref().map_or((0, 0), |c| {
+            let connected = c
+                .phases()
+                .iter()
+                .filter(|p| **p == PairPhase::Connected)
+                .count();
+            (connected, c.phases().len())
+        })
+    }
+
+    /// The answer to `ctl status` at `t`.
+    pub fn status(&self, t: f64) -> serde_json::Value {
+        let mut sorted: Vec<f64> = self.tick_times.iter().copied().collect();
+        sorted.sort_by(|a, b| a.total_cmp(b));
+        let (connected, total) = self.pairs();
+        let robots: Vec<serde_json::Value> = (0..self.len())
+            .map(|k| {
+                serde_json::json!({
+                    "name": self.names[k],
+                    "pose_age_s": self.safety.age(k, t),
+                    "answers": self.stats.answers_per_robot[k],
+                    "link_lost": self.safety.link_lost(k, t),
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "ok": true,
+            "stage": self.stage().name(),
+            "stopped": self.safety.operator_stop(),
+            "pairs_connected": connected,
+            "pairs_total": total,
+            "frame_rate_hz": self.frame_times.len(),
+            "tick_p50_s": percentile(&sorted, 0.5),
+            "tick_p99_s": percentile(&sorted, 0.99),
+            "qp_fallbacks": self.stats.qp_fallbacks,
+            "dropped_datagrams": self.stats.dropped_malformed + self.stats.dropped_source,
+            "robots": robots,
+        })
+    }
+
+    /// How the run ended.
+    pub fn outcome(&self) -> StationOutcome {
+        let mut sorted: Vec<f64> = self.tick_times.iter().copied().collect();
+        sorted.sort_by(|a, b| a.total_cmp(b));
+        let mut stats = self.stats.clone();
+        stats.tick_p50 = percentile(&sorted, 0.5);
+        stats.tick_p99 = percentile(&sorted, 0.99);
+        StationOutcome {
+            formed: self.formed_at.is_some(),
+            time_to_formed: self.formed_at,
+            pairs: self.pairs(),
+            stats,
+            recording: None,
+        }
+    }
+}
