@@ -1,0 +1,179 @@
+//! Recordings: the committed streams in `tests/data` (written by
+//! `cargo run --release --example record_fixtures`) replayed through the
+//! station's pipeline, a recording process killed with SIGKILL and read
+//! back, and a recording's failures.
+
+use puzzleswarm::record::channels::{CommandCause, Commands, Event};
+use puzzleswarm::record::{Recording, Topic};
+use puzzleswarm::replay::{replay, Pace};
+use std::path::{Path, PathBuf};
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("puzzleswarm-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn the_recorded_mesh_formation_replays_to_formed_with_identical_commands() {
+    let rec = Recording::read(&data("mesh22-formed.mcap")).unwrap();
+    assert!(rec.unfinished.is_none());
+    let r = replay(&rec, None, Pace::Fast, true).unwrap();
+    assert!(r.outcome.formed, "{:?}", r.outcome);
+    assert_eq!(r.outcome.pairs, (3, 3));
+    assert!(r.recorded_ticks > 100);
+    assert_eq!(r.ticks_compared, r.recorded_ticks);
+    assert_eq!(r.first_difference, None);
+}
+
+#[test]
+fn check_finds_the_tick_where_a_changed_gain_changes_the_commands() {
+    let rec = Recording::read(&data("mesh22-formed.mcap")).unwrap();
+    let mut cfg = rec.config().unwrap();
+    cfg.control.k_rho *= 1.5;
+    let r = replay(&rec, Some(&cfg), Pace::Fast, true).unwrap();
+    let d = r
+        .first_difference
+        .expect("a different gain gives different commands");
+    assert_ne!(d.recorded, d.replayed);
+    assert_eq!(
+        r.ticks_compared,
+        d.tick + 1,
+        "the check stops at the first difference"
+    );
+}
+
+#[test]
+fn the_recorded_blackout_replays_with_stops_during_the_gap() {
+    let rec = Recording::read(&data("line2-blackout.mcap")).unwrap();
+    // The recording itself: a blackout event, and only stops sent from it
+    // until the stream came back.
+    let events: Vec<Event> = rec
+        .on(Topic::Event)
+        .map(|m| Recording::decode(m).unwrap())
+        .collect();
+    let start = events
+        .iter()
+        .find(|e| e.kind == "blackout")
+        .expect("blackout event")
+        .t;
+    let back = events
+        .iter()
+        .find(|e| e.kind == "stream-back")
+        .expect("stream-back event")
+        .t;
+    assert!(
+        back - start > 0.5,
+        "the gap lasted about 1 s minus stale_ms: {start}..{back}"
+    );
+    let rounds: Vec<Commands> = rec
+        .on(Topic::Commands)
+        .map(|m| Recording::decode(m).unwrap())
+        .collect();
+    let during: Vec<&Commands> = rounds
+        .iter()
+        .filter(|c| c.t >= start && c.t < back)
+        .collect();
+    assert!(during.len() >= 3, "stops repeat while the stream is gone");
+    assert!(during.iter().all(
+        |c| c.cause == CommandCause::Blackout && c.wheel_commands().iter().all(|w| w.is_stop())
+    ));
+
+    let r = replay(&rec, None, Pace::Fast, true).unwrap();
+    assert!(
+        r.outcome.formed,
+        "the run resumed and completed: {:?}",
+        r.outcome
+    );
+    assert_eq!(r.first_difference, None);
+    assert!(r.blackout_rounds >= 3, "{r:?}");
+    assert!(r
+        .blackout_times
+        .iter()
+        .all(|t| *t > start - 0.05 && *t < back + 0.05));
+}
+
+#[test]
+fn info_summarises_a_recording() {
+    let rec = Recording::read(&data("mesh22-formed.mcap")).unwrap();
+    let i = rec.info().unwrap();
+    assert_eq!(i.command, "demo");
+    assert!(i.finished);
+    assert_eq!(i.robots, ["p11", "p12", "p13", "p14"]);
+    assert!(i.frames > 100 && i.ticks == i.frames);
+    assert!((i.frame_rate_hz - 100.0).abs() < 5.0, "{}", i.frame_rate_hz);
+    assert_eq!(i.stages, ["form", "formed"]);
+    assert_eq!(i.events.get("formed"), Some(&1));
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_a_clear_error() {
+    let p = tmp("not.mcap");
+    std::fs::write(&p, b"hello, this is not an MCAP file at all").unwrap();
+    let e = Recording::read(&p).unwrap_err().to_string();
+    assert!(e.contains("not a readable MCAP recording"), "{e}");
+    let e = Recording::read(&tmp("missing.mcap"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cannot read"), "{e}");
+}
+
+#[test]
+fn an_unwritable_recording_path_fails_before_the_run_starts() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args([
+            "demo",
+            "--record",
+            "/proc/puzzleswarm/no/run.mcap",
+            "--time-limit",
+            "5",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot record to /proc/puzzleswarm/no/run.mcap"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_recording_killed_with_sigkill_reads_back_and_recovers() {
+    let path = tmp("killed.mcap");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args(["demo", "--seed", "6", "--time-limit", "60", "--record"])
+        .arg(&path)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(3000));
+    child.kill().unwrap(); // SIGKILL on Unix: no chance to finish the file
+    child.wait().unwrap();
+
+    let rec = Recording::read(&path).unwrap();
+    assert!(rec.unfinished.is_some(), "no footer after SIGKILL");
+    let frames = rec.on(Topic::MocapFrame).count();
+    // The mocap streams at 100 Hz for about 3 s; chunks are flushed every
+    // 0.5 s, so all but the last fraction of a second is there.
+    assert!(frames > 150, "only {frames} frames salvaged");
+    assert!(rec.config().is_ok(), "the run's metadata is written first");
+
+    let fixed = tmp("killed.recovered.mcap");
+    let n = rec.write_copy(&fixed).unwrap();
+    let again = Recording::read(&fixed).unwrap();
+    assert!(again.unfinished.is_none());
+    assert_eq!(again.messages.len(), n);
+    assert_eq!(again.messages, rec.messages);
+    // The salvaged prefix replays with the recorded commands.
+    let r = replay(&again, None, Pace::Fast, true).unwrap();
+    assert_eq!(r.first_difference, None);
+    assert!(r.ticks_compared > 100);
+}
