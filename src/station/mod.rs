@@ -441,12 +441,12 @@ pub async fn record_mocap(
                 let Ok((len, from)) = r else { continue };
                 let t = start.elapsed().as_secs_f64();
                 stats.datagrams += 1;
+                tape.datagram(t, from, &buf[..len]);
                 let allow = &cfg.network.mocap_allow;
                 if !allow.is_empty() && !allow.contains(&from.ip()) {
                     stats.dropped_source += 1;
                     continue;
                 }
-                tape.datagram(t, from, &buf[..len]);
                 let Ok(d) = vicon::decode(&buf[..len]) else {
                     stats.dropped_malformed += 1;
                     continue;
