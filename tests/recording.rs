@@ -177,3 +177,70 @@ fn a_recording_killed_with_sigkill_reads_back_and_recovers() {
     assert_eq!(r.first_difference, None);
     assert!(r.ticks_compared > 100);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn record_mode_records_the_mocap_stream_and_sends_nothing() {
+    use puzzleswarm::geometry::Pose;
+    use puzzleswarm::sim::lab::{Lab, LabConfig, LabRobot};
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mocap: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let lab = Lab::bind(LabConfig {
+        mocap_to: mocap,
+        physics_hz: 1000.0,
+        speed: 1.0,
+        seed: 1,
+        world: Default::default(),
+        mocap: Default::default(),
+        robots: (0..2)
+            .map(|k| LabRobot {
+                name: format!("p{}", 11 + k),
+                kind: puzzleswarm::robot::RobotKind::NonPilot,
+                address: "127.0.0.1:0".parse().unwrap(),
+                pose: Pose::new(0.1 * k as f64, 0.0, 0.0),
+                plant: None,
+            })
+            .collect(),
+    })
+    .await
+    .unwrap();
+    lab.record_commands
+        .store(true, std::sync::atomic::Ordering::Relaxed);
+    let log = lab.command_log.clone();
+    let goal = puzzleswarm::config::GoalConfig {
+        shape: "line:2".into(),
+        pin_pilots: "none".into(),
+        heading: puzzleswarm::plan::GoalHeading::Fixed(0.0),
+        body_side: 0.05,
+    };
+    let cfg = puzzleswarm::demo::station_config(&lab, goal, "127.0.0.1:0".parse().unwrap());
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    let path = tmp("record-mode.mcap");
+    let rec = puzzleswarm::record::Recorder::create(
+        &path,
+        puzzleswarm::demo::run_metadata("record", &cfg, &[]),
+    )
+    .unwrap();
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let (stats, summary) = puzzleswarm::station::record_mocap(&cfg, rec, Some(1.0), stop_rx)
+        .await
+        .unwrap();
+    lab_stop.send(true).unwrap();
+    lab_task.await.unwrap();
+    assert!(summary.unwrap().error.is_none());
+    assert!(stats.frames > 50, "{stats:?}");
+    assert!(log.lock().unwrap().is_empty(), "record mode sent commands");
+    let rec = Recording::read(&path).unwrap();
+    let i = rec.info().unwrap();
+    assert_eq!(i.command, "record");
+    assert_eq!(i.robots, ["p11", "p12"]);
+    assert!(
+        i.frames > 50 && i.ticks == 0 && i.command_rounds == 0,
+        "{i:?}"
+    );
+    assert_eq!(i.datagrams as u64, stats.datagrams);
+}
