@@ -344,7 +344,9 @@ fn main() -> Result<()> {
             let recorder = match recording_path(record, no_record, "run") {
                 Some(path) => {
                     let meta = puzzleswarm::demo::run_metadata("run", &cfg, &[]);
-                    let r = Recorder::create(&path, meta)?;
+                    let r = Recorder::create(&path, meta).context(
+                        "choose another file with --record FILE, or run with --no-record",
+                    )?;
                     tracing::info!("recording to {}", path.display());
                     Some(r)
                 }
@@ -429,7 +431,13 @@ fn main() -> Result<()> {
                 .worker_threads(2)
                 .enable_all()
                 .build()?;
-            let outcome = rt.block_on(puzzleswarm::demo::run_demo(&opts))?;
+            let outcome = rt
+                .block_on(puzzleswarm::demo::run_demo(&opts))
+                .map_err(|e| match e {
+                    puzzleswarm::demo::DemoError::Record(_) => anyhow::Error::new(e)
+                        .context("choose another file with --record FILE, or run with --no-record"),
+                    e => e.into(),
+                })?;
             let s = &outcome.stats;
             println!(
                 "demo {}: {}/{} pairs connected{}; {} frames, {} ticks (p50 {:.0} µs, p99 {:.0} µs), {} QP fallbacks, {} commands sent, {} answers",
