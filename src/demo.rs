@@ -36,6 +36,10 @@ pub enum DemoError {
     Port(std::io::Error),
 }
 
+/// The demo's default seed: one whose starts form (in about 15 s). Many
+/// seeds do not form yet (`docs/performance.md`); `--seed` picks others.
+pub const DEFAULT_SEED: u64 = 6;
+
 /// What to demonstrate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DemoOptions {
@@ -58,7 +62,7 @@ impl Default for DemoOptions {
         DemoOptions {
             goal: "mesh:2,2".into(),
             pilots: 1,
-            seed: 1,
+            seed: DEFAULT_SEED,
             spread: 0.35,
             time_limit: 120.0,
             record: None,

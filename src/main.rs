@@ -90,8 +90,9 @@ enum Command {
         /// Pilots: 0, 1 (at the front) or 2 (front and back).
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(0..=2))]
         pilots: u8,
-        /// Seed of the start poses and the mocap noise.
-        #[arg(long, default_value_t = 1)]
+        /// Seed of the start poses and the mocap noise (default 6: one that
+        /// forms; many seeds do not yet, see docs/performance.md).
+        #[arg(long, default_value_t = puzzleswarm::demo::DEFAULT_SEED)]
         seed: u64,
         /// Give up after this many seconds.
         #[arg(long, default_value_t = 120.0)]

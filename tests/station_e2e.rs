@@ -265,6 +265,7 @@ fn sigterm_sends_stops_before_exit() {
     let path =
         std::env::temp_dir().join(format!("puzzleswarm-sigterm-{}.toml", std::process::id()));
     std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
+    let recording = path.with_extension("mcap");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
         .args([
             "run",
@@ -272,6 +273,8 @@ fn sigterm_sends_stops_before_exit() {
             path.to_str().unwrap(),
             "--time-limit",
             "60",
+            "--record",
+            recording.to_str().unwrap(),
         ])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -303,6 +306,21 @@ fn sigterm_sends_stops_before_exit() {
         assert!(stops >= 1, "robot {robot} got no stop after SIGTERM");
     }
     assert!(stats.last_commands.iter().all(|c| c.is_stop()));
+    // The recording was finished on the way out and holds the stops.
+    use puzzleswarm::record::channels::{CommandCause, Commands};
+    use puzzleswarm::record::{Recording, Topic};
+    let rec = Recording::read(&recording).unwrap();
+    let _ = std::fs::remove_file(&recording);
+    assert!(rec.unfinished.is_none(), "{:?}", rec.unfinished);
+    let shutdown: Vec<Commands> = rec
+        .on(Topic::Commands)
+        .map(|m| Recording::decode::<Commands>(m).unwrap())
+        .filter(|c| c.cause == CommandCause::Shutdown)
+        .collect();
+    assert!(shutdown.len() >= 3, "stops repeated on the way out");
+    assert!(shutdown
+        .iter()
+        .all(|c| c.wheel_commands().iter().all(|w| w.is_stop())));
 }
 
 fn free_tcp_port() -> u16 {
