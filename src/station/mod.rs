@@ -231,6 +231,18 @@ impl Tape {
     }
 }
 
+/// A UDP socket bound to `addr`, or the error naming it.
+async fn bind_udp(addr: SocketAddr) -> Result<UdpSocket, StationError> {
+    UdpSocket::bind(addr)
+        .await
+        .map_err(|source| StationError::Bind { addr, source })
+}
+
+/// Whether `cfg`'s mocap allow-list admits `ip` (an empty list admits any).
+pub(crate) fn mocap_allowed(cfg: &LabConfig, ip: std::net::IpAddr) -> bool {
+    cfg.network.mocap_allow.is_empty() || cfg.network.mocap_allow.contains(&ip)
+}
+
 /// The stops of one round to every robot.
 fn all_stop(n: usize) -> Vec<WheelCommand> {
     vec![WheelCommand::STOP; n]
@@ -250,19 +262,9 @@ pub async fn run_form_recorded(
     let tape = Tape::new(recorder, cfg);
     let names = pipe.names().to_vec();
     let n = pipe.len();
-    let mocap = UdpSocket::bind(cfg.network.mocap_listen)
-        .await
-        .map_err(|source| StationError::Bind {
-            addr: cfg.network.mocap_listen,
-            source,
-        })?;
+    let mocap = bind_udp(cfg.network.mocap_listen).await?;
     let mut robots = links::RobotLinks::open(cfg).await?;
-    let control = UdpSocket::bind(cfg.network.control_socket)
-        .await
-        .map_err(|source| StationError::Bind {
-            addr: cfg.network.control_socket,
-            source,
-        })?;
+    let control = bind_udp(cfg.network.control_socket).await?;
 
     let start = Instant::now();
     let now = || start.elapsed().as_secs_f64();
@@ -418,12 +420,7 @@ pub async fn record_mocap(
     cfg.validate()?;
     let names: Vec<String> = cfg.robots.iter().map(|r| r.name.clone()).collect();
     let tape = Tape::new(Some(recorder), cfg);
-    let mocap = UdpSocket::bind(cfg.network.mocap_listen)
-        .await
-        .map_err(|source| StationError::Bind {
-            addr: cfg.network.mocap_listen,
-            source,
-        })?;
+    let mocap = bind_udp(cfg.network.mocap_listen).await?;
     let mut assembler = vicon::FrameAssembler::new(names.clone());
     let mut stats = StationStats::default();
     let start = Instant::now();
@@ -442,8 +439,7 @@ pub async fn record_mocap(
                 let t = start.elapsed().as_secs_f64();
                 stats.datagrams += 1;
                 tape.datagram(t, from, &buf[..len]);
-                let allow = &cfg.network.mocap_allow;
-                if !allow.is_empty() && !allow.contains(&from.ip()) {
+                if !mocap_allowed(cfg, from.ip()) {
                     stats.dropped_source += 1;
                     continue;
                 }

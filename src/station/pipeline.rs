@@ -146,8 +146,7 @@ impl Pipeline {
         bytes: &[u8],
     ) -> Result<Vec<FrameStep>, StationError> {
         self.stats.datagrams += 1;
-        let allow = &self.cfg.network.mocap_allow;
-        if !allow.is_empty() && !allow.contains(&from.ip()) {
+        if !super::mocap_allowed(&self.cfg, from.ip()) {
             self.stats.dropped_source += 1;
             if self.stats.dropped_source.is_power_of_two() {
                 tracing::warn!(
