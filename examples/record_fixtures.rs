@@ -75,7 +75,7 @@ async fn blackout(path: PathBuf) {
     });
     let rec = Recorder::create(&path, run_metadata("run", &cfg, &[])).unwrap();
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let out = puzzleswarm::station::run_form_recorded(&cfg, 40.0, Some(rec), stop_rx)
+    let out = puzzleswarm::station::run_recorded(&cfg, 40.0, Some(rec), stop_rx)
         .await
         .unwrap();
     lab_stop.send(true).unwrap();
@@ -96,9 +96,11 @@ async fn main() {
     let opts = DemoOptions {
         seed: 6,
         record: Some(dir.join("mesh22-formed.mcap")),
+        // form only: the fixture is for replaying Alg. 3
+        mission: Default::default(),
         ..DemoOptions::default()
     };
-    let out = run_demo(&opts).await.unwrap();
+    let out = run_demo(&opts).await.unwrap().station;
     println!(
         "mesh22-formed.mcap: formed {} in {:?} s {:?}",
         out.formed, out.time_to_formed, out.recording

@@ -157,6 +157,9 @@ pub struct LabConfig {
     /// `[safety]`.
     #[serde(default)]
     pub safety: SafetyParams,
+    /// `[mission]`: the stages to run; default one `form` of `[goal]`.
+    #[serde(default)]
+    pub mission: crate::mission::MissionConfig,
     /// `[[robot]]`.
     #[serde(rename = "robot")]
     pub robots: Vec<RobotConfig>,
@@ -186,17 +189,9 @@ impl LabConfig {
 
     /// The goal, parsed and pinned.
     pub fn goal(&self) -> Result<Goal, ConfigError> {
-        let body = RobotBody::new(self.goal.body_side);
-        let mut goal = Goal::parse(&self.goal.shape, &body)
-            .map_err(|e| invalid("goal.shape", e.to_string()))?;
-        let pins: PilotPins = self
-            .goal
-            .pin_pilots
-            .parse()
-            .map_err(|e: crate::plan::PlanError| invalid("goal.pin_pilots", e.to_string()))?;
-        goal.pin_pilots(pins)
-            .map_err(|e| invalid("goal.pin_pilots", e.to_string()))?;
-        Ok(goal)
+        self.goal_settings()?
+            .goal(None)
+            .map_err(|e| invalid("goal.shape", e.to_string()))
     }
 
     /// Checks everything that types alone cannot.
@@ -253,38 +248,27 @@ impl LabConfig {
                 ));
             }
         }
-        let goal = self.goal()?;
-        goal.validate(&RobotBody::new(self.goal.body_side))
-            .map_err(|e| invalid("goal.shape", e.to_string()))?;
-        if goal.len() != self.robots.len() {
-            return Err(invalid(
-                "goal.shape",
-                format!(
-                    "`{}` has {} slots but {} robots are configured",
-                    self.goal.shape,
-                    goal.len(),
-                    self.robots.len()
-                ),
-            ));
-        }
-        for kind in [RobotKind::Pilot, RobotKind::NonPilot] {
-            let wanted = goal.slots.iter().filter(|s| s.kind == Some(kind)).count();
-            let have = self.robots.iter().filter(|r| r.kind == kind).count();
-            if wanted > have {
-                return Err(invalid(
-                    "goal.pin_pilots",
-                    format!(
-                        "pins {wanted} {} slot(s) but {have} such robots are configured",
-                        kind.as_str()
-                    ),
-                ));
-            }
-        }
+        self.check_goal(&self.goal()?, &self.goal.shape, "goal.shape")?;
         self.control.validate().map_err(|m| {
             // the message starts with the key, e.g. "control.k_bias = 3 must ..."
             let key = m.split_whitespace().next().unwrap_or("control").to_string();
             invalid(key, m)
         })?;
+        let names: Vec<String> = self.robots.iter().map(|r| r.name.clone()).collect();
+        self.mission
+            .validate(&self.control, &names)
+            .map_err(|(key, m)| invalid(key, m))?;
+        let settings = self.goal_settings()?;
+        for (k, st) in self.mission.stages.iter().enumerate() {
+            if let crate::mission::StageKind::Form(f) = &st.kind {
+                let key = format!("mission.stage[{k}].shape");
+                let shape = f.shape.as_deref().unwrap_or(&self.goal.shape);
+                let goal = settings
+                    .goal(Some(shape))
+                    .map_err(|e| invalid(key.clone(), e.to_string()))?;
+                self.check_goal(&goal, shape, &key)?;
+            }
+        }
         let s = &self.safety;
         if !(s.stale_after.is_finite() && s.stale_after > 0.0) {
             return Err(invalid(
@@ -319,6 +303,53 @@ impl LabConfig {
             ));
         }
         Ok(())
+    }
+
+    /// Checks a goal (of `[goal]` or a `form` stage, named by `key`) against
+    /// the robots: slot count and pinned kinds.
+    fn check_goal(&self, goal: &Goal, shape: &str, key: &str) -> Result<(), ConfigError> {
+        goal.validate(&RobotBody::new(self.goal.body_side))
+            .map_err(|e| invalid(key, e.to_string()))?;
+        if goal.len() != self.robots.len() {
+            return Err(invalid(
+                key,
+                format!(
+                    "`{}` has {} slots but {} robots are configured",
+                    shape,
+                    goal.len(),
+                    self.robots.len()
+                ),
+            ));
+        }
+        for kind in [RobotKind::Pilot, RobotKind::NonPilot] {
+            let wanted = goal.slots.iter().filter(|s| s.kind == Some(kind)).count();
+            let have = self.robots.iter().filter(|r| r.kind == kind).count();
+            if wanted > have {
+                return Err(invalid(
+                    "goal.pin_pilots",
+                    format!(
+                        "pins {wanted} {} slot(s) but {have} such robots are configured",
+                        kind.as_str()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// What a mission's `form` stages take from `[goal]`.
+    pub fn goal_settings(&self) -> Result<crate::mission::GoalSettings, ConfigError> {
+        let pins: PilotPins = self
+            .goal
+            .pin_pilots
+            .parse()
+            .map_err(|e: crate::plan::PlanError| invalid("goal.pin_pilots", e.to_string()))?;
+        Ok(crate::mission::GoalSettings {
+            shape: self.goal.shape.clone(),
+            pins,
+            heading: self.goal.heading,
+            body: RobotBody::new(self.goal.body_side),
+        })
     }
 
     /// The robots as the control core sees them.

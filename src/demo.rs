@@ -2,14 +2,16 @@
 //! over loopback UDP exactly as they would across a lab network.
 
 use crate::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use crate::mission::MissionConfig;
 use crate::plan::GoalHeading;
 use crate::record::{RecordError, Recorder};
 use crate::robot::RobotKind;
-use crate::sim::lab::{Lab, LabConfig as SimLabConfig, LabError, LabRobot};
+use crate::sim::lab::{Lab, LabConfig as SimLabConfig, LabError, LabRobot, LabStats};
 use crate::sim::runner::random_starts;
 use crate::sim::{MocapParams, WorldParams};
-use crate::station::{run_form_recorded, StationError, StationOutcome};
+use crate::station::{run_recorded, StationError, StationOutcome};
 use rand::SeedableRng;
+use serde::Serialize;
 use std::net::SocketAddr;
 use thiserror::Error;
 
@@ -55,6 +57,8 @@ pub struct DemoOptions {
     pub time_limit: f64,
     /// Record the run to this MCAP file (`None`: no recording).
     pub record: Option<std::path::PathBuf>,
+    /// The stages to run (default [`fig6_mission`]).
+    pub mission: MissionConfig,
 }
 
 impl Default for DemoOptions {
@@ -66,7 +70,23 @@ impl Default for DemoOptions {
             spread: 0.35,
             time_limit: 120.0,
             record: None,
+            mission: fig6_mission(),
         }
+    }
+}
+
+/// The paper's Fig. 6 sequence: form the goal, drive 0.3 m along +x as one
+/// assembly, decouple.
+pub fn fig6_mission() -> MissionConfig {
+    use crate::mission::config::{DecoupleStage, DriveStage, FormStage};
+    use crate::mission::{StageConfig, StageKind};
+    MissionConfig {
+        stages: vec![
+            StageConfig::of(StageKind::Form(FormStage { shape: None })),
+            StageConfig::of(StageKind::Drive(DriveStage::distance(0.3))),
+            StageConfig::of(StageKind::Decouple(DecoupleStage::default())),
+        ],
+        ..MissionConfig::default()
     }
 }
 
@@ -90,6 +110,7 @@ pub fn station_config(lab: &Lab, goal: GoalConfig, control_socket: SocketAddr) -
         goal,
         control: Default::default(),
         safety: Default::default(),
+        mission: Default::default(),
         robots: lab
             .config()
             .robots
@@ -106,9 +127,18 @@ pub fn station_config(lab: &Lab, goal: GoalConfig, control_socket: SocketAddr) -
     }
 }
 
+/// What a demo did: the station's outcome and the sim lab's account.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DemoOutcome {
+    /// The station.
+    pub station: StationOutcome,
+    /// The sim lab (pop-outs, falls and true poses: what the station cannot see).
+    pub lab: LabStats,
+}
+
 /// Runs the demo: random unaligned starts, the sim lab on 127.0.0.11, …,
-/// the station forming the goal. Robots are stopped at the end.
-pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
+/// the station running the mission. Robots are stopped at the end.
+pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     let body = crate::geometry::RobotBody::default();
     let n = crate::plan::Goal::parse(&opts.goal, &body)?.len();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(opts.seed);
@@ -150,7 +180,8 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
         heading: GoalHeading::Fixed(0.0),
         body_side: body.side,
     };
-    let cfg = station_config(&lab, goal, SocketAddr::from(([127, 0, 0, 1], free_port()?)));
+    let mut cfg = station_config(&lab, goal, SocketAddr::from(([127, 0, 0, 1], free_port()?)));
+    cfg.mission = opts.mission.clone();
     tracing::info!(
         "demo: {} robots ({} pilot(s)) at random starts (seed {}), goal {}; control socket {}",
         n,
@@ -181,11 +212,14 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<StationOutcome, DemoError> {
         let _ = tokio::signal::ctrl_c().await;
         let _ = stop_tx.send(true);
     });
-    let outcome = run_form_recorded(&cfg, opts.time_limit, recorder, stop_rx).await;
+    let outcome = run_recorded(&cfg, opts.time_limit, recorder, stop_rx).await;
     signal.abort();
     let _ = lab_stop.send(true);
-    let _ = lab_task.await;
-    Ok(outcome?)
+    let lab = lab_task.await.unwrap_or_default();
+    Ok(DemoOutcome {
+        station: outcome?,
+        lab,
+    })
 }
 
 /// The `puzzleswarm.run` metadata of a recording: the command, the

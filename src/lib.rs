@@ -16,6 +16,7 @@
 //! - [`robot`]: robot kinds, calibration, feasibility regions.
 //! - [`plan`]: goal shapes, Alg. 1 (MST connection pairs), Alg. 2 (assignment).
 //! - [`control`]: Eq. 2 alignment, the Eq. 5–8 QP (Clarabel), Alg. 3.
+//! - [`mission`]: stages in order: form, drive, decouple, goto, hold.
 //! - [`drive`]: Eq. 10 PWM mapping.
 //! - [`safety`]: stale poses, arena, blackouts, operator stop → explicit stops.
 //! - [`dryrun`]: the `plan` command's input and output formats.
@@ -36,6 +37,7 @@ pub mod demo;
 pub mod drive;
 pub mod dryrun;
 pub mod geometry;
+pub mod mission;
 pub mod plan;
 pub mod record;
 pub mod replay;

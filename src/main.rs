@@ -237,6 +237,30 @@ fn recording_path(record: Option<PathBuf>, no_record: bool, command: &str) -> Op
 }
 
 /// Says where the recording went and whether anything went wrong with it.
+/// Fails (exit code 1) unless every stage of the mission finished.
+fn ensure_mission_done(outcome: &puzzleswarm::station::StationOutcome) -> anyhow::Result<()> {
+    if outcome.mission_done {
+        return Ok(());
+    }
+    match &outcome.failure {
+        Some(why) => anyhow::bail!("the mission failed: {why}"),
+        None => {
+            let at = outcome
+                .stages
+                .iter()
+                .find(|s| s.status != puzzleswarm::mission::StageStatus::Done)
+                .map_or("?".to_string(), |s| {
+                    format!("stage {} ({})", s.index, s.kind)
+                });
+            anyhow::bail!(
+                "the mission did not finish: stopped in {at} with {}/{} pairs connected",
+                outcome.pairs.0,
+                outcome.pairs.1
+            )
+        }
+    }
+}
+
 fn report_recording(summary: &Option<puzzleswarm::record::RecordSummary>) {
     let Some(s) = summary else { return };
     match &s.error {
@@ -363,16 +387,11 @@ fn main() -> Result<()> {
                     wait_for_signal().await;
                     let _ = tx.send(true);
                 });
-                puzzleswarm::station::run_form_recorded(&cfg, time_limit, recorder, rx).await
+                puzzleswarm::station::run_recorded(&cfg, time_limit, recorder, rx).await
             })?;
             println!("{}", serde_json::to_string_pretty(&outcome)?);
             report_recording(&outcome.recording);
-            anyhow::ensure!(
-                outcome.formed,
-                "the goal was not formed: {}/{} pairs connected",
-                outcome.pairs.0,
-                outcome.pairs.1
-            );
+            ensure_mission_done(&outcome)?;
         }
         Command::Ctl {
             request,
@@ -432,13 +451,14 @@ fn main() -> Result<()> {
                 .worker_threads(2)
                 .enable_all()
                 .build()?;
-            let outcome = rt
+            let demo = rt
                 .block_on(puzzleswarm::demo::run_demo(&opts))
                 .map_err(|e| match e {
                     puzzleswarm::demo::DemoError::Record(_) => anyhow::Error::new(e)
                         .context("choose another file with --record FILE, or run with --no-record"),
                     e => e.into(),
                 })?;
+            let outcome = &demo.station;
             let s = &outcome.stats;
             println!(
                 "demo {}: {}/{} pairs connected{}; {} frames, {} ticks (p50 {:.0} µs, p99 {:.0} µs), {} QP fallbacks, {} commands sent, {} answers",
@@ -454,13 +474,27 @@ fn main() -> Result<()> {
                 s.commands_sent,
                 s.answers
             );
-            report_recording(&outcome.recording);
-            anyhow::ensure!(
-                outcome.formed,
-                "the goal was not formed within {time_limit} s ({}/{} pairs); formation in the physics simulator is not yet reliable, see docs/performance.md",
-                outcome.pairs.0,
-                outcome.pairs.1
+            for st in &outcome.stages {
+                println!(
+                    "  stage {} {:<8} {:?}: {}",
+                    st.index, st.kind, st.status, st.detail
+                );
+            }
+            println!(
+                "  sim lab: {} latch pop-outs, {} falls, {} hard collisions",
+                demo.lab.pop_outs.len(),
+                demo.lab.falls.len(),
+                demo.lab.hard_collisions
             );
+            report_recording(&outcome.recording);
+            if !outcome.formed {
+                anyhow::bail!(
+                    "the goal was not formed within {time_limit} s ({}/{} pairs); formation in the physics simulator is not yet reliable, see docs/performance.md",
+                    outcome.pairs.0,
+                    outcome.pairs.1
+                );
+            }
+            ensure_mission_done(outcome)?;
         }
         Command::Replay {
             file,

@@ -12,7 +12,7 @@ use crate::drive::WheelCommand;
 use crate::record::channels::{Answer, CommandCause, Commands, Event, RawDatagram};
 use crate::record::reader::decode_base64;
 use crate::record::{RecordError, Recording, Topic};
-use crate::station::pipeline::{Pipeline, Stage};
+use crate::station::pipeline::Pipeline;
 use crate::station::{StationError, StationOutcome};
 use serde::Serialize;
 use std::net::SocketAddr;
@@ -140,7 +140,7 @@ pub fn replay(
         }
         match topic {
             Topic::MocapRaw => {
-                if pipe.stage() == Stage::Formed {
+                if pipe.finished() {
                     continue;
                 }
                 let d: RawDatagram = Recording::decode(m)?;

@@ -89,7 +89,7 @@ async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
     });
 
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let outcome = puzzleswarm::station::run_form(&cfg, 40.0, stop_rx)
+    let outcome = puzzleswarm::station::run(&cfg, 40.0, stop_rx)
         .await
         .unwrap();
     lab_stop.send(true).unwrap();
@@ -136,7 +136,7 @@ async fn a_mocap_blackout_stops_every_robot_and_the_run_resumes() {
         start
     });
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let outcome = puzzleswarm::station::run_form(&cfg, 40.0, stop_rx)
+    let outcome = puzzleswarm::station::run(&cfg, 40.0, stop_rx)
         .await
         .unwrap();
     let start = blackout.await.unwrap();
@@ -179,9 +179,7 @@ async fn a_silent_robot_link_holds_its_assembly() {
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let lab_task = tokio::spawn(lab.run(lab_rx));
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let outcome = puzzleswarm::station::run_form(&cfg, 3.0, stop_rx)
-        .await
-        .unwrap();
+    let outcome = puzzleswarm::station::run(&cfg, 3.0, stop_rx).await.unwrap();
     lab_stop.send(true).unwrap();
     let stats = lab_task.await.unwrap();
     assert!(!outcome.formed);
@@ -221,8 +219,7 @@ async fn ctl_stop_holds_every_robot_until_resume() {
     let t0 = std::time::Instant::now();
     let lab_task = tokio::spawn(lab.run(lab_rx));
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let station =
-        tokio::spawn(async move { puzzleswarm::station::run_form(&cfg, 40.0, stop_rx).await });
+    let station = tokio::spawn(async move { puzzleswarm::station::run(&cfg, 40.0, stop_rx).await });
     tokio::time::sleep(std::time::Duration::from_millis(400)).await;
     let r = ctl(control, "stop").await;
     assert_eq!(r["stopped"], true);
@@ -422,7 +419,7 @@ async fn legacy_tcp_robots_connect_drop_and_reconnect() {
         let _ = s.connect(tcp).await;
     });
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let outcome = puzzleswarm::station::run_form(&cfg, 40.0, stop_rx)
+    let outcome = puzzleswarm::station::run(&cfg, 40.0, stop_rx)
         .await
         .unwrap();
     tokio::time::sleep(std::time::Duration::from_millis(50)).await;

@@ -197,6 +197,16 @@ impl Heading {
     }
 }
 
+/// Pair events of one tick, for its report.
+#[derive(Debug, Default)]
+struct Steps {
+    completed: Vec<usize>,
+    started: Vec<usize>,
+    broken: Vec<usize>,
+    /// The connection bias is added to the targets (missions), not blended.
+    bias_added: bool,
+}
+
 /// Union–find root.
 fn find(parent: &mut [usize], x: usize) -> usize {
     let mut r = x;
@@ -277,6 +287,14 @@ impl ConfigurationController {
     /// The parameters in use.
     pub fn params(&self) -> &ControlParams {
         &self.params
+    }
+
+    /// Changes the gains (a mission stage with its own); pairs keep their
+    /// phases.
+    pub fn set_params(&mut self, params: ControlParams) -> Result<(), ControlError> {
+        params.validate().map_err(ControlError::BadParams)?;
+        self.params = params;
+        Ok(())
     }
 
     /// Phase of every goal pair.
@@ -444,31 +462,9 @@ impl ConfigurationController {
 
     /// One control tick at time `now_s` (s, any epoch) with one pose per robot.
     pub fn tick(&mut self, now_s: f64, poses: &[Pose]) -> Result<TickOutput, ControlError> {
-        self.check_poses(poses)?;
+        let (dt, pairs, broken) = self.begin(now_s, poses)?;
         let n = self.robots.len();
         let prm = self.params;
-        let dt = match self.last_now {
-            Some(t) if (now_s - t).is_finite() && now_s > t => {
-                (now_s - t).clamp(prm.dt_min, prm.dt_max)
-            }
-            _ => prm.nominal_dt,
-        };
-        self.last_now = Some(now_s);
-        // Borrowed out of the plan for the tick (put back at the end).
-        let pairs = std::mem::take(&mut self.plan.pairs);
-
-        // 1. Re-identify connected pairs; drop those that came apart.
-        let mut broken = Vec::new();
-        for k in 0..pairs.len() {
-            if self.phase[k] == PairPhase::Connected {
-                let (d, h) = Self::pair_errors(&pairs[k], poses);
-                if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
-                    self.phase[k] = PairPhase::Pending;
-                    broken.push(k);
-                    self.pop_outs += 1;
-                }
-            }
-        }
 
         // Assemblies under the connected pairs; placement spreads through them.
         let components = |phase: &[PairPhase]| {
@@ -626,6 +622,100 @@ impl ConfigurationController {
                 target[r] = target[l]; // Alg. 3 line 10: mimic the busy partner
             }
         }
+        let steps = Steps {
+            completed,
+            started,
+            broken,
+            bias_added: false,
+        };
+        Ok(self.finish(dt, pairs, poses, target, stopped, steps))
+    }
+
+    /// Missions (`drive`, `hold`): keeps every connected pair together (Alg. 3
+    /// steps 1 and 5, the connection bias of line 11 and the pilot rule)
+    /// while each robot follows `targets` (v, ω); pending pairs stay pending
+    /// and pairs that break are reported, not executed again. The bias is
+    /// added to the targets rather than blended with them, so that the
+    /// assembly keeps the commanded speed.
+    pub fn maintain(
+        &mut self,
+        now_s: f64,
+        poses: &[Pose],
+        targets: &[[f64; 2]],
+    ) -> Result<TickOutput, ControlError> {
+        let (dt, pairs, broken) = self.begin(now_s, poses)?;
+        let n = self.robots.len();
+        if targets.len() != n {
+            self.plan.pairs = pairs;
+            return Err(ControlError::WrongPoseCount {
+                expected: n,
+                got: targets.len(),
+            });
+        }
+        let steps = Steps {
+            broken,
+            bias_added: true,
+            ..Steps::default()
+        };
+        Ok(self.finish(dt, pairs, poses, targets.to_vec(), vec![false; n], steps))
+    }
+
+    /// Δt of this tick, the goal pairs borrowed out of the plan (`finish`
+    /// puts them back) and step 1: connected pairs re-identified, those that
+    /// came apart dropped to pending.
+    fn begin(
+        &mut self,
+        now_s: f64,
+        poses: &[Pose],
+    ) -> Result<(f64, Vec<GoalPair>, Vec<usize>), ControlError> {
+        self.check_poses(poses)?;
+        let prm = self.params;
+        let dt = match self.last_now {
+            Some(t) if (now_s - t).is_finite() && now_s > t => {
+                (now_s - t).clamp(prm.dt_min, prm.dt_max)
+            }
+            _ => prm.nominal_dt,
+        };
+        self.last_now = Some(now_s);
+        let pairs = std::mem::take(&mut self.plan.pairs);
+        let mut broken = Vec::new();
+        for k in 0..pairs.len() {
+            if self.phase[k] == PairPhase::Connected {
+                let (d, h) = Self::pair_errors(&pairs[k], poses);
+                if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
+                    self.phase[k] = PairPhase::Pending;
+                    broken.push(k);
+                    self.pop_outs += 1;
+                }
+            }
+        }
+        Ok((dt, pairs, broken))
+    }
+
+    /// Alg. 3 lines 11–12 on the target inputs: connection bias, the pilot
+    /// rule, robots in `stopped` held still, the maintenance QP; then the
+    /// report. Puts `pairs` back into the plan.
+    fn finish(
+        &mut self,
+        dt: f64,
+        pairs: Vec<GoalPair>,
+        poses: &[Pose],
+        mut target: Vec<[f64; 2]>,
+        stopped: Vec<bool>,
+        steps: Steps,
+    ) -> TickOutput {
+        let n = self.robots.len();
+        let prm = self.params;
+        let comp = {
+            let mut comp: Vec<usize> = (0..n).collect();
+            for (k, p) in pairs.iter().enumerate() {
+                if self.phase[k] == PairPhase::Connected {
+                    let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
+                    comp[ra] = rb;
+                }
+            }
+            (0..n).map(|r| find(&mut comp, r)).collect::<Vec<usize>>()
+        };
         // Alg. 3 line 11: connection bias on robots with connected pairs.
         let mut bias = vec![[0.0f64; 2]; n];
         let mut has_bias = vec![false; n];
@@ -648,10 +738,15 @@ impl ConfigurationController {
                 has_bias[r] = true;
             }
         }
+        let keep = if steps.bias_added {
+            1.0
+        } else {
+            1.0 - prm.k_bias
+        };
         for r in 0..n {
             if has_bias[r] {
                 for c in 0..2 {
-                    target[r][c] = (1.0 - prm.k_bias) * target[r][c] + prm.k_bias * bias[r][c];
+                    target[r][c] = keep * target[r][c] + prm.k_bias * bias[r][c];
                 }
             }
         }
@@ -723,15 +818,15 @@ impl ConfigurationController {
             })
             .collect();
         self.plan.pairs = pairs;
-        Ok(TickOutput {
+        TickOutput {
             commands,
             report: TickReport {
                 dt,
                 pairs: reports,
                 busy: self.busy.clone(),
-                completed,
-                started,
-                broken,
+                completed: steps.completed,
+                started: steps.started,
+                broken: steps.broken,
                 qp_status: out.status,
                 qp_fallback: out.fallback,
                 qp_iterations: out.iterations,
@@ -740,7 +835,7 @@ impl ConfigurationController {
                 maintained_violations: out.pair_satisfied.iter().filter(|s| !**s).count(),
                 formed: self.formed(),
             },
-        })
+        }
     }
 
     /// The clearance guard (`control::avoid`) on every moving robot: a single

@@ -149,6 +149,12 @@ pub struct LabStats {
     pub latches: usize,
     /// The command each robot holds at the end.
     pub last_commands: Vec<WheelCommand>,
+    /// Every latch that popped: (simulated time s, the two robots' names).
+    pub pop_outs: Vec<(f64, [String; 2])>,
+    /// Every robot that fell into the gap: (simulated time s, name).
+    pub falls: Vec<(f64, String)>,
+    /// The robots' true poses at the end.
+    pub final_poses: Vec<Pose>,
 }
 
 /// A lab with its sockets bound (their actual addresses are known), ready
@@ -164,6 +170,8 @@ pub struct Lab {
     pub record_commands: std::sync::Arc<std::sync::atomic::AtomicBool>,
     /// Robots that ignore commands and never answer (a dead WiFi link).
     pub silent: std::sync::Arc<std::sync::Mutex<Vec<usize>>>,
+    /// Robots left out of the mocap frames (occluded markers).
+    pub hidden: std::sync::Arc<std::sync::Mutex<Vec<usize>>>,
     cfg: LabConfig,
     world: World,
     mocap: Mocap,
@@ -219,6 +227,7 @@ impl Lab {
             command_log: Default::default(),
             record_commands: Default::default(),
             silent: Default::default(),
+            hidden: Default::default(),
             world: World::new(cfg.world, robots),
             mocap: Mocap::new(cfg.mocap, cfg.seed),
             cfg,
@@ -296,8 +305,10 @@ impl Lab {
             }
             // Catch the world up with the (scaled) wall clock.
             let due = start.elapsed().as_secs_f64() * self.cfg.speed;
+            let hidden = self.hidden.lock().map(|h| h.clone()).unwrap_or_default();
             let mut steps = 0;
             while self.world.time + dt <= due && steps < 200 {
+                let falls = self.world.falls.len();
                 self.world.step(dt);
                 steps += 1;
                 let paused = self.mocap_paused.load(std::sync::atomic::Ordering::Relaxed);
@@ -306,12 +317,23 @@ impl Lab {
                         .poses
                         .iter()
                         .zip(&self.world.robots)
-                        .filter_map(|(p, r)| p.map(|p| vicon::ViconObject::from_pose(&r.name, &p)))
+                        .enumerate()
+                        .filter(|(k, _)| !hidden.contains(k))
+                        .filter_map(|(_, (p, r))| {
+                            p.map(|p| vicon::ViconObject::from_pose(&r.name, &p))
+                        })
                         .collect();
                     for d in vicon::encode_frame(frame.number, &objects) {
                         let _ = self.mocap_socket.try_send_to(&d, self.cfg.mocap_to);
                     }
                     stats.frames += 1;
+                }
+                for &(t, k) in &self.world.falls[falls..] {
+                    tracing::warn!(
+                        "sim lab: {} fell into the gap at t={t:.2} s (x = {:.3} m)",
+                        self.world.robots[k].name,
+                        self.world.robots[k].pose.x
+                    );
                 }
             }
         }
@@ -319,6 +341,20 @@ impl Lab {
         stats.hard_collisions = self.world.hard_collisions;
         stats.latches = self.world.latches.len();
         stats.last_commands = self.world.robots.iter().map(|r| r.command).collect();
+        let name = |k: usize| self.world.robots[k].name.clone();
+        stats.pop_outs = self
+            .world
+            .pop_log
+            .iter()
+            .map(|&(t, [a, b])| (t, [name(a), name(b)]))
+            .collect();
+        stats.falls = self
+            .world
+            .falls
+            .iter()
+            .map(|&(t, k)| (t, name(k)))
+            .collect();
+        stats.final_poses = self.world.robots.iter().map(|r| r.pose).collect();
         stats
     }
 }

@@ -28,6 +28,14 @@ pub enum SimError {
     /// The controller rejected its input.
     #[error(transparent)]
     Control(#[from] crate::control::ControlError),
+    /// The given starts do not match the goal.
+    #[error("{given} start poses given for a goal of {slots} slots")]
+    Starts {
+        /// Poses given.
+        given: usize,
+        /// Slots in the goal.
+        slots: usize,
+    },
     /// The starts could not be placed without overlap.
     #[error("could not place {0} robots without overlap in the start square")]
     Crowded(usize),
@@ -60,6 +68,8 @@ pub struct FormationCase {
     pub control: ControlParams,
     /// Safety rules (stale poses stop robots and their partners).
     pub safety: SafetyParams,
+    /// Start poses instead of random ones (one per goal slot).
+    pub starts: Option<Vec<Pose>>,
 }
 
 impl FormationCase {
@@ -82,6 +92,7 @@ impl FormationCase {
             mocap: MocapParams::default(),
             control: ControlParams::default(),
             safety: SafetyParams::default(),
+            starts: None,
         }
     }
 }
@@ -200,54 +211,94 @@ pub fn make_robots(
     (specs, sims)
 }
 
+/// What both closed loops start from: the goal, the robots, the world, the
+/// mocap model and the safety rules of a case.
+struct Setup {
+    goal: Goal,
+    body: RobotBody,
+    starts: Vec<Pose>,
+    specs: Vec<RobotSpec>,
+    world: World,
+    mocap: Mocap,
+    weights: PwmWeights,
+    safety: Supervisor,
+    dt: f64,
+}
+
+impl Setup {
+    fn new(case: &FormationCase) -> Result<Self, SimError> {
+        let body = RobotBody::new(case.world.body_side);
+        let mut goal = Goal::parse(&case.goal, &body)?;
+        goal.pin_pilots(case.pins)?;
+        let n = goal.len();
+        let mut rng = Pcg64::seed_from_u64(case.seed);
+        let mut starts = random_starts(n, case.spread, body.side, &mut rng)?;
+        if let Some(given) = &case.starts {
+            if given.len() != n {
+                return Err(SimError::Starts {
+                    given: given.len(),
+                    slots: n,
+                });
+            }
+            starts = given.clone();
+        }
+        let (specs, sims) = make_robots(case, n, &starts, &mut rng);
+        Ok(Setup {
+            goal,
+            body,
+            specs,
+            world: World::new(case.world, sims),
+            mocap: Mocap::new(case.mocap, case.seed),
+            weights: PwmWeights {
+                mu_v: case.control.mu_v,
+                mu_omega: case.control.mu_omega,
+            },
+            safety: Supervisor::new(case.safety, starts.clone()),
+            starts,
+            dt: 1.0 / case.physics_hz,
+        })
+    }
+
+    /// Eq. 10, safety holds over `links`, and the commands to the world.
+    fn send(&mut self, t: f64, u: &[[f64; 2]], links: &[[usize; 2]]) {
+        let mut commands = wheel_commands(&self.specs, &self.weights, u);
+        Supervisor::apply(&self.safety.holds(t, links), &mut commands);
+        for (k, cmd) in commands.into_iter().enumerate() {
+            self.world.set_command(k, cmd);
+        }
+    }
+}
+
 /// Runs one formation case in-process.
 pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
-    let body = RobotBody::new(case.world.body_side);
-    let mut goal = Goal::parse(&case.goal, &body)?;
-    goal.pin_pilots(case.pins)?;
-    let n = goal.len();
-    let mut rng = Pcg64::seed_from_u64(case.seed);
-    let starts = random_starts(n, case.spread, body.side, &mut rng)?;
-    let (specs, sims) = make_robots(case, n, &starts, &mut rng);
+    let mut st = Setup::new(case)?;
     let mut ctl = ConfigurationController::for_goal(
-        &goal,
-        specs.clone(),
-        &starts,
-        &body,
+        &st.goal,
+        st.specs.clone(),
+        &st.starts,
+        &st.body,
         GoalHeading::Fixed(0.0),
         case.control,
     )?;
     let pairs = ctl.plan().pairs.clone();
-    let mut world = World::new(case.world, sims);
-    let mut mocap = Mocap::new(case.mocap, case.seed);
-    let weights = PwmWeights {
-        mu_v: case.control.mu_v,
-        mu_omega: case.control.mu_omega,
-    };
-    let dt = 1.0 / case.physics_hz;
-    let mut safety = Supervisor::new(case.safety, starts.clone());
     let mut ticks = 0u64;
     let mut formed_at = None;
-    while world.time < case.time_limit {
-        world.step(dt);
-        let Some(frame) = mocap.poll(&world) else {
+    while st.world.time < case.time_limit {
+        st.world.step(st.dt);
+        let Some(frame) = st.mocap.poll(&st.world) else {
             continue;
         };
-        safety.observe(frame.capture_time, &frame.poses);
-        let out = ctl.tick(frame.delivery_time, safety.poses())?;
+        st.safety.observe(frame.capture_time, &frame.poses);
+        let out = ctl.tick(frame.delivery_time, st.safety.poses())?;
         ticks += 1;
-        let mut commands = wheel_commands(&specs, &weights, &out.commands);
         // Stale robots stop, with every robot coupled or docking with them.
-        let links = ctl.links();
-        Supervisor::apply(&safety.holds(frame.delivery_time, &links), &mut commands);
-        for (k, cmd) in commands.into_iter().enumerate() {
-            world.set_command(k, cmd);
-        }
-        if ticks % 10 == 0 && formed_at.is_none() && world_formed(&world, &pairs) {
-            formed_at = Some(world.time);
+        st.send(frame.delivery_time, &out.commands, &ctl.links());
+        if ticks % 10 == 0 && formed_at.is_none() && world_formed(&st.world, &pairs) {
+            formed_at = Some(st.world.time);
             break;
         }
     }
+    let world = st.world;
     Ok(RunOutcome {
         formed: formed_at.is_some(),
         time_to_formed: formed_at,
@@ -274,5 +325,70 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
                 !in_relation(&world.robots[a].pose.relative(&world.robots[b].pose), &want)
             })
             .count(),
+    })
+}
+
+/// What an in-process mission run did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionRun {
+    /// Every stage finished.
+    pub done: bool,
+    /// Why it failed, if it did.
+    pub failure: Option<String>,
+    /// Every stage's record (times are simulated seconds).
+    pub stages: Vec<crate::mission::StageResult>,
+    /// Simulated time at the end, s.
+    pub time: f64,
+    /// Hard collisions in the world.
+    pub hard_collisions: u64,
+    /// Every pop-out in the world: (simulated time s, robots).
+    pub pop_log: Vec<(f64, [usize; 2])>,
+    /// Robots that fell into the gap: (simulated time s, robot).
+    pub falls: Vec<(f64, usize)>,
+    /// The robots' true poses at the end.
+    pub final_poses: Vec<Pose>,
+}
+
+/// Runs `mission` in-process on a case's robots and world (the case's goal
+/// is the `[goal]` that `form` stages default to; its time limit bounds
+/// the whole run).
+pub fn run_mission(
+    case: &FormationCase,
+    mission: &crate::mission::MissionConfig,
+) -> Result<MissionRun, SimError> {
+    let mut st = Setup::new(case)?;
+    let settings = crate::mission::GoalSettings {
+        shape: case.goal.clone(),
+        pins: case.pins,
+        heading: GoalHeading::Fixed(0.0),
+        body: st.body,
+    };
+    let mut m =
+        crate::mission::Mission::new(mission.clone(), settings, st.specs.clone(), case.control);
+    while st.world.time < case.time_limit && !m.finished() {
+        st.world.step(st.dt);
+        let Some(frame) = st.mocap.poll(&st.world) else {
+            continue;
+        };
+        let t = frame.delivery_time;
+        st.safety.observe(frame.capture_time, &frame.poses);
+        let held = st.safety.holds(t, &m.links()).iter().any(Option::is_some);
+        let out = m.tick(t, st.safety.poses(), held)?;
+        st.send(t, &out.commands, &m.links());
+    }
+    // Let the last commands (stops) take effect.
+    let settle = st.world.time + 0.3;
+    while st.world.time < settle {
+        st.world.step(st.dt);
+    }
+    Ok(MissionRun {
+        done: m.status() == crate::mission::StageStatus::Done,
+        failure: m.failure().map(str::to_string),
+        stages: m.results().to_vec(),
+        time: st.world.time,
+        hard_collisions: st.world.hard_collisions,
+        pop_log: st.world.pop_log.clone(),
+        falls: st.world.falls.clone(),
+        final_poses: st.world.robots.iter().map(|r| r.pose).collect(),
     })
 }

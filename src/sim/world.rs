@@ -12,8 +12,17 @@
 //!    centre, b = k_v/k_ω the effective track) wants to roll along its
 //!    robot's heading at its own speed and resists sideways slip with weight
 //!    `slip_weight`. A lone robot is then an exact unicycle (Eq. 1, Eq. 10).
-//! 3. **Pop-out**: a latch whose two robots' own wheels pull them apart
-//!    faster than `pop_speed` for longer than `pop_time` lets go.
+//! 3. **Pop-out**: a latch whose two robots' own wheels pull them apart, or
+//!    shear them past each other along the shared face (the knobs slide out
+//!    of their holes), faster than `pop_speed` for longer than `pop_time`
+//!    lets go.
+//! 3b. **Gap**: if `gap` is set, the strip `x_min < x < x_max` of the floor
+//!    has no support. A robot whose centre is over it falls (stops for
+//!    good, its latches released, logged in `falls`) unless a robot it is
+//!    latched to has its centre on solid floor and holds it up. A lone
+//!    robot therefore cannot cross; a coupled line or mesh crosses a gap
+//!    narrower than a body. A sanity check, not the paper's physics (no
+//!    height step, no torque on the knobs).
 //! 4. **Contacts**: overlapping bodies of different assemblies are pushed
 //!    apart along the separating axis (heavier assemblies move less); a
 //!    contact that starts at a closing speed above `hard_collision_speed`
@@ -64,6 +73,10 @@ pub struct WorldParams {
     /// In a contact, a braked robot (command `0,0`) resists being pushed like
     /// this many more free robots (its locked wheels' friction).
     pub brake_weight: f64,
+    /// A strip of floor without support, `[x_min, x_max]` in m (none by
+    /// default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gap: Option<[f64; 2]>,
 }
 
 impl Default for WorldParams {
@@ -81,6 +94,7 @@ impl Default for WorldParams {
             pop_time: 0.3,
             hard_collision_speed: 0.08,
             brake_weight: 4.0,
+            gap: None,
         }
     }
 }
@@ -169,6 +183,12 @@ pub struct World {
     pub hard_collisions: u64,
     /// Latches that popped so far.
     pub pop_outs: u64,
+    /// Every pop-out: (time s, robots).
+    pub pop_log: Vec<(f64, [usize; 2])>,
+    /// Every fall into the gap: (time s, robot).
+    pub falls: Vec<(f64, usize)>,
+    /// Per robot: it fell into the gap and no longer moves.
+    pub fallen: Vec<bool>,
     /// Pairs in contact at the last step.
     contacts: Vec<[usize; 2]>,
     /// Pairs that popped and may not re-latch until apart.
@@ -194,6 +214,9 @@ pub fn face_normal(side: f64, a: &Pose, b: &Pose, tol: f64) -> Option<[f64; 2]> 
     Some([c * local[0] - s * local[1], s * local[0] + c * local[1]])
 }
 
+/// Most pop-outs and falls kept in the logs (a sim lab may run for ever).
+const LOG_CAP: usize = 10_000;
+
 fn key(a: usize, b: usize) -> [usize; 2] {
     if a < b {
         [a, b]
@@ -207,11 +230,14 @@ impl World {
     pub fn new(params: WorldParams, robots: Vec<SimRobot>) -> Self {
         World {
             params,
+            fallen: vec![false; robots.len()],
             robots,
             latches: Vec::new(),
             time: 0.0,
             hard_collisions: 0,
             pop_outs: 0,
+            pop_log: Vec::new(),
+            falls: Vec::new(),
             contacts: Vec::new(),
             cooling: Vec::new(),
         }
@@ -257,8 +283,8 @@ impl World {
         let p = self.params;
         // 1. Motors.
         let alpha = 1.0 - (-dt / p.motor_tau).exp();
-        for r in &mut self.robots {
-            let target = r.motor_targets();
+        for (r, fallen) in self.robots.iter_mut().zip(&self.fallen) {
+            let target = if *fallen { [0.0; 2] } else { r.motor_targets() };
             for w in 0..2 {
                 r.wheel[w] += (target[w] - r.wheel[w]) * alpha;
             }
@@ -276,8 +302,11 @@ impl World {
             for &m in &members {
                 done[m] = true;
             }
-            self.move_assembly(&members, dt);
+            if !self.fallen[start] {
+                self.move_assembly(&members, dt);
+            }
         }
+        self.fall_into_gap();
         // 3. Pop-outs.
         let mut popped = Vec::new();
         for (k, l) in self.latches.iter_mut().enumerate() {
@@ -292,7 +321,8 @@ impl World {
                 vb * rb.pose.theta.sin() - va * ra.pose.theta.sin(),
             ];
             let pull = (rel[0] * sep[0] + rel[1] * sep[1]) / len;
-            if pull > p.pop_speed {
+            let shear = (rel[0] * sep[1] - rel[1] * sep[0]).abs() / len;
+            if pull > p.pop_speed || shear > p.pop_speed {
                 l.pull_time += dt;
             } else {
                 l.pull_time = 0.0;
@@ -305,6 +335,9 @@ impl World {
             let l = self.latches.remove(k);
             self.cooling.push(l.robots);
             self.pop_outs += 1;
+            if self.pop_log.len() < LOG_CAP {
+                self.pop_log.push((self.time, l.robots));
+            }
         }
         // 4. Contacts (closing speeds from the motion before any push).
         let velocity: Vec<[f64; 2]> = self
@@ -317,6 +350,37 @@ impl World {
         // 5. Latching.
         self.latch_new_pairs(&velocity);
         self.time += dt;
+    }
+
+    /// Robots over the gap that no latched neighbour on solid floor holds
+    /// fall (see the module doc).
+    fn fall_into_gap(&mut self) {
+        let Some([x0, x1]) = self.params.gap else {
+            return;
+        };
+        let over = |p: &Pose| p.x > x0 && p.x < x1;
+        let n = self.robots.len();
+        for r in 0..n {
+            if self.fallen[r] || !over(&self.robots[r].pose) {
+                continue;
+            }
+            let held = self.latches.iter().any(|l| {
+                let other = match l.robots {
+                    [a, b] if a == r => b,
+                    [a, b] if b == r => a,
+                    _ => return false,
+                };
+                !self.fallen[other] && !over(&self.robots[other].pose)
+            });
+            if !held {
+                self.fallen[r] = true;
+                self.robots[r].wheel = [0.0; 2];
+                self.latches.retain(|l| !l.robots.contains(&r));
+                if self.falls.len() < LOG_CAP {
+                    self.falls.push((self.time, r));
+                }
+            }
+        }
     }
 
     fn move_assembly(&mut self, members: &[usize], dt: f64) {
@@ -463,6 +527,8 @@ impl World {
             for b in a + 1..n {
                 let (pa, pb) = (self.robots[a].pose, self.robots[b].pose);
                 if pa.distance(&pb) > reach
+                    || self.fallen[a]
+                    || self.fallen[b]
                     || self.latched(a, b)
                     || self.cooling.contains(&key(a, b))
                 {
@@ -725,6 +791,78 @@ mod tests {
             (rel.x + l).abs() < 1e-9 && rel.y.abs() < 1e-9,
             "still rigid"
         );
+    }
+
+    /// Latches robots `a` and `b` as they stand.
+    fn latch(w: &mut World, a: usize, b: usize) {
+        w.latches.push(Latch {
+            robots: key(a, b),
+            pull_time: 0.0,
+        });
+    }
+
+    #[test]
+    fn shearing_side_by_side_robots_pops_their_latch() {
+        let l = 0.05;
+        let mut w = pair(Pose::new(0.0, 0.0, 0.0), Pose::new(0.0, l, 0.0));
+        latch(&mut w, 0, 1);
+        // driving on together: no shear, the latch holds and they stay side by side
+        w.set_command(0, FORWARD);
+        w.set_command(1, FORWARD);
+        run(&mut w, 1.0);
+        assert!(w.latched(0, 1));
+        let rel = w.robots[0].pose.relative(&w.robots[1].pose);
+        assert!(rel.x.abs() < 1e-6 && (rel.y - l).abs() < 1e-6, "{rel:?}");
+        // one forwards, one backwards: the knobs slide out
+        w.set_command(1, BACKWARD);
+        run(&mut w, 0.2);
+        assert!(w.latched(0, 1), "a short shear does not pop it");
+        run(&mut w, 1.0);
+        assert!(!w.latched(0, 1));
+        assert_eq!(w.pop_outs, 1);
+        assert_eq!(w.pop_log.len(), 1);
+        assert!(
+            w.robots[0].pose.x - w.robots[1].pose.x > 0.02,
+            "they slid apart"
+        );
+    }
+
+    #[test]
+    fn a_lone_robot_falls_into_the_gap_and_a_coupled_mesh_crosses() {
+        let l = 0.05;
+        let params = WorldParams {
+            gap: Some([0.0, 0.04]),
+            ..WorldParams::default()
+        };
+        let mut lone = World::new(params, vec![robot(Pose::new(-0.06, 0.0, 0.0))]);
+        lone.set_command(0, FORWARD);
+        run(&mut lone, 6.0);
+        assert_eq!(lone.falls.len(), 1, "{:?}", lone.falls);
+        assert!(lone.fallen[0]);
+        let x = lone.robots[0].pose.x;
+        assert!(x > 0.0 && x < 0.01, "stopped just over the edge: {x}");
+
+        let mesh = [
+            Pose::new(-0.06, 0.0, 0.0),
+            Pose::new(-0.06, l, 0.0),
+            Pose::new(-0.06 - l, 0.0, 0.0),
+            Pose::new(-0.06 - l, l, 0.0),
+        ];
+        let mut w = World::new(params, mesh.iter().map(|p| robot(*p)).collect());
+        for [a, b] in [[0, 1], [2, 3], [0, 2], [1, 3]] {
+            latch(&mut w, a, b);
+        }
+        for k in 0..4 {
+            w.set_command(k, FORWARD);
+        }
+        run(&mut w, 8.0);
+        assert!(w.falls.is_empty(), "{:?}", w.falls);
+        assert!(
+            w.robots.iter().all(|r| r.pose.x > 0.04 + l / 2.0),
+            "every robot on the far side: {:?}",
+            w.robots.iter().map(|r| r.pose.x).collect::<Vec<_>>()
+        );
+        assert_eq!(w.latches.len(), 4, "the mesh held together");
     }
 
     #[test]

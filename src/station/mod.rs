@@ -8,8 +8,8 @@
 //!
 //! The decisions live in `pipeline` (no sockets, no clock), which `replay`
 //! runs too. Everything that comes in and goes out can be recorded
-//! (`record`). This version runs the `form` stage, over UDP or the legacy
-//! TCP transport (`links`); missions come next (issue 6).
+//! (`record`). It runs the configured mission (`mission`: form, drive,
+//! decouple, goto, hold), over UDP or the legacy TCP transport (`links`).
 
 pub mod links;
 pub mod pipeline;
@@ -87,11 +87,19 @@ pub struct StationStats {
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StationOutcome {
-    /// Every goal pair connected (per the controller).
+    /// The first `form` stage connected every goal pair (per the controller).
     pub formed: bool,
     /// Seconds from the first frame to formed.
     pub time_to_formed: Option<f64>,
-    /// Goal pairs connected at the end, and in all.
+    /// Every mission stage finished.
+    pub mission_done: bool,
+    /// Why the mission failed, if it did.
+    pub failure: Option<String>,
+    /// Every stage's record.
+    pub stages: Vec<crate::mission::StageResult>,
+    /// Goal pairs of the last `form` stage connected when it last ran (the
+    /// end of its `drive` or `hold`, or the tick before its `decouple`), and
+    /// in all.
     pub pairs: (usize, usize),
     /// Counters.
     pub stats: StationStats,
@@ -112,14 +120,14 @@ pub(crate) fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Runs the `form` stage until formed, `time_limit` seconds pass, or
-/// `shutdown` fires; every robot is sent stops on the way out.
-pub async fn run_form(
+/// Runs the mission until it ends (done or failed), `time_limit` seconds
+/// pass, or `shutdown` fires; every robot is sent stops on the way out.
+pub async fn run(
     cfg: &LabConfig,
     time_limit: f64,
     shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<StationOutcome, StationError> {
-    run_form_recorded(cfg, time_limit, None, shutdown).await
+    run_recorded(cfg, time_limit, None, shutdown).await
 }
 
 /// What the station records, in one place so live runs and `record` write
@@ -248,8 +256,8 @@ fn all_stop(n: usize) -> Vec<WheelCommand> {
     vec![WheelCommand::STOP; n]
 }
 
-/// [`run_form`], recording everything to `recorder` when one is given.
-pub async fn run_form_recorded(
+/// [`run`], recording everything to `recorder` when one is given.
+pub async fn run_recorded(
     cfg: &LabConfig,
     time_limit: f64,
     recorder: Option<Recorder>,
@@ -297,11 +305,14 @@ pub async fn run_form_recorded(
                         tape.event(t, "stream-back", "mocap frames arrive again");
                     }
                     let Some(tick) = &step.tick else {
-                        tape.frame(step, pipe.stage().name());
+                        tape.frame(step, pipe.stage());
                         continue;
                     };
                     robots.send(&tick.commands, &mut pipe.stats).await;
-                    tape.frame(step, pipe.stage().name());
+                    tape.frame(step, pipe.stage());
+                    for e in &tick.events {
+                        tape.event(e.t, e.kind, e.detail.clone());
+                    }
                     if t - last_status >= 1.0 {
                         last_status = t;
                         let (connected, total) = pipe.pairs();
@@ -309,8 +320,7 @@ pub async fn run_form_recorded(
                         tracing::info!("t={t:.1}s pairs {connected}/{total} frames {} ticks {} drops {}", s.frames, s.ticks, s.dropped_malformed + s.dropped_source);
                     }
                 }
-                if pipe.stage() == pipeline::Stage::Formed {
-                    tape.event(t, "formed", format!("every goal pair connected after {:.2} s", pipe.outcome().time_to_formed.unwrap_or(0.0)));
+                if pipe.finished() {
                     break;
                 }
             }
@@ -337,7 +347,7 @@ pub async fn run_form_recorded(
             _ = watchdog.tick() => {
                 let t = now();
                 if pipe.blackout_stop_due(t) {
-                    if !in_blackout && pipe.stage() != pipeline::Stage::WaitingForMocap {
+                    if !in_blackout && pipe.stage() != "waiting-for-mocap" {
                         in_blackout = true;
                         tracing::warn!("no mocap frame for {} ms: every robot stopped", (cfg.safety.stale_after * 1000.0).round());
                         tape.event(t, "blackout", "no mocap frame for stale_ms: every robot stopped");

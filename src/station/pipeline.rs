@@ -3,15 +3,16 @@
 //! times give the same wheel commands.
 //!
 //! Vicon bytes → `wire::vicon::decode` → `FrameAssembler` → `Supervisor`
-//! → `ConfigurationController::tick` → Eq. 10 → held robots stopped.
+//! → `Mission::tick` (Alg. 3 and the other stages) → Eq. 10 → held robots
+//! stopped.
 //! Time comes in as seconds since the station started.
 
 use super::{percentile, StationError, StationOutcome, StationStats, TICK_WINDOW};
 use crate::config::LabConfig;
-use crate::control::{ConfigurationController, PairPhase, TickReport};
+use crate::control::{PairPhase, TickReport};
 use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
-use crate::geometry::{Pose, RobotBody};
-use crate::plan::{Goal, GoalHeading};
+use crate::geometry::Pose;
+use crate::mission::{Mission, MissionEvent, StageStatus};
 use crate::robot::RobotSpec;
 use crate::safety::{HoldReason, Supervisor};
 use crate::wire::vicon;
@@ -43,30 +44,10 @@ pub struct TickStep {
     pub holds: Vec<Option<HoldReason>>,
     /// The controller's report (pairs, busy flags, QP status and time).
     pub report: TickReport,
+    /// Mission stages that started, finished or failed on this tick.
+    pub events: Vec<MissionEvent>,
     /// Wall time the tick took, s (diagnostic; not part of the decisions).
     pub tick_time_s: f64,
-}
-
-/// What the daemon is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stage {
-    /// Not every robot has been seen yet.
-    WaitingForMocap,
-    /// Forming the goal.
-    Form,
-    /// Every goal pair connected.
-    Formed,
-}
-
-impl Stage {
-    /// The name used in status, logs and recordings.
-    pub fn name(self) -> &'static str {
-        match self {
-            Stage::WaitingForMocap => "waiting-for-mocap",
-            Stage::Form => "form",
-            Stage::Formed => "formed",
-        }
-    }
 }
 
 /// The station's state between events.
@@ -74,14 +55,12 @@ pub struct Pipeline {
     cfg: LabConfig,
     names: Vec<String>,
     specs: Vec<RobotSpec>,
-    goal: Goal,
-    body: RobotBody,
     weights: PwmWeights,
     safety: Supervisor,
     assembler: vicon::FrameAssembler,
-    ctl: Option<ConfigurationController>,
+    /// Built when every robot has been seen once.
+    mission: Option<Mission>,
     first_frame: Option<f64>,
-    formed_at: Option<f64>,
     frame_times: VecDeque<f64>,
     tick_times: VecDeque<f64>,
     /// Counters of the run.
@@ -92,23 +71,19 @@ impl Pipeline {
     /// A pipeline for a validated configuration.
     pub fn new(cfg: &LabConfig) -> Result<Self, StationError> {
         cfg.validate()?;
-        let goal = cfg.goal()?;
         let specs = cfg.specs();
         let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
         let n = names.len();
         Ok(Pipeline {
             cfg: cfg.clone(),
-            goal,
-            body: RobotBody::new(cfg.goal.body_side),
             weights: PwmWeights {
                 mu_v: cfg.control.mu_v,
                 mu_omega: cfg.control.mu_omega,
             },
             safety: Supervisor::new(cfg.safety, vec![Pose::default(); n]),
             assembler: vicon::FrameAssembler::new(names.clone()),
-            ctl: None,
+            mission: None,
             first_frame: None,
-            formed_at: None,
             frame_times: VecDeque::new(),
             tick_times: VecDeque::with_capacity(TICK_WINDOW),
             stats: StationStats {
@@ -199,30 +174,30 @@ impl Pipeline {
             poses,
             tick: None,
         };
-        if self.ctl.is_none() && (0..n).all(|k| self.safety.age(k, t).is_finite()) {
-            let heading: GoalHeading = self.cfg.goal.heading;
-            self.ctl = Some(ConfigurationController::for_goal(
-                &self.goal,
+        if self.mission.is_none() && (0..n).all(|k| self.safety.age(k, t).is_finite()) {
+            self.mission = Some(Mission::new(
+                self.cfg.mission.clone(),
+                self.cfg.goal_settings()?,
                 self.specs.clone(),
-                self.safety.poses(),
-                &self.body,
-                heading,
                 self.cfg.control,
-            )?);
+            ));
             self.first_frame = Some(t);
-            tracing::info!("all {n} robots seen; forming {}", self.cfg.goal.shape);
+            tracing::info!(
+                "all {n} robots seen; mission of {} stage(s)",
+                self.cfg.mission.stages.len()
+            );
         }
-        let Some(c) = self.ctl.as_mut() else {
+        let Some(m) = self.mission.as_mut() else {
             return Ok(step);
         };
-        let t0 = std::time::Instant::now();
-        let out = c.tick(t, self.safety.poses())?;
-        let mut commands = wheel_commands(&self.specs, &self.weights, &out.commands);
-        let formed = out.report.formed;
-        if formed {
-            commands = vec![WheelCommand::STOP; n];
+        if m.finished() {
+            return Ok(step);
         }
-        let holds = self.safety.holds(t, &c.links());
+        let t0 = std::time::Instant::now();
+        let held = self.safety.holds(t, &m.links()).iter().any(Option::is_some);
+        let out = m.tick(t, self.safety.poses(), held)?;
+        let mut commands = wheel_commands(&self.specs, &self.weights, &out.commands);
+        let holds = self.safety.holds(t, &m.links());
         Supervisor::apply(&holds, &mut commands);
         let tick_time_s = t0.elapsed().as_secs_f64();
         if self.tick_times.len() == TICK_WINDOW {
@@ -230,15 +205,18 @@ impl Pipeline {
         }
         self.tick_times.push_back(tick_time_s);
         self.stats.ticks += 1;
-        self.stats.qp_fallbacks = c.fallbacks;
+        self.stats.qp_fallbacks = m
+            .controller()
+            .map_or(self.stats.qp_fallbacks, |c| c.fallbacks);
         self.safety.commands_sent(t);
-        if formed && self.formed_at.is_none() {
-            self.formed_at = Some(t - self.first_frame.unwrap_or(t));
+        for e in &out.events {
+            tracing::info!("{}", e.detail);
         }
         step.tick = Some(TickStep {
             commands,
             holds,
             report: out.report,
+            events: out.events,
             tick_time_s,
         });
         Ok(step)
@@ -263,30 +241,43 @@ impl Pipeline {
         due
     }
 
-    /// Sets (`stop`) or clears (`resume`) the operator stop.
+    /// Sets (`stop`) or clears (`resume`) the operator stop; a resume also
+    /// ends a `hold` stage that waits for it.
     pub fn set_operator_stop(&mut self, stop: bool) {
         self.safety.set_operator_stop(stop);
+        if !stop {
+            if let Some(m) = self.mission.as_mut() {
+                m.resume();
+            }
+        }
     }
 
-    /// The stage.
-    pub fn stage(&self) -> Stage {
-        match (&self.ctl, self.formed_at) {
-            (None, _) => Stage::WaitingForMocap,
-            (Some(_), None) => Stage::Form,
-            (Some(_), Some(_)) => Stage::Formed,
-        }
+    /// What the station is doing: `waiting-for-mocap`, the current stage's
+    /// kind (`form`, `drive`, …), `done` or `failed`.
+    pub fn stage(&self) -> &'static str {
+        self.mission
+            .as_ref()
+            .map_or("waiting-for-mocap", Mission::stage_name)
+    }
+
+    /// Whether the mission has ended (every stage done, or one failed).
+    pub fn finished(&self) -> bool {
+        self.mission.as_ref().is_some_and(Mission::finished)
     }
 
     /// Goal pairs connected, and in all (0, 0 before planning).
     pub fn pairs(&self) -> (usize, usize) {
-        self.ctl.as_ref().map_or((0, 0), |c| {
-            let connected = c
-                .phases()
-                .iter()
-                .filter(|p| **p == PairPhase::Connected)
-                .count();
-            (connected, c.phases().len())
-        })
+        self.mission
+            .as_ref()
+            .and_then(Mission::controller)
+            .map_or((0, 0), |c| {
+                let connected = c
+                    .phases()
+                    .iter()
+                    .filter(|p| **p == PairPhase::Connected)
+                    .count();
+                (connected, c.phases().len())
+            })
     }
 
     /// The answer to `ctl status` at `t`.
@@ -306,7 +297,8 @@ impl Pipeline {
             .collect();
         serde_json::json!({
             "ok": true,
-            "stage": self.stage().name(),
+            "stage": self.stage(),
+            "stage_index": self.mission.as_ref().map(Mission::stage_index),
             "stopped": self.safety.operator_stop(),
             "pairs_connected": connected,
             "pairs_total": total,
@@ -326,9 +318,14 @@ impl Pipeline {
         let mut stats = self.stats.clone();
         stats.tick_p50 = percentile(&sorted, 0.5);
         stats.tick_p99 = percentile(&sorted, 0.99);
+        let m = self.mission.as_ref();
+        let formed_at = m.and_then(Mission::first_formed_at);
         StationOutcome {
-            formed: self.formed_at.is_some(),
-            time_to_formed: self.formed_at,
+            formed: formed_at.is_some(),
+            time_to_formed: formed_at.map(|f| f - self.first_frame.unwrap_or(f)),
+            mission_done: m.is_some_and(|m| m.status() == StageStatus::Done),
+            failure: m.and_then(Mission::failure).map(str::to_string),
+            stages: m.map(|m| m.results().to_vec()).unwrap_or_default(),
             pairs: self.pairs(),
             stats,
             recording: None,

@@ -1,0 +1,581 @@
+//! Missions: stages run in order (paper Sec. V-B, Fig. 6) — couple into a
+//! configuration, traverse as one assembly, decouple, go about individual
+//! tasks. Pure like the control core: poses and time come in as values,
+//! (v, ω) per robot goes out.
+//!
+//! - `form`: Alg. 3 on a goal (a new plan from the poses at the stage's start).
+//! - `drive`: the assembly translates along its heading (a rigid assembly of
+//!   parallel-axle robots can do nothing else); every robot, pilots included,
+//!   gets the same target and the maintenance QP keeps every connected pair.
+//! - `decouple`: see [`motion::Decouple`]; done when every two robots'
+//!   bodies are `distance_m` apart, and then all stop at once.
+//! - `goto`: each named robot to its pose (Eq. 2 docking approach, no
+//!   collision avoidance).
+//! - `hold`: all stopped for a time or until `ctl resume`.
+//!
+//! A stage that runs out of time fails the mission; every robot then stops.
+//! Time with a robot held by a safety rule does not count against a stage.
+
+pub mod config;
+pub mod motion;
+
+pub use config::{MissionConfig, StageConfig, StageKind};
+
+use crate::control::align::Approach;
+use crate::control::{ConfigurationController, ControlError, ControlParams, PairPhase, TickReport};
+use crate::geometry::{Pose, RobotBody};
+use crate::plan::{Goal, GoalHeading, PilotPins};
+use crate::robot::RobotSpec;
+use serde::Serialize;
+
+/// How a stage or the whole mission stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StageStatus {
+    /// Not started.
+    Pending,
+    /// Running.
+    Running,
+    /// Finished.
+    Done,
+    /// Ran out of time (or could not start).
+    Failed,
+}
+
+/// One stage's record, for the run's outcome and the recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StageResult {
+    /// Index in `[[mission.stage]]`.
+    pub index: usize,
+    /// `form`, `drive`, ….
+    pub kind: &'static str,
+    /// Status.
+    pub status: StageStatus,
+    /// Station time it started and ended, s.
+    pub started_at: Option<f64>,
+    /// See `started_at`.
+    pub ended_at: Option<f64>,
+    /// Why it failed, or what it did.
+    pub detail: String,
+    /// `drive`: how far the centroid moved along the heading, m.
+    pub displacement_m: Option<f64>,
+    /// `drive`: largest contact error of a connected pair seen, m.
+    pub max_contact_error_m: Option<f64>,
+    /// `drive`: connected pairs found broken.
+    pub broken_pairs: u64,
+}
+
+/// A stage starting, finishing or failing.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionEvent {
+    /// Station time, s.
+    pub t: f64,
+    /// `stage-started`, `stage-done`, `stage-failed`, `mission-done`.
+    pub kind: &'static str,
+    /// Human-readable detail (names the stage).
+    pub detail: String,
+}
+
+/// What one mission tick decided.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionTick {
+    /// Command (v, ω) per robot, m/s and rad/s.
+    pub commands: Vec<[f64; 2]>,
+    /// The controller's report (`form`, `drive`, `hold` with an assembly),
+    /// or an empty one.
+    pub report: TickReport,
+    /// Stages that started, finished or failed this tick.
+    pub events: Vec<MissionEvent>,
+}
+
+/// The goal settings a `form` stage uses besides its shape (`[goal]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GoalSettings {
+    /// Default shape.
+    pub shape: String,
+    /// Pilot pins.
+    pub pins: PilotPins,
+    /// Goal heading.
+    pub heading: GoalHeading,
+    /// Body.
+    pub body: RobotBody,
+}
+
+impl GoalSettings {
+    /// `shape` (or the default), parsed and pinned.
+    pub fn goal(&self, shape: Option<&str>) -> Result<Goal, crate::plan::PlanError> {
+        let mut g = Goal::parse(shape.unwrap_or(&self.shape), &self.body)?;
+        g.pin_pilots(self.pins)?;
+        Ok(g)
+    }
+}
+
+/// Per-stage state.
+#[derive(Debug)]
+enum Active {
+    Form,
+    Drive(motion::DrivePlan),
+    Decouple(motion::Decouple),
+    Goto(Vec<Option<(Pose, Approach)>>, Vec<bool>),
+    Hold,
+}
+
+/// A mission being run.
+#[derive(Debug)]
+pub struct Mission {
+    cfg: MissionConfig,
+    goal: GoalSettings,
+    specs: Vec<RobotSpec>,
+    names: Vec<String>,
+    base: ControlParams,
+    index: usize,
+    active: Option<Active>,
+    /// Seconds this stage has run with no robot held.
+    active_s: f64,
+    last_t: Option<f64>,
+    resume: bool,
+    /// The last `form` stage's controller (its connected pairs are what
+    /// `drive` keeps together) ...
+    ctl: Option<ConfigurationController>,
+    /// ... while the robots are coupled (until a `decouple` finishes).
+    coupled: bool,
+    results: Vec<StageResult>,
+    status: StageStatus,
+    first_formed_at: Option<f64>,
+}
+
+/// The empty report of a tick without the controller.
+fn idle_report(n: usize) -> TickReport {
+    TickReport {
+        dt: 0.0,
+        pairs: Vec::new(),
+        busy: vec![false; n],
+        completed: Vec::new(),
+        started: Vec::new(),
+        broken: Vec::new(),
+        qp_status: crate::control::qp::QpStatus::Trivial,
+        qp_fallback: false,
+        qp_iterations: 0,
+        qp_solve_time_s: 0.0,
+        maintained: 0,
+        maintained_violations: 0,
+        formed: false,
+    }
+}
+
+impl Mission {
+    /// A mission for these robots; nothing runs until the first tick.
+    pub fn new(
+        cfg: MissionConfig,
+        goal: GoalSettings,
+        specs: Vec<RobotSpec>,
+        base: ControlParams,
+    ) -> Self {
+        let results = cfg
+            .stages
+            .iter()
+            .enumerate()
+            .map(|(index, s)| StageResult {
+                index,
+                kind: s.kind.name(),
+                status: StageStatus::Pending,
+                started_at: None,
+                ended_at: None,
+                detail: String::new(),
+                displacement_m: None,
+                max_contact_error_m: None,
+                broken_pairs: 0,
+            })
+            .collect();
+        Mission {
+            names: specs.iter().map(|s| s.name.clone()).collect(),
+            cfg,
+            goal,
+            specs,
+            base,
+            index: 0,
+            active: None,
+            active_s: 0.0,
+            last_t: None,
+            resume: false,
+            ctl: None,
+            coupled: false,
+            results,
+            status: StageStatus::Running,
+            first_formed_at: None,
+        }
+    }
+
+    /// Running, done (every stage finished) or failed.
+    pub fn status(&self) -> StageStatus {
+        self.status
+    }
+
+    /// Whether the mission has ended (done or failed).
+    pub fn finished(&self) -> bool {
+        matches!(self.status, StageStatus::Done | StageStatus::Failed)
+    }
+
+    /// The current stage's kind, `done` or `failed`.
+    pub fn stage_name(&self) -> &'static str {
+        match self.status {
+            StageStatus::Done => "done",
+            StageStatus::Failed => "failed",
+            _ => self.cfg.stages[self.index].kind.name(),
+        }
+    }
+
+    /// Index of the current stage.
+    pub fn stage_index(&self) -> usize {
+        self.index
+    }
+
+    /// Every stage's record.
+    pub fn results(&self) -> &[StageResult] {
+        &self.results
+    }
+
+    /// Why the mission failed.
+    pub fn failure(&self) -> Option<&str> {
+        self.results
+            .iter()
+            .find(|r| r.status == StageStatus::Failed)
+            .map(|r| r.detail.as_str())
+    }
+
+    /// Station time the first `form` stage finished, s.
+    pub fn first_formed_at(&self) -> Option<f64> {
+        self.first_formed_at
+    }
+
+    /// The last `form` stage's controller (kept after a `decouple` for its
+    /// report of the pairs as they last stood).
+    pub fn controller(&self) -> Option<&ConfigurationController> {
+        self.ctl.as_ref()
+    }
+
+    /// `ctl resume`: ends a `hold` stage without a time.
+    pub fn resume(&mut self) {
+        self.resume = true;
+    }
+
+    /// Robot pairs a robot that must stop stops with it: the assembly's
+    /// coupled and docking pairs (while the assembly exists).
+    pub fn links(&self) -> Vec<[usize; 2]> {
+        if self.finished() || !self.coupled {
+            return Vec::new();
+        }
+        self.ctl.as_ref().map(|c| c.links()).unwrap_or_default()
+    }
+
+    fn event(&self, t: f64, kind: &'static str, detail: String) -> MissionEvent {
+        MissionEvent { t, kind, detail }
+    }
+
+    fn stage_label(&self) -> String {
+        format!(
+            "stage {} ({})",
+            self.index,
+            self.cfg.stages[self.index].kind.name()
+        )
+    }
+
+    fn fail(&mut self, t: f64, reason: String, events: &mut Vec<MissionEvent>) {
+        let detail = format!("{} failed: {reason}", self.stage_label());
+        let r = &mut self.results[self.index];
+        r.status = StageStatus::Failed;
+        r.ended_at = Some(t);
+        r.detail = detail.clone();
+        self.status = StageStatus::Failed;
+        self.active = None;
+        events.push(self.event(t, "stage-failed", detail));
+    }
+
+    fn done(&mut self, t: f64, detail: String, events: &mut Vec<MissionEvent>) {
+        let label = self.stage_label();
+        let r = &mut self.results[self.index];
+        r.status = StageStatus::Done;
+        r.ended_at = Some(t);
+        r.detail = detail.clone();
+        events.push(self.event(t, "stage-done", format!("{label}: {detail}")));
+        self.active = None;
+        self.index += 1;
+        if self.index == self.cfg.stages.len() {
+            self.status = StageStatus::Done;
+            events.push(self.event(t, "mission-done", format!("all {} stages done", self.index)));
+        }
+    }
+
+    /// Starts the current stage at the poses of `t`.
+    fn start(&mut self, t: f64, poses: &[Pose]) -> Result<Active, String> {
+        let stage = self.cfg.stages[self.index].clone();
+        let params = stage.params(&self.base)?;
+        let active = match &stage.kind {
+            StageKind::Form(f) => {
+                let goal = self
+                    .goal
+                    .goal(f.shape.as_deref())
+                    .map_err(|e| e.to_string())?;
+                let ctl = ConfigurationController::for_goal(
+                    &goal,
+                    self.specs.clone(),
+                    poses,
+                    &self.goal.body,
+                    self.goal.heading,
+                    params,
+                )
+                .map_err(|e| e.to_string())?;
+                self.ctl = Some(ctl);
+                self.coupled = true;
+                Active::Form
+            }
+            StageKind::Drive(d) => {
+                let Some(ctl) = self.ctl.as_mut().filter(|_| self.coupled) else {
+                    return Err("a drive needs an assembly: put a form stage before it".into());
+                };
+                ctl.set_params(params).map_err(|e| e.to_string())?;
+                Active::Drive(motion::DrivePlan::new(d, poses)?)
+            }
+            StageKind::Decouple(d) => {
+                Active::Decouple(motion::Decouple::new(&self.specs, poses, d.speed_m_s))
+            }
+            StageKind::Goto(g) => {
+                let targets = self
+                    .names
+                    .iter()
+                    .map(|n| g.targets.get(n).map(|p| (*p, Approach::new(-1.0))))
+                    .collect();
+                Active::Goto(targets, vec![false; self.names.len()])
+            }
+            StageKind::Hold(_) => {
+                if let Some(ctl) = self.ctl.as_mut().filter(|_| self.coupled) {
+                    ctl.set_params(params).map_err(|e| e.to_string())?;
+                }
+                Active::Hold
+            }
+        };
+        let r = &mut self.results[self.index];
+        r.status = StageStatus::Running;
+        r.started_at = Some(t);
+        Ok(active)
+    }
+
+    /// One tick at station time `t` with one pose per robot. `held`: some
+    /// robot is held by a safety rule this tick (the stage's clock stops).
+    pub fn tick(
+        &mut self,
+        t: f64,
+        poses: &[Pose],
+        held: bool,
+    ) -> Result<MissionTick, ControlError> {
+        let n = self.specs.len();
+        let mut events = Vec::new();
+        let still = vec![[0.0, 0.0]; n];
+        if self.finished() {
+            return Ok(MissionTick {
+                commands: still,
+                report: idle_report(n),
+                events,
+            });
+        }
+        if self.active.is_none() {
+            self.resume = false;
+            self.active_s = 0.0;
+            match self.start(t, poses) {
+                Ok(a) => {
+                    self.active = Some(a);
+                    events.push(self.event(t, "stage-started", self.stage_label()));
+                }
+                Err(reason) => {
+                    self.fail(t, reason, &mut events);
+                    return Ok(MissionTick {
+                        commands: still,
+                        report: idle_report(n),
+                        events,
+                    });
+                }
+            }
+        } else if !held {
+            self.active_s += self.last_t.map_or(0.0, |l| (t - l).max(0.0));
+        }
+        self.last_t = Some(t);
+        let stage = self.cfg.stages[self.index].clone();
+        let limit = stage.time_limit(&self.cfg);
+        let (commands, report, outcome) = self.run_stage(&stage, t, poses)?;
+        match outcome {
+            Some(detail) => {
+                if matches!(stage.kind, StageKind::Form(_)) && self.first_formed_at.is_none() {
+                    self.first_formed_at = Some(t);
+                }
+                self.done(t, detail, &mut events);
+                Ok(MissionTick {
+                    commands: still,
+                    report,
+                    events,
+                })
+            }
+            None if self.active_s > limit => {
+                let why = self.progress(&stage, poses);
+                self.fail(
+                    t,
+                    format!("not finished within {limit} s ({why})"),
+                    &mut events,
+                );
+                Ok(MissionTick {
+                    commands: still,
+                    report,
+                    events,
+                })
+            }
+            None => Ok(MissionTick {
+                commands,
+                report,
+                events,
+            }),
+        }
+    }
+
+    /// How far the current stage got, for a failure message.
+    fn progress(&self, stage: &StageConfig, poses: &[Pose]) -> String {
+        match (&stage.kind, &self.active) {
+            (StageKind::Form(_), _) => {
+                let (c, total) = self.ctl.as_ref().map_or((0, 0), |c| {
+                    let done = c
+                        .phases()
+                        .iter()
+                        .filter(|p| **p == PairPhase::Connected)
+                        .count();
+                    (done, c.phases().len())
+                });
+                format!("{c} of {total} goal pairs connected")
+            }
+            (StageKind::Drive(_), Some(Active::Drive(p))) => {
+                format!("moved {:.3} of {:.3} m", p.progress(poses), p.length())
+            }
+            (StageKind::Decouple(d), _) => {
+                let close = motion::close_pairs(&self.goal.body, poses, d.distance_m).len();
+                format!(
+                    "{close} pairs of robots still closer than {} m",
+                    d.distance_m
+                )
+            }
+            (StageKind::Goto(_), Some(Active::Goto(_, arrived))) => format!(
+                "{} robots not yet arrived",
+                arrived.iter().filter(|a| !**a).count()
+            ),
+            _ => "still holding".into(),
+        }
+    }
+
+    /// Runs the active stage: commands, report, and `Some(detail)` when done.
+    fn run_stage(
+        &mut self,
+        stage: &StageConfig,
+        t: f64,
+        poses: &[Pose],
+    ) -> Result<(Vec<[f64; 2]>, TickReport, Option<String>), ControlError> {
+        let n = self.specs.len();
+        let body = self.goal.body;
+        let active_s = self.active_s;
+        let resume = self.resume;
+        let result = &mut self.results[self.index];
+        match (&stage.kind, self.active.as_mut()) {
+            (StageKind::Form(_), Some(Active::Form)) => {
+                let ctl = self.ctl.as_mut().ok_or_else(no_assembly)?;
+                let out = ctl.tick(t, poses)?;
+                let done = out.report.formed.then(|| {
+                    format!(
+                        "every goal pair connected after {:.2} s",
+                        t - result.started_at.unwrap_or(t)
+                    )
+                });
+                Ok((out.commands, out.report, done))
+            }
+            (StageKind::Drive(d), Some(Active::Drive(plan))) => {
+                let ctl = self.ctl.as_mut().ok_or_else(no_assembly)?;
+                let targets = plan.targets(d, &self.specs, poses);
+                let out = ctl.maintain(t, poses, &targets)?;
+                result.broken_pairs += out.report.broken.len() as u64;
+                let worst = out
+                    .report
+                    .pairs
+                    .iter()
+                    .filter(|p| p.phase == PairPhase::Connected)
+                    .map(|p| p.contact_error)
+                    .fold(result.max_contact_error_m.unwrap_or(0.0), f64::max);
+                result.max_contact_error_m = Some(worst);
+                let moved = plan.progress(poses);
+                result.displacement_m = Some(moved * plan.sign());
+                let done = plan.finished(d, poses, active_s).then(|| {
+                    format!(
+                        "drove {:.3} m along {:.1}°",
+                        moved,
+                        plan.heading().to_degrees()
+                    )
+                });
+                Ok((out.commands, out.report, done))
+            }
+            (StageKind::Decouple(d), Some(Active::Decouple(plan))) => {
+                if motion::close_pairs(&body, poses, d.distance_m).is_empty() {
+                    self.coupled = false; // the assembly is gone
+                    let detail = format!("every two robots at least {} m apart", d.distance_m);
+                    return Ok((vec![[0.0; 2]; n], idle_report(n), Some(detail)));
+                }
+                let cmds = plan.targets(&self.specs, poses);
+                Ok((cmds, idle_report(n), None))
+            }
+            (StageKind::Goto(g), Some(Active::Goto(targets, arrived))) => {
+                let params = stage.params(&self.base).map_err(ControlError::BadParams)?;
+                let mut cmds = vec![[0.0; 2]; n];
+                for r in 0..n {
+                    let Some((target, approach)) = targets[r].as_mut() else {
+                        arrived[r] = true;
+                        continue;
+                    };
+                    let e = target.relative(&poses[r]);
+                    if !arrived[r]
+                        && e.x.hypot(e.y) < g.tolerance_m
+                        && crate::geometry::wrap_angle(e.theta).abs() < g.heading_tolerance
+                    {
+                        arrived[r] = true;
+                    }
+                    if !arrived[r] {
+                        let region = &self.specs[r].region;
+                        let u = approach.command(
+                            &poses[r],
+                            target,
+                            true,
+                            motion::min_speed(&self.specs[r]),
+                            &params,
+                        );
+                        cmds[r] = region.fit_curvature(u, region.v_max);
+                    }
+                }
+                let done = arrived
+                    .iter()
+                    .all(|a| *a)
+                    .then(|| format!("{} robots at their poses", g.targets.len()));
+                Ok((cmds, idle_report(n), done))
+            }
+            (StageKind::Hold(h), Some(Active::Hold)) => {
+                let done = match h.time_s {
+                    Some(s) => (active_s >= s).then(|| format!("held {s} s")),
+                    None => resume.then(|| "resumed by the operator".to_string()),
+                };
+                let report = match self.ctl.as_mut().filter(|_| self.coupled) {
+                    Some(ctl) => ctl.maintain(t, poses, &vec![[0.0; 2]; n])?.report,
+                    None => idle_report(n),
+                };
+                Ok((vec![[0.0; 2]; n], report, done))
+            }
+            _ => Err(ControlError::BadParams(format!(
+                "internal: {} has no state of its own",
+                self.stage_label()
+            ))),
+        }
+    }
+}
+
+fn no_assembly() -> ControlError {
+    ControlError::BadParams("internal: the stage lost its assembly's controller".into())
+}
