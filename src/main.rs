@@ -192,7 +192,40 @@ enum BenchCommand {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Run a whole mission per seed and report its success: the demo's
+        /// (form, drive 0.3 m, decouple), or the `[mission]` of FILE (a lab
+        /// configuration or a file holding only `[mission]`). `form` stages
+        /// form each case's goal.
+        #[arg(long, value_name = "FILE", num_args = 0..=1)]
+        mission: Option<Option<PathBuf>>,
     },
+}
+
+/// The `[mission]` of `path` (none: the demo's Fig. 6 mission).
+fn load_mission(path: Option<&std::path::Path>) -> Result<puzzleswarm::mission::MissionConfig> {
+    let Some(path) = path else {
+        return Ok(puzzleswarm::demo::fig6_mission());
+    };
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{} is not TOML", path.display()))?;
+    let mission = table
+        .remove("mission")
+        .with_context(|| format!("{} has no [mission] table", path.display()))?;
+    let m: puzzleswarm::mission::MissionConfig = mission
+        .try_into()
+        .with_context(|| format!("the [mission] of {}", path.display()))?;
+    let base = puzzleswarm::control::ControlParams::default();
+    m.validate(&base, &[]).or_else(|(key, msg)| {
+        // goto targets name robots; the bench's are p11, p12, …
+        if key.contains(".targets.") {
+            Ok(())
+        } else {
+            Err(anyhow::anyhow!("{key}: {msg}"))
+        }
+    })?;
+    Ok(m)
 }
 
 /// Human-readable logs on stderr, or JSON lines with `--log-format json`;
@@ -658,6 +691,7 @@ fn main() -> Result<()> {
                     spread,
                     threads,
                     json,
+                    mission,
                 },
         } => {
             anyhow::ensure!(
@@ -678,6 +712,38 @@ fn main() -> Result<()> {
                 c.time_limit = time_limit;
                 c.spread = spread;
             };
+            if let Some(path) = mission {
+                let m = load_mission(path.as_deref())?;
+                let run = move |c: &puzzleswarm::sim::FormationCase| {
+                    puzzleswarm::sim::runner::run_mission(c, &m)
+                };
+                let rows = bench::run_seeds(
+                    &cases,
+                    seeds,
+                    threads,
+                    &configure,
+                    &run,
+                    bench::summarise_missions,
+                    |row| {
+                        if !json {
+                            let t = bench::render_mission_table(std::slice::from_ref(row));
+                            eprint!(
+                                "{}",
+                                t.lines()
+                                    .nth(1)
+                                    .map(|l| format!("{l}\n"))
+                                    .unwrap_or_default()
+                            );
+                        }
+                    },
+                )?;
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&rows)?);
+                } else {
+                    print!("{}", bench::render_mission_table(&rows));
+                }
+                return Ok(());
+            }
             let rows = bench::run_cases(&cases, seeds, threads, &configure, |row| {
                 if !json {
                     eprint!(

@@ -436,3 +436,81 @@ async fn legacy_tcp_robots_connect_drop_and_reconnect() {
         stats.last_commands
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stale_robot_stops_the_driving_assembly_until_it_is_seen_again() {
+    let (lab, mut cfg) = setup(&EASY).await;
+    cfg.mission = toml::from_str(
+        r#"
+        [[stage]]
+        kind = "form"
+        [[stage]]
+        kind = "drive"
+        distance_m = 0.4
+        "#,
+    )
+    .unwrap();
+    let control = cfg.network.control_socket;
+    let hidden = lab.hidden.clone();
+    lab.record_commands
+        .store(true, std::sync::atomic::Ordering::Relaxed);
+    let log = lab.command_log.clone();
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let t0 = std::time::Instant::now();
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    // Once the drive is under way, robot 1's markers vanish for 1 s.
+    let occlusion = tokio::spawn(async move {
+        loop {
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+            if ctl(control, "status").await["stage"] == "drive" {
+                break;
+            }
+            assert!(t0.elapsed().as_secs() < 30, "the drive never started");
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+        hidden.lock().unwrap().push(1);
+        let start = t0.elapsed().as_secs_f64();
+        tokio::time::sleep(std::time::Duration::from_millis(1000)).await;
+        hidden.lock().unwrap().clear();
+        start
+    });
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let outcome = puzzleswarm::station::run(&cfg, 40.0, stop_rx)
+        .await
+        .unwrap();
+    let start = occlusion.await.unwrap();
+    lab_stop.send(true).unwrap();
+    lab_task.await.unwrap();
+    assert!(
+        outcome.mission_done,
+        "{:?} {:#?}",
+        outcome.failure, outcome.stages
+    );
+    let drive = &outcome.stages[1];
+    let end = drive.ended_at.unwrap();
+    assert!(end > start + 1.0, "the drive outlasted the occlusion");
+    let moved = drive.displacement_m.unwrap();
+    assert!((moved - 0.4).abs() <= 0.04, "drove {moved} m");
+    assert_eq!(drive.broken_pairs, 0);
+    let log = log.lock().unwrap().clone();
+    let stale = cfg.safety.stale_after;
+    for robot in 0..2 {
+        // the seen robot is held with its stale partner, within a frame or so
+        assert!(
+            stopped_by(&log, robot, start, start + stale + 0.06),
+            "robot {robot}"
+        );
+        assert!(
+            log.iter()
+                .filter(|(t, r, _)| *r == robot && *t > start + stale + 0.06 && *t < start + 0.95)
+                .all(|(_, _, c)| c.is_stop()),
+            "robot {robot} was driven while robot 1 was not seen"
+        );
+        // and driven again once it is seen
+        assert!(
+            log.iter()
+                .any(|(t, r, c)| *r == robot && *t > start + 1.0 && !c.is_stop()),
+            "robot {robot} never resumed"
+        );
+    }
+}

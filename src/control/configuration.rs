@@ -634,7 +634,8 @@ impl ConfigurationController {
     /// Missions (`drive`, `hold`): keeps every connected pair together (Alg. 3
     /// steps 1 and 5, the connection bias of line 11 and the pilot rule)
     /// while each robot follows `targets` (v, ω); pending pairs stay pending
-    /// and pairs that break are reported, not executed again. The bias is
+    /// and pairs that break are reported, not executed again (pending pairs
+    /// whose robots are coupled again count as connected). The bias is
     /// added to the targets rather than blended with them, so that the
     /// assembly keeps the commanded speed.
     pub fn maintain(
@@ -652,8 +653,18 @@ impl ConfigurationController {
                 got: targets.len(),
             });
         }
+        // A pair that came apart in the poses but is together again (a
+        // glitch in the poses) is maintained again.
+        let mut completed = Vec::new();
+        for k in 0..pairs.len() {
+            if self.phase[k] == PairPhase::Pending && self.pair_coupled(&pairs[k], poses) {
+                self.phase[k] = PairPhase::Connected;
+                completed.push(k);
+            }
+        }
         let steps = Steps {
             broken,
+            completed,
             bias_added: true,
             ..Steps::default()
         };

@@ -110,6 +110,9 @@ impl GoalSettings {
     }
 }
 
+/// Commands, report, and `Some(detail)` when the stage is done.
+type StageStep = (Vec<[f64; 2]>, TickReport, Option<String>);
+
 /// Per-stage state.
 #[derive(Debug)]
 enum Active {
@@ -142,6 +145,8 @@ pub struct Mission {
     results: Vec<StageResult>,
     status: StageStatus,
     first_formed_at: Option<f64>,
+    /// The last tick's commands (held through a frame missing a pose).
+    last_commands: Vec<[f64; 2]>,
 }
 
 /// The empty report of a tick without the controller.
@@ -188,6 +193,7 @@ impl Mission {
             })
             .collect();
         Mission {
+            last_commands: vec![[0.0; 2]; specs.len()],
             names: specs.iter().map(|s| s.name.clone()).collect(),
             cfg,
             goal,
@@ -360,12 +366,14 @@ impl Mission {
         Ok(active)
     }
 
-    /// One tick at station time `t` with one pose per robot. `held`: some
-    /// robot is held by a safety rule this tick (the stage's clock stops).
+    /// One tick at station time `t` with one pose per robot (the last known
+    /// where this frame has none: `fresh[k]` false). `held`: some robot is
+    /// held by a safety rule this tick (the stage's clock stops).
     pub fn tick(
         &mut self,
         t: f64,
         poses: &[Pose],
+        fresh: &[bool],
         held: bool,
     ) -> Result<MissionTick, ControlError> {
         let n = self.specs.len();
@@ -401,7 +409,21 @@ impl Mission {
         self.last_t = Some(t);
         let stage = self.cfg.stages[self.index].clone();
         let limit = stage.time_limit(&self.cfg);
-        let (commands, report, outcome) = self.run_stage(&stage, t, poses)?;
+        let all_fresh = fresh.iter().all(|f| *f);
+        let (commands, report, outcome) = if !all_fresh && matches!(stage.kind, StageKind::Drive(_))
+        {
+            // A pose missing from this frame: the assembly's pairs are not
+            // judged on a stale pose; the robots hold their course until the
+            // safety rules stop them (stale_after) or the pose returns.
+            let keep = if held {
+                still.clone()
+            } else {
+                self.last_commands.clone()
+            };
+            (keep, idle_report(n), None)
+        } else {
+            self.run_stage(&stage, t, poses)?
+        };
         match outcome {
             Some(detail) => {
                 if matches!(stage.kind, StageKind::Form(_)) && self.first_formed_at.is_none() {
@@ -427,11 +449,14 @@ impl Mission {
                     events,
                 })
             }
-            None => Ok(MissionTick {
-                commands,
-                report,
-                events,
-            }),
+            None => {
+                self.last_commands.clone_from(&commands);
+                Ok(MissionTick {
+                    commands,
+                    report,
+                    events,
+                })
+            }
         }
     }
 
@@ -473,7 +498,7 @@ impl Mission {
         stage: &StageConfig,
         t: f64,
         poses: &[Pose],
-    ) -> Result<(Vec<[f64; 2]>, TickReport, Option<String>), ControlError> {
+    ) -> Result<StageStep, ControlError> {
         let n = self.specs.len();
         let body = self.goal.body;
         let active_s = self.active_s;

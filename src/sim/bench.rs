@@ -108,8 +108,30 @@ pub fn run_cases(
     seeds: u64,
     threads: usize,
     configure: &(dyn Fn(&mut FormationCase) + Sync),
-    mut progress: impl FnMut(&CaseSummary),
+    progress: impl FnMut(&CaseSummary),
 ) -> Result<Vec<CaseSummary>, SimError> {
+    run_seeds(
+        cases,
+        seeds,
+        threads,
+        configure,
+        &run_formation,
+        summarise,
+        progress,
+    )
+}
+
+/// `run` on `seeds` seeds of every case, on `threads` threads; each
+/// case's outcomes (in seed order) summarised by `summary`.
+pub fn run_seeds<T: Send, S>(
+    cases: &[(String, usize)],
+    seeds: u64,
+    threads: usize,
+    configure: &(dyn Fn(&mut FormationCase) + Sync),
+    run: &(dyn Fn(&FormationCase) -> Result<T, SimError> + Sync),
+    summary: impl Fn(&str, usize, &[T]) -> S,
+    mut progress: impl FnMut(&S),
+) -> Result<Vec<S>, SimError> {
     let mut out = Vec::new();
     for (goal, pilots) in cases {
         let next = std::sync::atomic::AtomicU64::new(0);
@@ -124,27 +146,144 @@ pub fn run_cases(
                     }
                     let mut case = FormationCase::new(goal, *pilots, seed);
                     configure(&mut case);
-                    match run_formation(&case) {
-                        Ok(o) => results.lock().unwrap().push((seed, o)),
+                    match run(&case) {
+                        Ok(o) => results
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .push((seed, o)),
                         Err(e) => {
-                            first_error.lock().unwrap().get_or_insert(e);
+                            first_error
+                                .lock()
+                                .unwrap_or_else(|e| e.into_inner())
+                                .get_or_insert(e);
                             break;
                         }
                     }
                 });
             }
         });
-        if let Some(e) = first_error.into_inner().unwrap() {
+        if let Some(e) = first_error.into_inner().unwrap_or_else(|e| e.into_inner()) {
             return Err(e);
         }
-        let mut results = results.into_inner().unwrap();
+        let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());
         results.sort_by_key(|(seed, _)| *seed);
-        let outcomes: Vec<RunOutcome> = results.into_iter().map(|(_, o)| o).collect();
-        let summary = summarise(goal, *pilots, &outcomes);
-        progress(&summary);
-        out.push(summary);
+        let outcomes: Vec<T> = results.into_iter().map(|(_, o)| o).collect();
+        let row = summary(goal, *pilots, &outcomes);
+        progress(&row);
+        out.push(row);
     }
     Ok(out)
+}
+
+/// Summary of one case's mission runs (`bench formation --mission`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionSummary {
+    /// Goal shape (the `[goal]` of `form` stages).
+    pub goal: String,
+    /// Pilots.
+    pub pilots: usize,
+    /// Seeds run.
+    pub runs: usize,
+    /// Fraction in which every stage finished.
+    pub success_rate: f64,
+    /// Fraction in which every `form` stage ended with the world holding
+    /// every goal pair latched in shape (the station judges from poses).
+    pub latched_rate: f64,
+    /// Median and 90th percentile simulated time of successful missions, s.
+    pub median_time: Option<f64>,
+    /// See `median_time`.
+    pub p90_time: Option<f64>,
+    /// Runs with at least one hard collision.
+    pub runs_with_hard_collisions: usize,
+    /// Runs in which a robot fell into the gap.
+    pub runs_with_falls: usize,
+    /// Per stage (`index:kind`): runs that stopped there (failed or ran out
+    /// of simulated time).
+    pub stopped_at: std::collections::BTreeMap<String, usize>,
+}
+
+/// Summarises mission runs.
+pub fn summarise_missions(
+    goal: &str,
+    pilots: usize,
+    runs: &[super::runner::MissionRun],
+) -> MissionSummary {
+    let mut times: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.done)
+        .filter_map(|r| r.stages.last().and_then(|s| s.ended_at))
+        .collect();
+    times.sort_by(|a, b| a.total_cmp(b));
+    let mut stopped_at = std::collections::BTreeMap::new();
+    for r in runs.iter().filter(|r| !r.done) {
+        if let Some(s) = r
+            .stages
+            .iter()
+            .find(|s| s.status != crate::mission::StageStatus::Done)
+        {
+            *stopped_at
+                .entry(format!("{}:{}", s.index, s.kind))
+                .or_insert(0) += 1;
+        }
+    }
+    MissionSummary {
+        goal: goal.to_string(),
+        pilots,
+        runs: runs.len(),
+        success_rate: if runs.is_empty() {
+            0.0
+        } else {
+            runs.iter().filter(|r| r.done).count() as f64 / runs.len() as f64
+        },
+        latched_rate: if runs.is_empty() {
+            0.0
+        } else {
+            runs.iter()
+                .filter(|r| {
+                    !r.latched_when_formed.is_empty() && r.latched_when_formed.iter().all(|l| *l)
+                })
+                .count() as f64
+                / runs.len() as f64
+        },
+        median_time: percentile(&times, 0.5),
+        p90_time: percentile(&times, 0.9),
+        runs_with_hard_collisions: runs.iter().filter(|r| r.hard_collisions > 0).count(),
+        runs_with_falls: runs.iter().filter(|r| !r.falls.is_empty()).count(),
+        stopped_at,
+    }
+}
+
+/// The table printed by `bench formation --mission`.
+pub fn render_mission_table(rows: &[MissionSummary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>10} {:>6}  stopped at",
+        "goal", "pilots", "runs", "mission", "latched", "median s", "p90 s", "hard-coll.", "falls"
+    );
+    for r in rows {
+        let t = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1}"));
+        let stops: Vec<String> = r
+            .stopped_at
+            .iter()
+            .map(|(k, v)| format!("{k} ×{v}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "{:<12} {:>6} {:>5} {:>7.0}% {:>7.0}% {:>9} {:>8} {:>10} {:>6}  {}",
+            r.goal,
+            r.pilots,
+            r.runs,
+            100.0 * r.success_rate,
+            100.0 * r.latched_rate,
+            t(r.median_time),
+            t(r.p90_time),
+            r.runs_with_hard_collisions,
+            r.runs_with_falls,
+            stops.join(", ")
+        );
+    }
+    s
 }
 
 /// The table printed by `bench formation`.
@@ -224,5 +363,65 @@ mod tests {
         assert_eq!(s.p90_time, Some(3.0));
         assert_eq!(s.runs_with_hard_collisions, 2);
         assert_eq!(s.pop_outs, 4);
+    }
+
+    #[test]
+    fn mission_summaries_count_where_runs_stopped() {
+        use crate::mission::{StageResult, StageStatus};
+        let stage = |index, kind, status, end| StageResult {
+            index,
+            kind,
+            status,
+            started_at: Some(0.0),
+            ended_at: end,
+            detail: String::new(),
+            displacement_m: None,
+            max_contact_error_m: None,
+            broken_pairs: 0,
+        };
+        let run = |done: bool, latched: bool, stages| super::super::runner::MissionRun {
+            done,
+            failure: None,
+            stages,
+            time: 30.0,
+            hard_collisions: 0,
+            pop_log: Vec::new(),
+            falls: Vec::new(),
+            latched_when_formed: vec![latched],
+            final_poses: Vec::new(),
+        };
+        let ok = || {
+            vec![
+                stage(0, "form", StageStatus::Done, Some(10.0)),
+                stage(1, "drive", StageStatus::Done, Some(14.0)),
+            ]
+        };
+        let s = summarise_missions(
+            "mesh:2,2",
+            1,
+            &[
+                run(true, true, ok()),
+                run(true, false, ok()),
+                run(
+                    false,
+                    false,
+                    vec![
+                        stage(0, "form", StageStatus::Done, Some(10.0)),
+                        stage(1, "drive", StageStatus::Failed, Some(70.0)),
+                    ],
+                ),
+                run(
+                    false,
+                    false,
+                    vec![stage(0, "form", StageStatus::Running, None)],
+                ),
+            ],
+        );
+        assert_eq!(s.success_rate, 0.5);
+        assert_eq!(s.latched_rate, 0.25);
+        assert_eq!(s.median_time, Some(14.0));
+        assert_eq!(s.stopped_at.get("1:drive"), Some(&1));
+        assert_eq!(s.stopped_at.get("0:form"), Some(&1));
+        assert!(render_mission_table(&[s]).contains("1:drive ×1"));
     }
 }

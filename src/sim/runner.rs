@@ -345,6 +345,10 @@ pub struct MissionRun {
     pub pop_log: Vec<(f64, [usize; 2])>,
     /// Robots that fell into the gap: (simulated time s, robot).
     pub falls: Vec<(f64, usize)>,
+    /// Per `form` stage that finished: whether the world had latched every
+    /// goal pair in the goal's shape then (the controller judges from poses
+    /// alone).
+    pub latched_when_formed: Vec<bool>,
     /// The robots' true poses at the end.
     pub final_poses: Vec<Pose>,
 }
@@ -365,6 +369,7 @@ pub fn run_mission(
     };
     let mut m =
         crate::mission::Mission::new(mission.clone(), settings, st.specs.clone(), case.control);
+    let mut latched_when_formed = Vec::new();
     while st.world.time < case.time_limit && !m.finished() {
         st.world.step(st.dt);
         let Some(frame) = st.mocap.poll(&st.world) else {
@@ -373,8 +378,14 @@ pub fn run_mission(
         let t = frame.delivery_time;
         st.safety.observe(frame.capture_time, &frame.poses);
         let held = st.safety.holds(t, &m.links()).iter().any(Option::is_some);
-        let out = m.tick(t, st.safety.poses(), held)?;
+        let fresh: Vec<bool> = frame.poses.iter().map(Option::is_some).collect();
+        let out = m.tick(t, st.safety.poses(), &fresh, held)?;
         st.send(t, &out.commands, &m.links());
+        if out.events.iter().any(|e| e.kind == "stage-done") && out.report.formed {
+            if let Some(c) = m.controller() {
+                latched_when_formed.push(world_formed(&st.world, &c.plan().pairs));
+            }
+        }
     }
     // Let the last commands (stops) take effect.
     let settle = st.world.time + 0.3;
@@ -389,6 +400,7 @@ pub fn run_mission(
         hard_collisions: st.world.hard_collisions,
         pop_log: st.world.pop_log.clone(),
         falls: st.world.falls.clone(),
+        latched_when_formed,
         final_poses: st.world.robots.iter().map(|r| r.pose).collect(),
     })
 }

@@ -16,18 +16,18 @@
 //!    shear them past each other along the shared face (the knobs slide out
 //!    of their holes), faster than `pop_speed` for longer than `pop_time`
 //!    lets go.
-//! 3b. **Gap**: if `gap` is set, the strip `x_min < x < x_max` of the floor
+//! 4. **Gap**: if `gap` is set, the strip `x_min < x < x_max` of the floor
 //!    has no support. A robot whose centre is over it falls (stops for
 //!    good, its latches released, logged in `falls`) unless a robot it is
 //!    latched to has its centre on solid floor and holds it up. A lone
 //!    robot therefore cannot cross; a coupled line or mesh crosses a gap
 //!    narrower than a body. A sanity check, not the paper's physics (no
 //!    height step, no torque on the knobs).
-//! 4. **Contacts**: overlapping bodies of different assemblies are pushed
+//! 5. **Contacts**: overlapping bodies of different assemblies are pushed
 //!    apart along the separating axis (heavier assemblies move less); a
 //!    contact that starts at a closing speed above `hard_collision_speed`
 //!    counts as a hard collision.
-//! 5. **Latching**: two robots latch when a connection point of one is
+//! 6. **Latching**: two robots latch when a connection point of one is
 //!    within `latch_distance` of one of the other, their headings agree
 //!    modulo 90° within `latch_angle`, the bodies do not overlap by more
 //!    than `latch_overlap`, they touch face to face over at least half a

@@ -195,7 +195,8 @@ impl Pipeline {
         }
         let t0 = std::time::Instant::now();
         let held = self.safety.holds(t, &m.links()).iter().any(Option::is_some);
-        let out = m.tick(t, self.safety.poses(), held)?;
+        let fresh: Vec<bool> = step.poses.iter().map(Option::is_some).collect();
+        let out = m.tick(t, self.safety.poses(), &fresh, held)?;
         let mut commands = wheel_commands(&self.specs, &self.weights, &out.commands);
         let holds = self.safety.holds(t, &m.links());
         Supervisor::apply(&holds, &mut commands);
