@@ -75,3 +75,32 @@ fn check_config_prints_the_effective_configuration() {
     assert!(String::from_utf8_lossy(&out.stderr)
         .contains("goal.shape: `line:2` has 2 slots but 1 robots"));
 }
+
+#[test]
+fn the_documented_example_mission_validates() {
+    let doc = std::fs::read_to_string(format!(
+        "{}/docs/configuration.md",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let start = doc
+        .find("```toml\n[mission]")
+        .expect("the example is in the docs")
+        + 8;
+    let len = doc[start..].find("```").unwrap();
+    let mut table: toml::Table = toml::from_str(&doc[start..start + len]).unwrap();
+    let mission: puzzleswarm::mission::MissionConfig =
+        table.remove("mission").unwrap().try_into().unwrap();
+    assert_eq!(mission.stages.len(), 5);
+    let names: Vec<String> = (11..15).map(|k| format!("p{k}")).collect();
+    mission
+        .validate(&puzzleswarm::control::ControlParams::default(), &names)
+        .unwrap();
+    // and the demo lab's file runs the demo's mission
+    let cfg = puzzleswarm::config::LabConfig::load(std::path::Path::new(&format!(
+        "{}/config/default.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )))
+    .unwrap();
+    assert_eq!(cfg.mission, puzzleswarm::demo::fig6_mission());
+}
