@@ -711,4 +711,26 @@ mod tests {
         m.tick(t, &poses, &[true, true], false).unwrap();
         assert!(m.failure().unwrap().contains("needs an assembly"));
     }
+
+    #[test]
+    fn goto_brings_each_named_robot_to_its_pose() {
+        let mut m = mission(
+            "[[stage]]\nkind = \"goto\"\ntargets = { r0 = [0.3, 0.1, 0.0], r1 = [-0.2, 0.3, 1.57] }\n",
+        );
+        let mut poses = vec![Pose::new(0.0, 0.0, 0.0), Pose::new(-0.3, -0.1, 2.0)];
+        let mut t = 0.0;
+        while !m.finished() && t < 60.0 {
+            let out = m.tick(t, &poses, &[true, true], false).unwrap();
+            for (p, u) in poses.iter_mut().zip(&out.commands) {
+                *p = p.unicycle_step(*u, 0.01);
+            }
+            t += 0.01;
+        }
+        assert_eq!(m.status(), StageStatus::Done, "{:?} at {t}: {poses:?}", m.results());
+        let want = [Pose::new(0.3, 0.1, 0.0), Pose::new(-0.2, 0.3, 1.57)];
+        for (p, w) in poses.iter().zip(&want) {
+            let e = w.relative(p);
+            assert!(e.x.hypot(e.y) < 0.01 && e.theta.abs() < 0.1, "{p:?} vs {w:?}");
+        }
+    }
 }
