@@ -134,6 +134,8 @@ pub struct DemoOutcome {
     pub station: StationOutcome,
     /// The sim lab (pop-outs, falls and true poses: what the station cannot see).
     pub lab: LabStats,
+    /// The HTML report drawn from the recording (next to it, same name).
+    pub report: Option<std::path::PathBuf>,
 }
 
 /// Runs the demo: random unaligned starts, the sim lab on 127.0.0.11, …,
@@ -216,9 +218,25 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     signal.abort();
     let _ = lab_stop.send(true);
     let lab = lab_task.await.unwrap_or_default();
+    let station = outcome?;
+    let report = station
+        .recording
+        .as_ref()
+        .filter(|r| r.error.is_none())
+        .and_then(|r| {
+            let out = r.path.with_extension("html");
+            match crate::report::render_file(&r.path, &out, true) {
+                Ok(()) => Some(out),
+                Err(e) => {
+                    tracing::warn!("no report: {e}");
+                    None
+                }
+            }
+        });
     Ok(DemoOutcome {
-        station: outcome?,
+        station,
         lab,
+        report,
     })
 }
 

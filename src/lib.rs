@@ -26,6 +26,7 @@
 //! - [`demo`]: the sim lab and the station in one process over loopback.
 //! - [`record`]: run recordings as MCAP (write, read, salvage, info).
 //! - [`replay`]: a recording's datagrams through the station's pipeline again.
+//! - [`report`]: pictures of a run (SVG, HTML) from its recording.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -41,6 +42,7 @@ pub mod mission;
 pub mod plan;
 pub mod record;
 pub mod replay;
+pub mod report;
 pub mod robot;
 pub mod safety;
 pub mod sim;

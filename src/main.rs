@@ -146,6 +146,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Draws a recording: the arena from above (trajectories, bodies, the
+    /// final assembly's connected pairs, the goal), a timeline of pairs,
+    /// stages and faults, tick and QP times with the frame rate, and
+    /// contact errors against ε.
+    Render {
+        /// The recording.
+        file: PathBuf,
+        /// Where to write the picture (default: FILE with `.svg`, or
+        /// `.html` with `--html`).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// Write one self-contained HTML page (the run's summary and the
+        /// picture) instead of an SVG.
+        #[arg(long)]
+        html: bool,
+    },
     /// Salvages the readable part of an unfinished recording (the daemon was
     /// killed) into a finished MCAP file.
     Recover {
@@ -520,6 +536,9 @@ fn main() -> Result<()> {
                 demo.lab.hard_collisions
             );
             report_recording(&outcome.recording);
+            if let Some(r) = &demo.report {
+                eprintln!("report: {}", r.display());
+            }
             if !outcome.formed {
                 anyhow::bail!(
                     "the goal was not formed within {time_limit} s ({}/{} pairs); formation in the physics simulator is not yet reliable, see docs/performance.md",
@@ -623,6 +642,12 @@ fn main() -> Result<()> {
             } else {
                 print!("{}", render_info(&info));
             }
+        }
+        Command::Render { file, out, html } => {
+            let out = out.unwrap_or_else(|| file.with_extension(if html { "html" } else { "svg" }));
+            let t0 = std::time::Instant::now();
+            puzzleswarm::report::render_file(&file, &out, html)?;
+            println!("{} ({:.2} s)", out.display(), t0.elapsed().as_secs_f64());
         }
         Command::Recover { file, out } => {
             let rec = Recording::read(&file)?;

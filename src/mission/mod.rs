@@ -726,11 +726,19 @@ mod tests {
             }
             t += 0.01;
         }
-        assert_eq!(m.status(), StageStatus::Done, "{:?} at {t}: {poses:?}", m.results());
+        assert_eq!(
+            m.status(),
+            StageStatus::Done,
+            "{:?} at {t}: {poses:?}",
+            m.results()
+        );
         let want = [Pose::new(0.3, 0.1, 0.0), Pose::new(-0.2, 0.3, 1.57)];
         for (p, w) in poses.iter().zip(&want) {
             let e = w.relative(p);
-            assert!(e.x.hypot(e.y) < 0.01 && e.theta.abs() < 0.1, "{p:?} vs {w:?}");
+            assert!(
+                e.x.hypot(e.y) < 0.01 && e.theta.abs() < 0.1,
+                "{p:?} vs {w:?}"
+            );
         }
     }
 }
