@@ -231,6 +231,12 @@ pub struct AssembledFrame {
 #[derive(Debug, Clone)]
 pub struct FrameAssembler {
     expected: Vec<String>,
+    /// Position of each expected name (a frame of 100 robots arrives in
+    /// 34 datagrams: no scanning every name per datagram).
+    index: std::collections::HashMap<String, usize>,
+    /// Which expected objects the current frame holds, and how many.
+    seen: Vec<bool>,
+    seen_count: usize,
     current: Option<AssembledFrame>,
     emitted: Option<u32>,
     /// Datagrams dropped because their frame was already handed out.
@@ -241,6 +247,13 @@ impl FrameAssembler {
     /// An assembler expecting these object names in every frame.
     pub fn new(expected: Vec<String>) -> Self {
         FrameAssembler {
+            index: expected
+                .iter()
+                .enumerate()
+                .map(|(k, n)| (n.clone(), k))
+                .collect(),
+            seen: vec![false; expected.len()],
+            seen_count: 0,
             expected,
             current: None,
             emitted: None,
@@ -272,31 +285,42 @@ impl FrameAssembler {
                 self.emitted = None;
             }
         }
-        match &mut self.current {
-            Some(c) if c.frame_number == d.frame_number => {
-                for o in d.objects {
+        if self
+            .current
+            .as_ref()
+            .is_none_or(|c| c.frame_number != d.frame_number)
+        {
+            if let Some(prev) = self.current.take() {
+                self.emitted = Some(prev.frame_number);
+                out.push(prev);
+            }
+            self.seen.fill(false);
+            self.seen_count = 0;
+            self.current = Some(AssembledFrame {
+                frame_number: d.frame_number,
+                objects: Vec::with_capacity(self.expected.len()),
+                complete: false,
+            });
+        }
+        let Some(c) = self.current.as_mut() else {
+            return out;
+        };
+        for o in d.objects {
+            match self.index.get(&o.name) {
+                Some(&k) if !self.seen[k] => {
+                    self.seen[k] = true;
+                    self.seen_count += 1;
+                    c.objects.push(o);
+                }
+                Some(_) => {} // a repeat within the frame
+                None => {
                     if !c.objects.iter().any(|x| x.name == o.name) {
                         c.objects.push(o);
                     }
                 }
             }
-            _ => {
-                if let Some(prev) = self.current.take() {
-                    self.emitted = Some(prev.frame_number);
-                    out.push(prev);
-                }
-                self.current = Some(AssembledFrame {
-                    frame_number: d.frame_number,
-                    objects: d.objects,
-                    complete: false,
-                });
-            }
         }
-        let all = self.current.as_ref().is_some_and(|c| {
-            self.expected
-                .iter()
-                .all(|n| c.objects.iter().any(|o| &o.name == n))
-        });
+        let all = self.seen_count == self.expected.len();
         if all {
             let mut c = self.current.take().unwrap();
             c.complete = true;
