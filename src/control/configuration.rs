@@ -390,13 +390,24 @@ impl ConfigurationController {
     fn approach_side(&self, target: &Pose, robot: usize, poses: &[Pose], default: f64) -> f64 {
         let side = self.plan.body.side;
         let steps = 20;
+        // Bodies whose centres are further than this from a point are more
+        // than 2 mm from a body there (circumscribed circles): skipping them
+        // changes no cost and keeps this O(neighbours), not O(N).
+        let near = side * std::f64::consts::SQRT_2 + 0.002;
+        let reach = self.params.predock_distance + near;
+        let candidates: Vec<&Pose> = poses
+            .iter()
+            .enumerate()
+            .filter(|(j, q)| *j != robot && q.distance(target) <= reach)
+            .map(|(_, q)| q)
+            .collect();
         let cost = |s: f64| -> f64 {
             let mut c = 0.0;
             for k in 1..=steps {
                 let t = self.params.predock_distance * k as f64 / steps as f64;
                 let p = target.compose(&Pose::new(s * t, 0.0, 0.0));
-                for (j, q) in poses.iter().enumerate() {
-                    if j == robot {
+                for q in &candidates {
+                    if p.distance(q) > near {
                         continue;
                     }
                     let d = separation(side, &p, q);
