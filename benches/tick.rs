@@ -1,5 +1,7 @@
-//! Hot paths of the control core: one controller tick, the QP alone (built
-//! per tick vs reused), planning (Alg. 1–2) and the Eq. 10 PWM mapping.
+//! Hot paths: one controller tick (formed, and mid-formation for line and
+//! mesh goals, N = 4 … 200), the QP alone (built per tick vs reused),
+//! planning (Alg. 1–2), the Eq. 10 PWM mapping, Vicon datagram decoding
+//! with frame assembly, and wheel-command encoding.
 //!
 //! `cargo bench --bench tick`; figures go to docs/performance.md.
 
@@ -50,6 +52,52 @@ fn formed(cols: usize, rows: usize) -> (ConfigurationController, Vec<Pose>) {
     (c, poses)
 }
 
+/// Mid-formation: the first half of the robots (in slot order) at their
+/// slots, coupled, the others scattered in a square beside them; ticked
+/// until pairs are executing.
+fn mid_formation(goal: &str) -> (ConfigurationController, Vec<Pose>, usize, usize) {
+    let body = RobotBody::default();
+    let goal = Goal::parse(goal, &body).unwrap();
+    let slots = goal.poses();
+    let n = slots.len();
+    let mut rng = Pcg64::seed_from_u64(4);
+    let side = 0.1 * (n as f64).sqrt() + 0.3;
+    let poses: Vec<Pose> = (0..n)
+        .map(|k| {
+            if k < n / 2 {
+                slots[k]
+            } else {
+                Pose::new(
+                    1.0 + rng.random_range(0.0..side),
+                    rng.random_range(-side / 2.0..side / 2.0),
+                    rng.random_range(-3.0..3.0),
+                )
+            }
+        })
+        .collect();
+    let robots = RobotSpec::roster(&vec![RobotKind::NonPilot; n]);
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        robots,
+        &poses,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap();
+    let mut out = None;
+    for k in 0..20 {
+        out = Some(c.tick(0.01 * k as f64, &poses).unwrap());
+    }
+    let report = out.unwrap().report;
+    let executing = report
+        .pairs
+        .iter()
+        .filter(|p| p.phase == puzzleswarm::control::PairPhase::Executing)
+        .count();
+    (c, poses, report.maintained, executing)
+}
+
 fn bench_tick(c: &mut Criterion) {
     let mut g = c.benchmark_group("tick");
     for (cols, rows) in [(3, 3), (10, 10)] {
@@ -63,6 +111,73 @@ fn bench_tick(c: &mut Criterion) {
             })
         });
     }
+    let sizes = [
+        (4, 2),
+        (9, 3),
+        (16, 4),
+        (25, 5),
+        (50, 5),
+        (100, 10),
+        (200, 10),
+    ];
+    for (n, cols) in sizes {
+        for (kind, goal) in [
+            ("mid_line", format!("line:{n}")),
+            ("mid_mesh", mesh(cols, n / cols)),
+        ] {
+            let (mut ctl, poses, maintained, executing) = mid_formation(&goal);
+            eprintln!(
+                "{kind}/{n}: {maintained} maintained point pairs, {executing} executing pairs"
+            );
+            let mut t = 1.0;
+            g.bench_function(BenchmarkId::new(kind, n), |b| {
+                b.iter(|| {
+                    t += 0.01;
+                    black_box(ctl.tick(t, black_box(&poses)).unwrap())
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+fn bench_wire(c: &mut Criterion) {
+    use puzzleswarm::wire::{command, vicon};
+    let mut g = c.benchmark_group("wire");
+    for n in [9usize, 100] {
+        let names: Vec<String> = (0..n).map(|k| format!("p{}", 11 + k)).collect();
+        let objects: Vec<vicon::ViconObject> = names
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                vicon::ViconObject::from_pose(name, &Pose::new(0.01 * k as f64, 0.2, 0.3))
+            })
+            .collect();
+        let datagrams = vicon::encode_frame(1, &objects);
+        let mut assembler = vicon::FrameAssembler::new(names);
+        let mut frame = 1u32;
+        let mut buf = datagrams.clone();
+        g.bench_function(BenchmarkId::new("vicon_decode_assemble", n), |b| {
+            b.iter(|| {
+                frame += 1;
+                let mut frames = 0;
+                for (d, src) in buf.iter_mut().zip(&datagrams) {
+                    d.copy_from_slice(src);
+                    d[..4].copy_from_slice(&frame.to_le_bytes());
+                    let decoded = vicon::decode(black_box(d)).unwrap();
+                    frames += assembler.push(decoded).len();
+                }
+                black_box(frames)
+            })
+        });
+    }
+    let cmd = puzzleswarm::drive::WheelCommand {
+        left: -123,
+        right: 250,
+    };
+    g.bench_function("command_encode", |b| {
+        b.iter(|| black_box(command::encode(black_box(cmd))))
+    });
     g.finish();
 }
 
@@ -165,5 +280,5 @@ fn bench_pwm(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_tick, bench_qp, bench_plan, bench_pwm);
+criterion_group!(benches, bench_tick, bench_qp, bench_plan, bench_pwm, bench_wire);
 criterion_main!(benches);

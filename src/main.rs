@@ -215,6 +215,25 @@ enum BenchCommand {
         #[arg(long, value_name = "FILE", num_args = 0..=1)]
         mission: Option<Option<PathBuf>>,
     },
+    /// End-to-end latency over loopback: a load generator sends Vicon
+    /// frames for N robots at R Hz and plays the robots; reports frame-in →
+    /// last-command-out p50/p99/max, the fraction of frames answered before
+    /// the next, and the process's peak memory. Runs every N × R pair in
+    /// increasing N (so each peak-memory figure is that N's).
+    Latency {
+        /// Robot counts, comma-separated.
+        #[arg(long, default_value = "9,50,100", value_delimiter = ',')]
+        robots: Vec<usize>,
+        /// Frame rates (Hz), comma-separated.
+        #[arg(long, default_value = "100,300", value_delimiter = ',')]
+        rates: Vec<f64>,
+        /// Seconds per case.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// The `[mission]` of `path` (none: the demo's Fig. 6 mission).
@@ -706,6 +725,75 @@ fn main() -> Result<()> {
                 "sim lab stopped after {:.1} s: {} frames sent, {} commands applied, {} bad commands",
                 stats.sim_time, stats.frames, stats.commands, stats.bad_commands
             );
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Latency {
+                    mut robots,
+                    rates,
+                    seconds,
+                    json,
+                },
+        } => {
+            anyhow::ensure!(
+                seconds.is_finite() && seconds >= 1.0,
+                "--seconds must be at least 1"
+            );
+            anyhow::ensure!(
+                robots.iter().all(|n| (1..=200).contains(n)),
+                "--robots must be between 1 and 200"
+            );
+            anyhow::ensure!(
+                rates
+                    .iter()
+                    .all(|r| r.is_finite() && *r > 0.0 && *r <= 1000.0),
+                "--rates must be between 0 and 1000 Hz"
+            );
+            robots.sort_unstable();
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let mut rows = Vec::new();
+            if !json {
+                println!(
+                    "{:>6} {:>6} {:>8} {:>9} {:>9} {:>9} {:>8} {:>10} {:>10} {:>9}",
+                    "robots",
+                    "Hz",
+                    "frames",
+                    "p50 µs",
+                    "p99 µs",
+                    "max µs",
+                    "on time",
+                    "tick p50",
+                    "tick p99",
+                    "peak MB"
+                );
+            }
+            for &n in &robots {
+                for &r in &rates {
+                    let row = rt.block_on(puzzleswarm::sim::loadgen::run_latency(n, r, seconds))?;
+                    if !json {
+                        println!(
+                            "{:>6} {:>6} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>7.1}% {:>8.0}µs {:>8.0}µs {:>9.1}",
+                            row.robots,
+                            row.rate_hz,
+                            row.frames_measured,
+                            row.p50_s * 1e6,
+                            row.p99_s * 1e6,
+                            row.max_s * 1e6,
+                            100.0 * row.on_time,
+                            row.tick_p50_s * 1e6,
+                            row.tick_p99_s * 1e6,
+                            row.peak_rss_kb.map_or(f64::NAN, |k| k as f64 / 1000.0)
+                        );
+                    }
+                    rows.push(row);
+                }
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            }
         }
         Command::Bench {
             what:

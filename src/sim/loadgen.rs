@@ -1,0 +1,318 @@
+//! `puzzleswarm bench latency`: the station and a load generator on
+//! loopback. The generator sends Vicon frames for N robots at R Hz and
+//! plays N robots that answer like the firmware; for each frame it notes
+//! when the last datagram went out and when each robot's command for that
+//! frame arrived. Frame-in → last-command-out latency, and the fraction of
+//! frames whose commands were all out before the next frame was due.
+//!
+//! The robots do not move (no physics): the poses are a mid-formation
+//! state, half the robots coupled at their slots and half scattered, so the
+//! station's ticks carry a realistic QP.
+
+use crate::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use crate::geometry::{Pose, RobotBody};
+use crate::plan::{Goal, GoalHeading};
+use crate::robot::RobotKind;
+use crate::wire::vicon;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::Serialize;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Errors of the latency bench.
+#[derive(Debug, Error)]
+pub enum LoadError {
+    /// A loopback socket could not be opened.
+    #[error("cannot open a loopback socket: {0}")]
+    Socket(#[from] std::io::Error),
+    /// The goal is unusable.
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
+    /// The station failed.
+    #[error(transparent)]
+    Station(#[from] crate::station::StationError),
+    /// The station answered no frame.
+    #[error("no frame was answered: {0}")]
+    NoAnswer(String),
+}
+
+/// Mid-formation poses for `goal`: its first half of slots (in slot order)
+/// occupied and coupled, the other robots scattered with random headings
+/// in a square beside them (seeded). Everything is shifted off the origin:
+/// Vicon marks an occluded object with an all-zero pose.
+pub fn mid_formation_poses(goal: &Goal, seed: u64) -> Vec<Pose> {
+    let slots = goal.poses();
+    let n = slots.len();
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let side = 0.1 * (n as f64).sqrt() + 0.3;
+    (0..n)
+        .map(|k| {
+            let p = if k < n / 2 {
+                slots[k]
+            } else {
+                Pose::new(
+                    1.0 + rng.random_range(0.0..side),
+                    rng.random_range(-side / 2.0..side / 2.0),
+                    rng.random_range(-3.0..3.0),
+                )
+            };
+            Pose::new(p.x + 0.25, p.y + 0.25, p.theta)
+        })
+        .collect()
+}
+
+/// The goal the bench uses for `n` robots: the squarest mesh of columns of
+/// equal height that holds exactly `n`, or a line.
+pub fn goal_for(n: usize) -> String {
+    let cols = (1..=n)
+        .filter(|c| n % c == 0 && *c <= n / c)
+        .max()
+        .unwrap_or(1);
+    if cols < 2 {
+        format!("line:{n}")
+    } else {
+        format!("mesh:{}", vec![(n / cols).to_string(); cols].join(","))
+    }
+}
+
+/// One case's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LatencyResult {
+    /// Robots.
+    pub robots: usize,
+    /// Frame rate, Hz.
+    pub rate_hz: f64,
+    /// Goal the station formed (never reached: the robots do not move).
+    pub goal: String,
+    /// Frames sent.
+    pub frames_sent: usize,
+    /// Frames every robot's command was matched to (the first 10 excluded:
+    /// the first tick plans).
+    pub frames_measured: usize,
+    /// Frame in (last datagram sent) → last robot's command in, s: median.
+    pub p50_s: f64,
+    /// 99th percentile, s.
+    pub p99_s: f64,
+    /// Largest, s.
+    pub max_s: f64,
+    /// Fraction of measured frames whose commands were all in before the
+    /// next frame was due (latency < 1/R).
+    pub on_time: f64,
+    /// The station's own tick time, median and 99th percentile, s.
+    pub tick_p50_s: f64,
+    /// See `tick_p50_s`.
+    pub tick_p99_s: f64,
+    /// Peak resident memory of this process so far (station and generator
+    /// together), kB, from /proc/self/status (Linux only).
+    pub peak_rss_kb: Option<u64>,
+}
+
+/// Peak resident set size of this process, kB (`VmHWM`).
+pub fn peak_rss_kb() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn free_port() -> Result<u16, LoadError> {
+    Ok(UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+/// Runs the station against the generator for `seconds` at `rate_hz` with
+/// `n` robots (from inside a tokio runtime with time and I/O enabled).
+pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<LatencyResult, LoadError> {
+    let body = RobotBody::default();
+    let shape = goal_for(n);
+    let goal = Goal::parse(&shape, &body)?;
+    let poses = mid_formation_poses(&goal, 4);
+    let names: Vec<String> = (0..n).map(|k| format!("p{}", 11 + k)).collect();
+    // the robots: one loopback socket each, read by one thread
+    let sockets: Vec<UdpSocket> = (0..n)
+        .map(|_| UdpSocket::bind("127.0.0.1:0"))
+        .collect::<Result<_, _>>()?;
+    let mocap: SocketAddr = SocketAddr::from(([127, 0, 0, 1], free_port()?));
+    let cfg = LabConfig {
+        network: Network {
+            mocap_listen: mocap,
+            mocap_allow: vec![mocap.ip()],
+            control_socket: SocketAddr::from(([127, 0, 0, 1], free_port()?)),
+            ..Network::default()
+        },
+        goal: GoalConfig {
+            shape: shape.clone(),
+            pin_pilots: "none".into(),
+            heading: GoalHeading::Fixed(0.0),
+            body_side: body.side,
+        },
+        control: Default::default(),
+        safety: Default::default(),
+        mission: Default::default(),
+        robots: sockets
+            .iter()
+            .zip(&names)
+            .map(|(s, name)| {
+                Ok(RobotConfig {
+                    name: name.clone(),
+                    kind: RobotKind::NonPilot,
+                    address: s.local_addr()?,
+                    calibration: None,
+                    region: None,
+                })
+            })
+            .collect::<Result<_, std::io::Error>>()?,
+    };
+    let received: Arc<Mutex<Vec<Vec<Instant>>>> = Arc::new(Mutex::new(vec![Vec::new(); n]));
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let robots = {
+        let received = received.clone();
+        let stop = stop.clone();
+        std::thread::spawn(move || robot_loop(sockets, received, stop))
+    };
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let station_cfg = cfg.clone();
+    let station =
+        tokio::spawn(
+            async move { crate::station::run(&station_cfg, seconds + 30.0, stop_rx).await },
+        );
+    tokio::time::sleep(Duration::from_millis(100)).await; // let it bind
+    let objects: Vec<vicon::ViconObject> = names
+        .iter()
+        .zip(&poses)
+        .map(|(name, p)| vicon::ViconObject::from_pose(name, p))
+        .collect();
+    let frames = (seconds * rate_hz).round() as usize;
+    let (began, sent) =
+        tokio::task::spawn_blocking(move || generate(mocap, &objects, frames, rate_hz))
+            .await
+            .map_err(|e| LoadError::NoAnswer(e.to_string()))??;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let _ = stop_tx.send(true);
+    let outcome = station
+        .await
+        .map_err(|e| LoadError::NoAnswer(e.to_string()))??;
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = robots.join();
+    let mut received = received.lock().map(|r| r.clone()).unwrap_or_default();
+    // Stops sent while waiting for the first frame (the blackout rule) are
+    // not answers; from the first frame on, command round k answers frame k
+    // (every frame is ticked).
+    for r in &mut received {
+        r.retain(|t| *t >= began);
+    }
+    let rounds = received.iter().map(Vec::len).min().unwrap_or(0);
+    let mut lat: Vec<f64> = (10..rounds.min(sent.len()))
+        .map(|k| {
+            let last = received.iter().map(|r| r[k]).max().unwrap_or(sent[k]);
+            last.saturating_duration_since(sent[k]).as_secs_f64()
+        })
+        .collect();
+    if lat.is_empty() {
+        return Err(LoadError::NoAnswer(format!(
+            "{} frames sent, {} command rounds received, {} ticks ({:?}), station stats {:?}",
+            sent.len(),
+            rounds,
+            outcome.stats.ticks,
+            outcome.failure,
+            outcome.stats
+        )));
+    }
+    let period = 1.0 / rate_hz;
+    let on_time = lat.iter().filter(|l| **l < period).count() as f64 / lat.len() as f64;
+    lat.sort_by(|a, b| a.total_cmp(b));
+    Ok(LatencyResult {
+        robots: n,
+        rate_hz,
+        goal: shape,
+        frames_sent: sent.len(),
+        frames_measured: lat.len(),
+        p50_s: crate::station::percentile(&lat, 0.5),
+        p99_s: crate::station::percentile(&lat, 0.99),
+        max_s: lat[lat.len() - 1],
+        on_time,
+        tick_p50_s: outcome.stats.tick_p50,
+        tick_p99_s: outcome.stats.tick_p99,
+        peak_rss_kb: peak_rss_kb(),
+    })
+}
+
+/// Sends `frames` frames at `rate_hz` to `to`; returns when the first
+/// datagram went out and when each frame's last datagram did.
+fn generate(
+    to: SocketAddr,
+    objects: &[vicon::ViconObject],
+    frames: usize,
+    rate_hz: f64,
+) -> Result<(Instant, Vec<Instant>), LoadError> {
+    let sock = UdpSocket::bind("127.0.0.1:0")?;
+    let start = Instant::now();
+    let mut sent = Vec::with_capacity(frames);
+    for f in 0..frames {
+        let due = start + Duration::from_secs_f64(f as f64 / rate_hz);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        for d in vicon::encode_frame(f as u32 + 1, objects) {
+            sock.send_to(&d, to)?;
+        }
+        sent.push(Instant::now());
+    }
+    Ok((start, sent))
+}
+
+/// The robots, one blocking thread each: note when each command arrives
+/// and answer it, like the firmware, until `stop`.
+fn robot_loop(
+    sockets: Vec<UdpSocket>,
+    received: Arc<Mutex<Vec<Vec<Instant>>>>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+) {
+    let threads: Vec<_> = sockets
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let received = received.clone();
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let _ = s.set_read_timeout(Some(Duration::from_millis(50)));
+                let mut buf = [0u8; 64];
+                let mut mine = Vec::new();
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    if let Ok((len, from)) = s.recv_from(&mut buf) {
+                        mine.push(Instant::now());
+                        if from.ip().is_loopback() {
+                            let _ = s.send_to(&buf[..len], from);
+                        }
+                    }
+                }
+                if let Ok(mut r) = received.lock() {
+                    r[k] = mine;
+                }
+            })
+        })
+        .collect();
+    for t in threads {
+        let _ = t.join();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn goals_fit_the_robot_count() {
+        assert_eq!(goal_for(9), "mesh:3,3,3");
+        assert_eq!(goal_for(100), "mesh:10,10,10,10,10,10,10,10,10,10");
+        assert_eq!(goal_for(50), "mesh:10,10,10,10,10");
+        assert_eq!(goal_for(7), "line:7");
+        let body = RobotBody::default();
+        for n in [4, 9, 50, 100] {
+            let g = Goal::parse(&goal_for(n), &body).unwrap();
+            assert_eq!(g.len(), n);
+            assert_eq!(mid_formation_poses(&g, 1).len(), n);
+        }
+    }
+}
