@@ -52,29 +52,14 @@ fn formed(cols: usize, rows: usize) -> (ConfigurationController, Vec<Pose>) {
     (c, poses)
 }
 
-/// Mid-formation: the first half of the robots (in slot order) at their
-/// slots, coupled, the others scattered in a square beside them; ticked
-/// until pairs are executing.
+/// Mid-formation (`sim::loadgen::mid_formation_poses`: half the robots
+/// coupled at their slots, the rest scattered), ticked until pairs are
+/// executing.
 fn mid_formation(goal: &str) -> (ConfigurationController, Vec<Pose>, usize, usize) {
     let body = RobotBody::default();
     let goal = Goal::parse(goal, &body).unwrap();
-    let slots = goal.poses();
-    let n = slots.len();
-    let mut rng = Pcg64::seed_from_u64(4);
-    let side = 0.1 * (n as f64).sqrt() + 0.3;
-    let poses: Vec<Pose> = (0..n)
-        .map(|k| {
-            if k < n / 2 {
-                slots[k]
-            } else {
-                Pose::new(
-                    1.0 + rng.random_range(0.0..side),
-                    rng.random_range(-side / 2.0..side / 2.0),
-                    rng.random_range(-3.0..3.0),
-                )
-            }
-        })
-        .collect();
+    let poses = puzzleswarm::sim::loadgen::mid_formation_poses(&goal, 4);
+    let n = poses.len();
     let robots = RobotSpec::roster(&vec![RobotKind::NonPilot; n]);
     let mut c = ConfigurationController::for_goal(
         &goal,

@@ -111,6 +111,22 @@ async fn station_forms_a_pair_over_loopback_and_drops_bad_datagrams() {
     assert_eq!(lab_stats.latches, 1);
 }
 
+/// A fault from `start` for one second held `robot`: a stop reached it
+/// within `stale` + one frame (+ scheduling slack), and nothing but stops
+/// until the fault ended (world seconds).
+fn held_for_a_second(log: &[(f64, usize, WheelCommand)], robot: usize, start: f64, stale: f64) {
+    assert!(
+        stopped_by(log, robot, start, start + stale + 0.06),
+        "robot {robot} was not stopped in time"
+    );
+    assert!(
+        log.iter()
+            .filter(|(t, r, _)| *r == robot && *t > start + stale + 0.06 && *t < start + 0.95)
+            .all(|(_, _, c)| c.is_stop()),
+        "robot {robot} was driven while held"
+    );
+}
+
 /// Stops a robot's held command must reach it by `t` (world seconds).
 fn stopped_by(log: &[(f64, usize, WheelCommand)], robot: usize, from: f64, to: f64) -> bool {
     log.iter()
@@ -152,20 +168,8 @@ async fn a_mocap_blackout_stops_every_robot_and_the_run_resumes() {
         outcome.stats
     );
     let log = log.lock().unwrap().clone();
-    let stale = cfg.safety.stale_after;
     for robot in 0..2 {
-        // within stale_after + one frame (+ scheduling slack), a stop
-        assert!(
-            stopped_by(&log, robot, start, start + stale + 0.01 + 0.05),
-            "robot {robot}"
-        );
-        // and nothing but stops until the stream returns
-        assert!(
-            log.iter()
-                .filter(|(t, r, _)| *r == robot && *t > start + stale + 0.06 && *t < start + 0.95)
-                .all(|(_, _, c)| c.is_stop()),
-            "robot {robot} was driven during the blackout"
-        );
+        held_for_a_second(&log, robot, start, cfg.safety.stale_after);
     }
 }
 
@@ -493,19 +497,9 @@ async fn a_stale_robot_stops_the_driving_assembly_until_it_is_seen_again() {
     assert!((moved - 0.4).abs() <= 0.04, "drove {moved} m");
     assert_eq!(drive.broken_pairs, 0);
     let log = log.lock().unwrap().clone();
-    let stale = cfg.safety.stale_after;
     for robot in 0..2 {
-        // the seen robot is held with its stale partner, within a frame or so
-        assert!(
-            stopped_by(&log, robot, start, start + stale + 0.06),
-            "robot {robot}"
-        );
-        assert!(
-            log.iter()
-                .filter(|(t, r, _)| *r == robot && *t > start + stale + 0.06 && *t < start + 0.95)
-                .all(|(_, _, c)| c.is_stop()),
-            "robot {robot} was driven while robot 1 was not seen"
-        );
+        // the seen robot is held with its stale partner
+        held_for_a_second(&log, robot, start, cfg.safety.stale_after);
         // and driven again once it is seen
         assert!(
             log.iter()

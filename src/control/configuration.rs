@@ -314,6 +314,16 @@ impl ConfigurationController {
             .collect()
     }
 
+    /// Goal pairs connected, and in all.
+    pub fn connected(&self) -> (usize, usize) {
+        let done = self
+            .phase
+            .iter()
+            .filter(|p| **p == PairPhase::Connected)
+            .count();
+        (done, self.phase.len())
+    }
+
     /// Whether every goal pair is connected.
     pub fn formed(&self) -> bool {
         self.phase.iter().all(|p| *p == PairPhase::Connected)

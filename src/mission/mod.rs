@@ -464,14 +464,10 @@ impl Mission {
     fn progress(&self, stage: &StageConfig, poses: &[Pose]) -> String {
         match (&stage.kind, &self.active) {
             (StageKind::Form(_), _) => {
-                let (c, total) = self.ctl.as_ref().map_or((0, 0), |c| {
-                    let done = c
-                        .phases()
-                        .iter()
-                        .filter(|p| **p == PairPhase::Connected)
-                        .count();
-                    (done, c.phases().len())
-                });
+                let (c, total) = self
+                    .ctl
+                    .as_ref()
+                    .map_or((0, 0), ConfigurationController::connected);
                 format!("{c} of {total} goal pairs connected")
             }
             (StageKind::Drive(_), Some(Active::Drive(p))) => {

@@ -211,14 +211,7 @@ fn draw_arena(area: &DrawingArea<SVGBackend<'_>, Shift>, d: &RunData) -> Result<
             .draw_series(std::iter::once(Circle::new(mid, 4, PAIR_MARKER.filled())))
             .ctx()?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK.mix(0.3))
-        .label_font((FONT, 11))
-        .draw()
-        .ctx()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 fn draw_timeline(area: &DrawingArea<SVGBackend<'_>, Shift>, d: &RunData) -> Result<(), String> {
@@ -454,13 +447,24 @@ fn draw_contact_errors(
         )))
         .ctx()?;
     if d.pairs.iter().any(|p| !p.contact_error.is_empty()) {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK.mix(0.3))
-            .label_font((FONT, 11))
-            .draw()
-            .ctx()?;
+        legend(&mut chart)?;
     }
     Ok(())
+}
+
+/// The legend of a chart's labelled series, top right.
+fn legend<'a, X, Y>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<X, Y>>,
+) -> Result<(), String>
+where
+    X: plotters::coord::ranged1d::Ranged,
+    Y: plotters::coord::ranged1d::Ranged,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK.mix(0.3))
+        .label_font((FONT, 11))
+        .draw()
+        .ctx()
 }

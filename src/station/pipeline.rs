@@ -9,7 +9,7 @@
 
 use super::{percentile, StationError, StationOutcome, StationStats, TICK_WINDOW};
 use crate::config::LabConfig;
-use crate::control::{PairPhase, TickReport};
+use crate::control::{ConfigurationController, TickReport};
 use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
 use crate::geometry::Pose;
 use crate::mission::{Mission, MissionEvent, StageStatus};
@@ -271,14 +271,7 @@ impl Pipeline {
         self.mission
             .as_ref()
             .and_then(Mission::controller)
-            .map_or((0, 0), |c| {
-                let connected = c
-                    .phases()
-                    .iter()
-                    .filter(|p| **p == PairPhase::Connected)
-                    .count();
-                (connected, c.phases().len())
-            })
+            .map_or((0, 0), ConfigurationController::connected)
     }
 
     /// The answer to `ctl status` at `t`.
