@@ -141,9 +141,6 @@ pub fn contact_linearisation(pose: &Pose, d: Vec2) -> ([[f64; 2]; 2], Vec2) {
 pub struct MaintenanceQp {
     solver: Option<DefaultSolver<f64>>,
     key: Vec<usize>,
-    /// Clarabel's total solve time so far for the cached solver, s (its
-    /// timers add up over every solve of a reused solver).
-    solved_for: f64,
     // Scratch buffers, kept to avoid allocation per tick.
     colptr: Vec<usize>,
     rowval: Vec<usize>,
@@ -188,7 +185,6 @@ impl MaintenanceQp {
     pub fn reset(&mut self) {
         self.solver = None;
         self.key.clear();
-        self.solved_for = 0.0;
     }
 
     /// Solves Eq. 7–8 for these robots and pairs over the step `dt` (s).
@@ -345,7 +341,6 @@ impl MaintenanceQp {
                     }
                     self.solver = Some(s);
                     self.key = key;
-                    self.solved_for = 0.0;
                 }
                 Err(_) => {
                     self.reset();
@@ -367,9 +362,7 @@ impl MaintenanceQp {
             _ => QpStatus::NumericalError,
         };
         let iterations = sol.iterations;
-        // this solve only: a reused solver's timers add up
-        let solve_time_s = (sol.solve_time - self.solved_for).max(0.0);
-        self.solved_for = sol.solve_time;
+        let solve_time_s = sol.solve_time;
         if !status.is_usable() || sol.x.iter().any(|x| !x.is_finite()) {
             let mut out = fallback(if status.is_usable() {
                 QpStatus::NumericalError
@@ -706,16 +699,5 @@ mod tests {
                 "{x:?} {y:?}"
             );
         }
-        // each solve reports its own time, not Clarabel's running total
-        let mut sum = 0.0;
-        for _ in 0..40 {
-            sum += a.solve(&robots2, &pairs, 0.01, &settings()).solve_time_s;
-        }
-        assert!(sum > 0.0);
-        assert!(
-            (a.solved_for - sum - reused.solve_time_s).abs() < 0.5 * a.solved_for,
-            "the per-solve times add up to Clarabel's total: {sum} vs {}",
-            a.solved_for
-        );
     }
 }
