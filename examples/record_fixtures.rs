@@ -15,7 +15,6 @@ use puzzleswarm::plan::GoalHeading;
 use puzzleswarm::record::Recorder;
 use puzzleswarm::robot::RobotKind;
 use puzzleswarm::sim::lab::{Lab, LabConfig, LabRobot};
-use puzzleswarm::sim::{MocapParams, WorldParams};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -32,30 +31,20 @@ fn free_port() -> u16 {
 async fn blackout(path: PathBuf) {
     let mocap: SocketAddr = format!("127.0.0.1:{}", free_port()).parse().unwrap();
     let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.2, 0.004, 0.02)];
-    let lab = Lab::bind(LabConfig {
-        mocap_to: mocap,
-        physics_hz: 1000.0,
-        speed: 1.0,
-        seed: 3,
-        world: WorldParams::default(),
-        mocap: MocapParams {
-            occlusion: 0.0,
-            ..MocapParams::default()
-        },
-        robots: starts
-            .iter()
-            .enumerate()
-            .map(|(k, p)| LabRobot {
-                name: format!("p{}", 11 + k),
-                kind: RobotKind::NonPilot,
-                address: "127.0.0.1:0".parse().unwrap(),
-                pose: *p,
-                plant: None,
-            })
-            .collect(),
-    })
-    .await
-    .unwrap();
+    let robots = starts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| LabRobot {
+            name: format!("p{}", 11 + k),
+            kind: RobotKind::NonPilot,
+            address: "127.0.0.1:0".parse().unwrap(),
+            pose: *p,
+            plant: None,
+        })
+        .collect();
+    let mut lab_cfg = LabConfig::loopback(mocap, 3, robots);
+    lab_cfg.mocap.occlusion = 0.0;
+    let lab = Lab::bind(lab_cfg).await.unwrap();
     let goal = GoalConfig {
         shape: "line:2".into(),
         pin_pilots: "none".into(),

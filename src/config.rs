@@ -166,6 +166,31 @@ pub struct LabConfig {
 }
 
 impl LabConfig {
+    /// A station on one machine with its mocap source: mocap on
+    /// `mocap_listen`, allowed from that address's host only, the control
+    /// socket at `control_socket`, these robots and goal, every gain,
+    /// safety rule and the mission at their defaults.
+    pub fn local(
+        mocap_listen: std::net::SocketAddr,
+        control_socket: std::net::SocketAddr,
+        goal: GoalConfig,
+        robots: Vec<RobotConfig>,
+    ) -> Self {
+        LabConfig {
+            network: Network {
+                mocap_listen,
+                mocap_allow: vec![mocap_listen.ip()],
+                control_socket,
+                ..Network::default()
+            },
+            goal,
+            control: Default::default(),
+            safety: Default::default(),
+            mission: Default::default(),
+            robots,
+        }
+    }
+
     /// Parses TOML text (no validation beyond types and known keys).
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))

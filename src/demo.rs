@@ -1,14 +1,13 @@
 //! `puzzleswarm demo`: the sim lab and the station in one process, talking
 //! over loopback UDP exactly as they would across a lab network.
 
-use crate::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use crate::config::{GoalConfig, LabConfig, RobotConfig};
 use crate::mission::MissionConfig;
 use crate::plan::GoalHeading;
 use crate::record::{RecordError, Recorder};
 use crate::robot::RobotKind;
 use crate::sim::lab::{Lab, LabConfig as SimLabConfig, LabError, LabRobot, LabStats};
 use crate::sim::runner::random_starts;
-use crate::sim::{MocapParams, WorldParams};
 use crate::station::{run_recorded, StationError, StationOutcome};
 use rand::SeedableRng;
 use serde::Serialize;
@@ -99,32 +98,20 @@ fn free_port() -> Result<u16, DemoError> {
 /// they listen on, mocap from the lab's stream (allow-listed), defaults for
 /// the gains and safety rules.
 pub fn station_config(lab: &Lab, goal: GoalConfig, control_socket: SocketAddr) -> LabConfig {
-    let mocap = lab.config().mocap_to;
-    LabConfig {
-        network: Network {
-            mocap_listen: mocap,
-            mocap_allow: vec![mocap.ip()],
-            control_socket,
-            ..Network::default()
-        },
-        goal,
-        control: Default::default(),
-        safety: Default::default(),
-        mission: Default::default(),
-        robots: lab
-            .config()
-            .robots
-            .iter()
-            .zip(lab.robot_addresses())
-            .map(|(r, address)| RobotConfig {
-                name: r.name.clone(),
-                kind: r.kind,
-                address,
-                calibration: None,
-                region: None,
-            })
-            .collect(),
-    }
+    let robots = lab
+        .config()
+        .robots
+        .iter()
+        .zip(lab.robot_addresses())
+        .map(|(r, address)| RobotConfig {
+            name: r.name.clone(),
+            kind: r.kind,
+            address,
+            calibration: None,
+            region: None,
+        })
+        .collect();
+    LabConfig::local(lab.config().mocap_to, control_socket, goal, robots)
 }
 
 /// What a demo did: the station's outcome and the sim lab's account.
@@ -161,16 +148,7 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
             plant: None,
         })
         .collect();
-    let lab = Lab::bind(SimLabConfig {
-        mocap_to: mocap,
-        physics_hz: 1000.0,
-        speed: 1.0,
-        seed: opts.seed,
-        world: WorldParams::default(),
-        mocap: MocapParams::default(),
-        robots: robots.clone(),
-    })
-    .await?;
+    let lab = Lab::bind(SimLabConfig::loopback(mocap, opts.seed, robots)).await?;
     let pins = match opts.pilots {
         0 => "none",
         1 => "front",

@@ -188,25 +188,18 @@ async fn record_mode_records_the_mocap_stream_and_sends_nothing() {
         .unwrap()
         .port();
     let mocap: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let lab = Lab::bind(LabConfig {
-        mocap_to: mocap,
-        physics_hz: 1000.0,
-        speed: 1.0,
-        seed: 1,
-        world: Default::default(),
-        mocap: Default::default(),
-        robots: (0..2)
-            .map(|k| LabRobot {
-                name: format!("p{}", 11 + k),
-                kind: puzzleswarm::robot::RobotKind::NonPilot,
-                address: "127.0.0.1:0".parse().unwrap(),
-                pose: Pose::new(0.1 * k as f64, 0.0, 0.0),
-                plant: None,
-            })
-            .collect(),
-    })
-    .await
-    .unwrap();
+    let robots = (0..2)
+        .map(|k| LabRobot {
+            name: format!("p{}", 11 + k),
+            kind: puzzleswarm::robot::RobotKind::NonPilot,
+            address: "127.0.0.1:0".parse().unwrap(),
+            pose: Pose::new(0.1 * k as f64, 0.0, 0.0),
+            plant: None,
+        })
+        .collect();
+    let lab = Lab::bind(LabConfig::loopback(mocap, 1, robots))
+        .await
+        .unwrap();
     lab.record_commands
         .store(true, std::sync::atomic::Ordering::Relaxed);
     let log = lab.command_log.clone();

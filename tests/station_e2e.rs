@@ -7,7 +7,6 @@ use puzzleswarm::geometry::Pose;
 use puzzleswarm::plan::GoalHeading;
 use puzzleswarm::robot::RobotKind;
 use puzzleswarm::sim::lab::{Lab, LabConfig as SimLabConfig, LabRobot};
-use puzzleswarm::sim::{MocapParams, WorldParams};
 use puzzleswarm::wire::vicon;
 use std::net::SocketAddr;
 
@@ -34,20 +33,9 @@ async fn setup(starts: &[Pose]) -> (Lab, LabConfig) {
             plant: None,
         })
         .collect();
-    let lab = Lab::bind(SimLabConfig {
-        mocap_to: mocap_addr,
-        physics_hz: 1000.0,
-        speed: 1.0,
-        seed: 3,
-        world: WorldParams::default(),
-        mocap: MocapParams {
-            occlusion: 0.0,
-            ..MocapParams::default()
-        },
-        robots: lab_robots,
-    })
-    .await
-    .unwrap();
+    let mut lab_cfg = SimLabConfig::loopback(mocap_addr, 3, lab_robots);
+    lab_cfg.mocap.occlusion = 0.0;
+    let lab = Lab::bind(lab_cfg).await.unwrap();
     let goal = GoalConfig {
         shape: format!("line:{}", starts.len()),
         pin_pilots: "none".into(),

@@ -93,6 +93,20 @@ fn default_speed() -> f64 {
 }
 
 impl LabConfig {
+    /// A lab sending mocap to `mocap_to` with these robots, at the defaults:
+    /// 1 kHz physics in real time, the default world and mocap model.
+    pub fn loopback(mocap_to: SocketAddr, seed: u64, robots: Vec<LabRobot>) -> Self {
+        LabConfig {
+            mocap_to,
+            physics_hz: default_physics_hz(),
+            speed: default_speed(),
+            seed,
+            world: WorldParams::default(),
+            mocap: MocapParams::default(),
+            robots,
+        }
+    }
+
     /// Checks rates, names and that every address is on loopback.
     pub fn validate(&self) -> Result<(), LabError> {
         if !is_loopback(&self.mocap_to) {

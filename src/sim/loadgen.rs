@@ -9,7 +9,7 @@
 //! state, half the robots coupled at their slots and half scattered, so the
 //! station's ticks carry a realistic QP.
 
-use crate::config::{GoalConfig, LabConfig, Network, RobotConfig};
+use crate::config::{GoalConfig, LabConfig, RobotConfig};
 use crate::geometry::{Pose, RobotBody};
 use crate::plan::{Goal, GoalHeading};
 use crate::robot::RobotKind;
@@ -134,36 +134,27 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
         .map(|_| UdpSocket::bind("127.0.0.1:0"))
         .collect::<Result<_, _>>()?;
     let mocap: SocketAddr = SocketAddr::from(([127, 0, 0, 1], free_port()?));
-    let cfg = LabConfig {
-        network: Network {
-            mocap_listen: mocap,
-            mocap_allow: vec![mocap.ip()],
-            control_socket: SocketAddr::from(([127, 0, 0, 1], free_port()?)),
-            ..Network::default()
-        },
-        goal: GoalConfig {
-            shape: shape.clone(),
-            pin_pilots: "none".into(),
-            heading: GoalHeading::Fixed(0.0),
-            body_side: body.side,
-        },
-        control: Default::default(),
-        safety: Default::default(),
-        mission: Default::default(),
-        robots: sockets
-            .iter()
-            .zip(&names)
-            .map(|(s, name)| {
-                Ok(RobotConfig {
-                    name: name.clone(),
-                    kind: RobotKind::NonPilot,
-                    address: s.local_addr()?,
-                    calibration: None,
-                    region: None,
-                })
-            })
-            .collect::<Result<_, std::io::Error>>()?,
+    let goal_cfg = GoalConfig {
+        shape: shape.clone(),
+        pin_pilots: "none".into(),
+        heading: GoalHeading::Fixed(0.0),
+        body_side: body.side,
     };
+    let robot_cfgs = sockets
+        .iter()
+        .zip(&names)
+        .map(|(s, name)| {
+            Ok(RobotConfig {
+                name: name.clone(),
+                kind: RobotKind::NonPilot,
+                address: s.local_addr()?,
+                calibration: None,
+                region: None,
+            })
+        })
+        .collect::<Result<_, std::io::Error>>()?;
+    let control = SocketAddr::from(([127, 0, 0, 1], free_port()?));
+    let cfg = LabConfig::local(mocap, control, goal_cfg, robot_cfgs);
     let received: Arc<Mutex<Vec<Vec<Instant>>>> = Arc::new(Mutex::new(vec![Vec::new(); n]));
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let robots = {
