@@ -119,7 +119,8 @@ enum Active {
     Form,
     Drive(motion::DrivePlan),
     Decouple(motion::Decouple),
-    Goto(Vec<Option<(Pose, Approach)>>, Vec<bool>),
+    /// Per robot its target and approach, who has arrived, the stage's gains.
+    Goto(Vec<Option<(Pose, Approach)>>, Vec<bool>, Box<ControlParams>),
     Hold,
 }
 
@@ -351,7 +352,7 @@ impl Mission {
                     .iter()
                     .map(|n| g.targets.get(n).map(|p| (*p, Approach::new(-1.0))))
                     .collect();
-                Active::Goto(targets, vec![false; self.names.len()])
+                Active::Goto(targets, vec![false; self.names.len()], Box::new(params))
             }
             StageKind::Hold(_) => {
                 if let Some(ctl) = self.ctl.as_mut().filter(|_| self.coupled) {
@@ -480,7 +481,7 @@ impl Mission {
                     d.distance_m
                 )
             }
-            (StageKind::Goto(_), Some(Active::Goto(_, arrived))) => format!(
+            (StageKind::Goto(_), Some(Active::Goto(_, arrived, _))) => format!(
                 "{} robots not yet arrived",
                 arrived.iter().filter(|a| !**a).count()
             ),
@@ -514,7 +515,8 @@ impl Mission {
             }
             (StageKind::Drive(d), Some(Active::Drive(plan))) => {
                 let ctl = self.ctl.as_mut().ok_or_else(no_assembly)?;
-                let targets = plan.targets(d, &self.specs, poses);
+                let moved = plan.progress(poses);
+                let targets = plan.targets(d, &self.specs, poses, moved);
                 let out = ctl.maintain(t, poses, &targets)?;
                 result.broken_pairs += out.report.broken.len() as u64;
                 let worst = out
@@ -525,9 +527,8 @@ impl Mission {
                     .map(|p| p.contact_error)
                     .fold(result.max_contact_error_m.unwrap_or(0.0), f64::max);
                 result.max_contact_error_m = Some(worst);
-                let moved = plan.progress(poses);
                 result.displacement_m = Some(moved * plan.sign());
-                let done = plan.finished(d, poses, active_s).then(|| {
+                let done = plan.finished(d, moved, active_s).then(|| {
                     format!(
                         "drove {:.3} m along {:.1}°",
                         moved,
@@ -545,8 +546,7 @@ impl Mission {
                 let cmds = plan.targets(&self.specs, poses);
                 Ok((cmds, idle_report(n), None))
             }
-            (StageKind::Goto(g), Some(Active::Goto(targets, arrived))) => {
-                let params = stage.params(&self.base).map_err(ControlError::BadParams)?;
+            (StageKind::Goto(g), Some(Active::Goto(targets, arrived, params))) => {
                 let mut cmds = vec![[0.0; 2]; n];
                 for r in 0..n {
                     let Some((target, approach)) = targets[r].as_mut() else {
@@ -567,7 +567,7 @@ impl Mission {
                             target,
                             true,
                             motion::min_speed(&self.specs[r]),
-                            &params,
+                            params,
                         );
                         cmds[r] = region.fit_curvature(u, region.v_max);
                     }

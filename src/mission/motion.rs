@@ -108,19 +108,27 @@ impl DrivePlan {
     }
 
     /// Whether the drive is over after `active_s` seconds of driving.
-    pub fn finished(&self, d: &DriveStage, poses: &[Pose], active_s: f64) -> bool {
+    /// `moved`: [`DrivePlan::progress`] now.
+    pub fn finished(&self, d: &DriveStage, moved: f64, active_s: f64) -> bool {
         match d.time_s {
             Some(s) => active_s >= s,
-            None => self.length() - self.progress(poses) <= d.tolerance_m,
+            None => self.length() - moved <= d.tolerance_m,
         }
     }
 
     /// Every robot's target: the same speed along the heading (slowing over
     /// the last few cm; never below what every robot can drive) and a turn
     /// rate holding its heading on the stage's.
-    pub fn targets(&self, d: &DriveStage, specs: &[RobotSpec], poses: &[Pose]) -> Vec<[f64; 2]> {
+    /// `moved`: [`DrivePlan::progress`] at `poses`.
+    pub fn targets(
+        &self,
+        d: &DriveStage,
+        specs: &[RobotSpec],
+        poses: &[Pose],
+        moved: f64,
+    ) -> Vec<[f64; 2]> {
         let floor = specs.iter().map(min_speed).fold(0.0, f64::max);
-        let remaining = self.length() - self.progress(poses);
+        let remaining = self.length() - moved;
         let cruise = d.speed_m_s.max(floor);
         let speed = if remaining.is_finite() {
             (cruise * remaining / SLOW_DOWN).clamp(floor, cruise)
@@ -305,13 +313,13 @@ mod tests {
             tolerance_m: 0.003,
         };
         let p = DrivePlan::new(&d, &poses).unwrap();
-        let u = p.targets(&d, &specs, &poses);
+        let u = p.targets(&d, &specs, &poses, p.progress(&poses));
         assert!(u.iter().all(|c| (c[0] - 0.08).abs() < 1e-12), "{u:?}");
         let moved: Vec<Pose> = poses
             .iter()
             .map(|q| Pose::new(q.x + 0.295, q.y, 0.0))
             .collect();
-        let slow = p.targets(&d, &specs, &moved);
+        let slow = p.targets(&d, &specs, &moved, p.progress(&moved));
         assert!(
             slow[0][0] < 0.08 && slow[0][0] >= min_speed(&specs[0]) - 1e-12,
             "{slow:?}"
@@ -326,14 +334,16 @@ mod tests {
         let floor = min_speed(&mixed[0]);
         assert!(floor > 0.08);
         assert!(p
-            .targets(&d, &mixed, &poses)
+            .targets(&d, &mixed, &poses, p.progress(&poses))
             .iter()
             .all(|c| (c[0] - floor).abs() < 1e-12));
-        assert!(!p.finished(&d, &poses, 0.0) && !p.finished(&d, &moved, 0.0));
+        assert!(
+            !p.finished(&d, p.progress(&poses), 0.0) && !p.finished(&d, p.progress(&moved), 0.0)
+        );
         let done: Vec<Pose> = poses
             .iter()
             .map(|q| Pose::new(q.x + 0.298, q.y, 0.0))
             .collect();
-        assert!(p.finished(&d, &done, 0.0));
+        assert!(p.finished(&d, p.progress(&done), 0.0));
     }
 }
