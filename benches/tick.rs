@@ -26,7 +26,6 @@ fn mesh(cols: usize, rows: usize) -> String {
 fn formed(cols: usize, rows: usize) -> (ConfigurationController, Vec<Pose>) {
     let body = RobotBody::default();
     let goal = Goal::parse(&mesh(cols, rows), &body).unwrap();
-    let n = goal.len();
     let mut rng = Pcg64::seed_from_u64(1);
     let poses: Vec<Pose> = goal
         .poses()
@@ -39,17 +38,21 @@ fn formed(cols: usize, rows: usize) -> (ConfigurationController, Vec<Pose>) {
             )
         })
         .collect();
-    let robots = RobotSpec::roster(&vec![RobotKind::NonPilot; n]);
-    let c = ConfigurationController::for_goal(
-        &goal,
+    (controller(&goal, &poses), poses)
+}
+
+/// Alg. 3 on `goal` for non-pilots at `poses`, default gains.
+fn controller(goal: &Goal, poses: &[Pose]) -> ConfigurationController {
+    let robots = RobotSpec::roster(&vec![RobotKind::NonPilot; poses.len()]);
+    ConfigurationController::for_goal(
+        goal,
         robots,
-        &poses,
-        &body,
+        poses,
+        &RobotBody::default(),
         GoalHeading::Fixed(0.0),
         ControlParams::default(),
     )
-    .unwrap();
-    (c, poses)
+    .unwrap()
 }
 
 /// Mid-formation (`sim::loadgen::mid_formation_poses`: half the robots
@@ -59,17 +62,7 @@ fn mid_formation(goal: &str) -> (ConfigurationController, Vec<Pose>, usize, usiz
     let body = RobotBody::default();
     let goal = Goal::parse(goal, &body).unwrap();
     let poses = puzzleswarm::sim::loadgen::mid_formation_poses(&goal, 4);
-    let n = poses.len();
-    let robots = RobotSpec::roster(&vec![RobotKind::NonPilot; n]);
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        robots,
-        &poses,
-        &body,
-        GoalHeading::Fixed(0.0),
-        ControlParams::default(),
-    )
-    .unwrap();
+    let mut c = controller(&goal, &poses);
     let mut out = None;
     for k in 0..20 {
         out = Some(c.tick(0.01 * k as f64, &poses).unwrap());

@@ -13,8 +13,7 @@ use puzzleswarm::demo::{run_demo, run_metadata, station_config, DemoOptions};
 use puzzleswarm::geometry::Pose;
 use puzzleswarm::plan::GoalHeading;
 use puzzleswarm::record::Recorder;
-use puzzleswarm::robot::RobotKind;
-use puzzleswarm::sim::lab::{Lab, LabConfig, LabRobot};
+use puzzleswarm::sim::lab::{demo_robots, Lab, LabConfig};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -31,18 +30,7 @@ fn free_port() -> u16 {
 async fn blackout(path: PathBuf) {
     let mocap: SocketAddr = format!("127.0.0.1:{}", free_port()).parse().unwrap();
     let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.2, 0.004, 0.02)];
-    let robots = starts
-        .iter()
-        .enumerate()
-        .map(|(k, p)| LabRobot {
-            name: format!("p{}", 11 + k),
-            kind: RobotKind::NonPilot,
-            address: "127.0.0.1:0".parse().unwrap(),
-            pose: *p,
-            plant: None,
-        })
-        .collect();
-    let mut lab_cfg = LabConfig::loopback(mocap, 3, robots);
+    let mut lab_cfg = LabConfig::loopback(mocap, 3, demo_robots(&starts, 0, 0));
     lab_cfg.mocap.occlusion = 0.0;
     let lab = Lab::bind(lab_cfg).await.unwrap();
     let goal = GoalConfig {

@@ -1,3 +1,6 @@
+#[path = "common/overrides.rs"]
+mod overrides;
+
 use puzzleswarm::sim::{run_formation, FormationCase};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -30,24 +33,7 @@ fn main() {
             .unwrap_or((0..seeds).collect());
         for seed in list {
             let mut case = FormationCase::new(&g, p, seed);
-            if let Ok(v) = std::env::var("PS_STAGING") {
-                case.control.staging_distance = v.parse().unwrap();
-            }
-            if let Ok(v) = std::env::var("PS_TILT") {
-                case.control.staging_tilt = v.parse().unwrap();
-            }
-            if let Ok(v) = std::env::var("PS_MARGIN") {
-                case.control.avoid_margin = v.parse().unwrap();
-            }
-            if let Ok(v) = std::env::var("PS_PRESS") {
-                case.control.side_press = v.parse().unwrap();
-            }
-            if let Ok(v) = std::env::var("PS_SLIDE") {
-                case.world.slide_speed = v.parse().unwrap();
-            }
-            if let Ok(v) = std::env::var("PS_BRAKE") {
-                case.world.brake_weight = v.parse().unwrap();
-            }
+            overrides::apply(&mut case);
             let r = run_formation(&case).unwrap();
             if r.formed {
                 ok += 1;

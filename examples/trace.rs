@@ -8,21 +8,17 @@ use puzzleswarm::sim::mocap::Mocap;
 use puzzleswarm::sim::runner::{make_robots, random_starts};
 use puzzleswarm::sim::{FormationCase, World};
 use rand::SeedableRng;
+
+#[path = "common/overrides.rs"]
+mod overrides;
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let goal = a[1].clone();
     let pilots: usize = a[2].parse().unwrap();
     let seed: u64 = a[3].parse().unwrap();
     let mut case = FormationCase::new(&goal, pilots, seed);
-    if let Ok(v) = std::env::var("PS_STAGING") {
-        case.control.staging_distance = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("PS_TILT") {
-        case.control.staging_tilt = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("PS_MARGIN") {
-        case.control.avoid_margin = v.parse().unwrap();
-    }
+    overrides::apply(&mut case);
     let body = RobotBody::new(case.world.body_side);
     let mut g = Goal::parse(&case.goal, &body).unwrap();
     g.pin_pilots(case.pins).unwrap();

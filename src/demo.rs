@@ -5,8 +5,7 @@ use crate::config::{GoalConfig, LabConfig, RobotConfig};
 use crate::mission::MissionConfig;
 use crate::plan::GoalHeading;
 use crate::record::{RecordError, Recorder};
-use crate::robot::RobotKind;
-use crate::sim::lab::{Lab, LabConfig as SimLabConfig, LabError, LabRobot, LabStats};
+use crate::sim::lab::{demo_robots, Lab, LabConfig as SimLabConfig, LabError, LabStats};
 use crate::sim::runner::random_starts;
 use crate::station::{run_recorded, StationError, StationOutcome};
 use rand::SeedableRng;
@@ -133,21 +132,7 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(opts.seed);
     let starts = random_starts(n, opts.spread, body.side, &mut rng)?;
     let mocap: SocketAddr = SocketAddr::from(([127, 0, 0, 1], free_port()?));
-    let robots: Vec<LabRobot> = starts
-        .iter()
-        .enumerate()
-        .map(|(k, p)| LabRobot {
-            name: format!("p{}", 11 + k),
-            kind: if k < opts.pilots {
-                RobotKind::Pilot
-            } else {
-                RobotKind::NonPilot
-            },
-            address: SocketAddr::from(([127, 0, 0, 11 + (k as u8 % 200)], 0)),
-            pose: *p,
-            plant: None,
-        })
-        .collect();
+    let robots = demo_robots(&starts, opts.pilots, 0);
     let lab = Lab::bind(SimLabConfig::loopback(mocap, opts.seed, robots)).await?;
     let pins = match opts.pilots {
         0 => "none",

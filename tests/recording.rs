@@ -181,22 +181,15 @@ fn a_recording_killed_with_sigkill_reads_back_and_recovers() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn record_mode_records_the_mocap_stream_and_sends_nothing() {
     use puzzleswarm::geometry::Pose;
-    use puzzleswarm::sim::lab::{Lab, LabConfig, LabRobot};
+    use puzzleswarm::sim::lab::{Lab, LabConfig};
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
         .unwrap()
         .port();
     let mocap: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let robots = (0..2)
-        .map(|k| LabRobot {
-            name: format!("p{}", 11 + k),
-            kind: puzzleswarm::robot::RobotKind::NonPilot,
-            address: "127.0.0.1:0".parse().unwrap(),
-            pose: Pose::new(0.1 * k as f64, 0.0, 0.0),
-            plant: None,
-        })
-        .collect();
+    let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(0.1, 0.0, 0.0)];
+    let robots = puzzleswarm::sim::lab::demo_robots(&starts, 0, 0);
     let lab = Lab::bind(LabConfig::loopback(mocap, 1, robots))
         .await
         .unwrap();

@@ -5,8 +5,7 @@ use puzzleswarm::config::{GoalConfig, LabConfig};
 use puzzleswarm::drive::WheelCommand;
 use puzzleswarm::geometry::Pose;
 use puzzleswarm::plan::GoalHeading;
-use puzzleswarm::robot::RobotKind;
-use puzzleswarm::sim::lab::{Lab, LabConfig as SimLabConfig, LabRobot};
+use puzzleswarm::sim::lab::{demo_robots, Lab, LabConfig as SimLabConfig};
 use puzzleswarm::wire::vicon;
 use std::net::SocketAddr;
 
@@ -22,18 +21,7 @@ fn free_udp_port() -> u16 {
 async fn setup(starts: &[Pose]) -> (Lab, LabConfig) {
     let mocap_port = free_udp_port();
     let mocap_addr: SocketAddr = format!("127.0.0.1:{mocap_port}").parse().unwrap();
-    let lab_robots: Vec<LabRobot> = starts
-        .iter()
-        .enumerate()
-        .map(|(k, p)| LabRobot {
-            name: format!("p{}", 11 + k),
-            kind: RobotKind::NonPilot,
-            address: "127.0.0.1:0".parse().unwrap(),
-            pose: *p,
-            plant: None,
-        })
-        .collect();
-    let mut lab_cfg = SimLabConfig::loopback(mocap_addr, 3, lab_robots);
+    let mut lab_cfg = SimLabConfig::loopback(mocap_addr, 3, demo_robots(starts, 0, 0));
     lab_cfg.mocap.occlusion = 0.0;
     let lab = Lab::bind(lab_cfg).await.unwrap();
     let goal = GoalConfig {

@@ -373,21 +373,21 @@ impl Lab {
     }
 }
 
-/// The demo lab's robots: `n` robots named `p11`, `p12`, … on
-/// `127.0.0.11:47000`, `127.0.0.12:47000`, … (robot 0 a pilot when
-/// `pilot`), at the given start poses.
-pub fn demo_robots(starts: &[Pose], pilot: bool, port: u16) -> Vec<LabRobot> {
+/// Lab robots at the given start poses: named `p11`, `p12`, … on
+/// `127.0.0.11:port`, `127.0.0.12:port`, … (port 0: any), robots
+/// `0..pilots` pilots, the rest non-pilots.
+pub fn demo_robots(starts: &[Pose], pilots: usize, port: u16) -> Vec<LabRobot> {
     starts
         .iter()
         .enumerate()
         .map(|(k, p)| LabRobot {
             name: format!("p{}", 11 + k),
-            kind: if pilot && k == 0 {
+            kind: if k < pilots {
                 RobotKind::Pilot
             } else {
                 RobotKind::NonPilot
             },
-            address: SocketAddr::from(([127, 0, 0, 11 + k as u8], port)),
+            address: SocketAddr::from(([127, 0, 0, 11 + (k % 200) as u8], port)),
             pose: *p,
             plant: None,
         })
@@ -415,7 +415,7 @@ mod tests {
 
     #[test]
     fn refuses_addresses_off_loopback() {
-        let robots = demo_robots(&[Pose::default()], false, 0);
+        let robots = demo_robots(&[Pose::default()], 0, 0);
         let c = config("10.0.0.5:51001".parse().unwrap(), robots.clone());
         assert!(matches!(c.validate(), Err(LabError::NotLoopback(_))));
         let mut r = robots;
@@ -431,7 +431,7 @@ mod tests {
     async fn speaks_vicon_and_the_firmware_protocol() {
         let station = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(0.2, 0.1, 1.0)];
-        let mut robots = demo_robots(&starts, false, 0);
+        let mut robots = demo_robots(&starts, 0, 0);
         for r in &mut robots {
             r.address = "127.0.0.1:0".parse().unwrap();
         }

@@ -1,0 +1,34 @@
+//! Debugging aids shared by `sim_probe` and `trace`: gains and world
+//! constants overridden from the environment (`PS_STAGING`, `PS_TILT`,
+//! `PS_MARGIN`, `PS_PRESS`, `PS_SLIDE`, `PS_BRAKE`).
+
+use puzzleswarm::sim::FormationCase;
+
+/// Applies every `PS_*` variable that is set to `case` (a value that does
+/// not parse is an error naming the variable).
+pub fn apply(case: &mut FormationCase) {
+    let get = |name: &str| {
+        std::env::var(name).ok().map(|v| {
+            v.parse::<f64>()
+                .unwrap_or_else(|_| panic!("{name}={v} is not a number"))
+        })
+    };
+    if let Some(v) = get("PS_STAGING") {
+        case.control.staging_distance = v;
+    }
+    if let Some(v) = get("PS_TILT") {
+        case.control.staging_tilt = v;
+    }
+    if let Some(v) = get("PS_MARGIN") {
+        case.control.avoid_margin = v;
+    }
+    if let Some(v) = get("PS_PRESS") {
+        case.control.side_press = v;
+    }
+    if let Some(v) = get("PS_SLIDE") {
+        case.world.slide_speed = v;
+    }
+    if let Some(v) = get("PS_BRAKE") {
+        case.world.brake_weight = v;
+    }
+}
