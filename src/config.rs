@@ -160,6 +160,9 @@ pub struct LabConfig {
     /// `[mission]`: the stages to run; default one `form` of `[goal]`.
     #[serde(default)]
     pub mission: crate::mission::MissionConfig,
+    /// `[calibrate]`: the grid and timing of `calibrate sweep`.
+    #[serde(default)]
+    pub calibrate: crate::calibrate::SweepConfig,
     /// `[[robot]]`.
     #[serde(rename = "robot")]
     pub robots: Vec<RobotConfig>,
@@ -187,6 +190,7 @@ impl LabConfig {
             control: Default::default(),
             safety: Default::default(),
             mission: Default::default(),
+            calibrate: Default::default(),
             robots,
         }
     }
@@ -294,6 +298,9 @@ impl LabConfig {
                 self.check_goal(&goal, shape, &key)?;
             }
         }
+        self.calibrate
+            .validate()
+            .map_err(|(key, m)| invalid(key, m))?;
         let s = &self.safety;
         if !(s.stale_after.is_finite() && s.stale_after > 0.0) {
             return Err(invalid(

@@ -11,6 +11,7 @@
 //!                                         drive::pwm (Eq. 10) ──► WheelCommand
 //! ```
 //!
+//! - [`calibrate`]: measuring k_v, k_ω, M_min and the feasibility region from mocap (Sec. V-A).
 //! - [`config`]: a lab's TOML file (network, robots, goal, gains, safety), validated.
 //! - [`geometry`]: SE(2) poses, angle wrapping, the body and its 8 connection points.
 //! - [`robot`]: robot kinds, calibration, feasibility regions.
@@ -32,6 +33,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read closer to the paper's maths
 
+pub mod calibrate;
 pub mod config;
 pub mod control;
 pub mod demo;

@@ -177,10 +177,65 @@ enum Command {
         /// The lab's TOML file (see config/default.toml).
         file: PathBuf,
     },
+    /// Calibration from motion capture (paper Sec. V-A): `sweep` drives one
+    /// robot through PWM steps and records it; `fit` measures k_v, k_ω,
+    /// M_min and the feasibility region from that recording.
+    Calibrate {
+        #[command(subcommand)]
+        what: CalibrateCommand,
+    },
     /// Benchmarks that exercise the whole controller.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum CalibrateCommand {
+    /// Drives one robot through the `[calibrate]` grid of PWM pairs (start-up
+    /// ramp, then mean × difference, both signs), each step followed by a
+    /// stop, inside `safety.arena`; every other robot is sent stops. A robot
+    /// about to leave the arena is stopped and the sweep pauses until
+    /// `puzzleswarm ctl resume`. Records mocap and commands.
+    Sweep {
+        /// The lab's TOML file (needs `safety.arena`).
+        #[arg(long)]
+        config: PathBuf,
+        /// The robot to calibrate (its `[[robot]]` name).
+        #[arg(long)]
+        robot: String,
+        /// Where to record (default: `runs/<UTC time>-calibrate-sweep.mcap`).
+        #[arg(long, value_name = "FILE.mcap")]
+        out: Option<PathBuf>,
+        /// Give up after this many seconds (default: twice the sweep's
+        /// duration plus two minutes for pauses).
+        #[arg(long)]
+        time_limit: Option<f64>,
+        /// Log format: `text` (default) or `json`.
+        #[arg(long, default_value = "text")]
+        log_format: String,
+    },
+    /// Fits Eq. 10's k_v and k_ω (least squares), M_min (start-up ramp) and
+    /// the feasibility region's A and B from a sweep's recording; prints the
+    /// fit against the configuration, the residuals and a TOML snippet, and
+    /// draws it like the paper's Fig. 5 (SVG).
+    Fit {
+        /// The sweep's recording.
+        file: PathBuf,
+        /// The robot (must be the one swept; default: that one).
+        #[arg(long)]
+        robot: Option<String>,
+        /// Where to draw the picture (default: FILE with `.calibration.svg`).
+        #[arg(long, value_name = "FILE.svg")]
+        svg: Option<PathBuf>,
+        /// Merge the fitted values into this lab configuration, keeping its
+        /// comments (the old file is kept as CONFIG.bak).
+        #[arg(long, value_name = "CONFIG")]
+        write: Option<PathBuf>,
+        /// Print the fit as JSON instead of the table and snippet.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -461,6 +516,7 @@ fn main() -> Result<()> {
             report_recording(&outcome.recording);
             ensure_mission_done(&outcome)?;
         }
+        Command::Calibrate { what } => calibrate(what)?,
         Command::Ctl {
             request,
             config,
@@ -873,6 +929,93 @@ fn main() -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {
                 print!("{}", bench::render_table(&rows));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `puzzleswarm calibrate sweep|fit`.
+fn calibrate(what: CalibrateCommand) -> Result<()> {
+    use puzzleswarm::calibrate;
+    match what {
+        CalibrateCommand::Sweep {
+            config,
+            robot,
+            out,
+            time_limit,
+            log_format,
+        } => {
+            init_logs(&log_format)?;
+            let cfg = puzzleswarm::config::LabConfig::load(&config)?;
+            let time_limit = time_limit.unwrap_or(2.0 * cfg.calibrate.duration_s() + 120.0);
+            anyhow::ensure!(
+                time_limit.is_finite() && time_limit > 0.0,
+                "--time-limit must be positive"
+            );
+            let path = out.unwrap_or_else(|| {
+                puzzleswarm::record::writer::default_path(calibrate::SWEEP_COMMAND)
+            });
+            let meta = puzzleswarm::demo::run_metadata(
+                calibrate::SWEEP_COMMAND,
+                &cfg,
+                &[("robot", robot.clone())],
+            );
+            let recorder =
+                Recorder::create(&path, meta).context("choose another file with --out FILE")?;
+            tracing::info!("recording to {}", path.display());
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let outcome = rt.block_on(async move {
+                let (tx, rx) = tokio::sync::watch::channel(false);
+                tokio::spawn(async move {
+                    wait_for_signal().await;
+                    let _ = tx.send(true);
+                });
+                puzzleswarm::station::calibrate_sweep(&cfg, &robot, time_limit, Some(recorder), rx)
+                    .await
+            })?;
+            let (done, planned) = outcome.sweep_steps.unwrap_or((0, 0));
+            println!("{done} of {planned} steps completed");
+            report_recording(&outcome.recording);
+            anyhow::ensure!(
+                outcome.mission_done,
+                "the sweep did not finish ({done} of {planned} steps); the fit will refuse this recording"
+            );
+            println!(
+                "next: puzzleswarm calibrate fit {} --write {}",
+                path.display(),
+                config.display()
+            );
+        }
+        CalibrateCommand::Fit {
+            file,
+            robot,
+            svg,
+            write,
+            json,
+        } => {
+            let rec = Recording::read(&file)?;
+            let fit = calibrate::fit(&rec, robot.as_deref())?;
+            let svg_path = svg.unwrap_or_else(|| file.with_extension("calibration.svg"));
+            std::fs::write(&svg_path, calibrate::picture::svg(&fit)?)
+                .with_context(|| format!("cannot write {}", svg_path.display()))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&fit)?);
+            } else {
+                print!("{}\n{}", fit.summary(), fit.toml_snippet());
+            }
+            eprintln!("picture: {}", svg_path.display());
+            if let Some(cfg) = write {
+                let backup = calibrate::apply::apply(&cfg, &fit)?;
+                eprintln!(
+                    "wrote {}'s calibration into {} (the old file is {})",
+                    fit.robot,
+                    cfg.display(),
+                    backup.display()
+                );
             }
         }
     }

@@ -89,7 +89,7 @@ pub fn replay(
             &recorded_cfg
         }
     };
-    let mut pipe = Pipeline::new(cfg)?;
+    let mut pipe = Pipeline::for_recording(&rec.run, cfg)?;
     let mut recorded_ticks: Vec<(f64, Vec<WheelCommand>)> = Vec::new();
     let mut replayed_ticks: Vec<(f64, Vec<WheelCommand>)> = Vec::new();
     let mut first_difference = None;

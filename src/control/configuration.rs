@@ -102,8 +102,9 @@ pub struct PairReport {
     pub retries: u32,
 }
 
-/// What one tick did.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// What one tick did (the default: a tick of no controller, e.g. of the
+/// calibration sweep).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TickReport {
     /// Δt used for the QP, s.
     pub dt: f64,

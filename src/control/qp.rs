@@ -70,7 +70,7 @@ pub struct QpSettings {
 }
 
 /// Outcome class of one QP solve.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum QpStatus {
     /// Solved to the requested accuracy.
@@ -79,6 +79,7 @@ pub enum QpStatus {
     AlmostSolved,
     /// No maintained pairs: every command is the exact projection of its
     /// target onto the robot's region; no solver ran.
+    #[default]
     Trivial,
     /// Inputs contained NaN or infinity; nothing was solved.
     InvalidInput,

@@ -257,7 +257,7 @@ pub struct TickMessage<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CommandCause {
-    /// A controller tick.
+    /// A tick: the controller's, or the calibration sweep's.
     Tick,
     /// The mocap stream is gone: stops to everyone.
     Blackout,

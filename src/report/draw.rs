@@ -29,9 +29,11 @@ fn pair_colour(k: usize) -> RGBColor {
 /// The marker of a connected pair's meeting point (the only circles drawn).
 pub const PAIR_MARKER: RGBColor = RGBColor(20, 20, 20);
 
-const FONT: &str = "sans-serif";
+/// The font family of every caption (the SVG viewer renders the text).
+pub(crate) const FONT: &str = "sans-serif";
 
-trait Ctx<T> {
+/// Plotters' errors as strings, the report's error type.
+pub(crate) trait Ctx<T> {
     fn ctx(self) -> Result<T, String>;
 }
 

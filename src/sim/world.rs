@@ -109,11 +109,18 @@ pub struct Plant {
     pub k_omega: f64,
     /// Start-up PWM: below it a motor does not turn.
     pub m_min: i32,
-    /// Per-wheel gain (left, right): unit-to-unit spread around 1.
+    /// Per-wheel gain (left, right): unit-to-unit spread around 1
+    /// (default `[1.0, 1.0]`).
+    #[serde(default = "unit_gain")]
     pub gain: [f64; 2],
     /// The motor leads are swapped (the lab's pilots): the wire's left value
-    /// drives the right motor.
+    /// drives the right motor (default `false`).
+    #[serde(default)]
     pub swapped_leads: bool,
+}
+
+fn unit_gain() -> [f64; 2] {
+    [1.0, 1.0]
 }
 
 /// One simulated robot.

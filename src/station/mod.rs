@@ -101,6 +101,8 @@ pub struct StationOutcome {
     /// end of its `drive` or `hold`, or the tick before its `decouple`), and
     /// in all.
     pub pairs: (usize, usize),
+    /// A calibration sweep's steps completed, and planned.
+    pub sweep_steps: Option<(usize, usize)>,
     /// Counters.
     pub stats: StationStats,
     /// The recording, if the run was recorded.
@@ -128,6 +130,20 @@ pub async fn run(
     shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<StationOutcome, StationError> {
     run_recorded(cfg, time_limit, None, shutdown).await
+}
+
+/// `puzzleswarm calibrate sweep`: drives `robot` through the `[calibrate]`
+/// sweep (every other robot is sent stops) until every step is done,
+/// `time_limit` seconds pass, or `shutdown` fires; records to `recorder`.
+pub async fn calibrate_sweep(
+    cfg: &LabConfig,
+    robot: &str,
+    time_limit: f64,
+    recorder: Option<Recorder>,
+    shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<StationOutcome, StationError> {
+    let pipe = Pipeline::sweep(cfg, robot)?;
+    run_pipeline(pipe, cfg, time_limit, recorder, shutdown).await
 }
 
 /// What the station records, in one place so live runs and `record` write
@@ -261,9 +277,20 @@ pub async fn run_recorded(
     cfg: &LabConfig,
     time_limit: f64,
     recorder: Option<Recorder>,
+    shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<StationOutcome, StationError> {
+    let pipe = Pipeline::new(cfg)?;
+    run_pipeline(pipe, cfg, time_limit, recorder, shutdown).await
+}
+
+/// The station's event loop around `pipe` (made from `cfg`).
+async fn run_pipeline(
+    mut pipe: Pipeline,
+    cfg: &LabConfig,
+    time_limit: f64,
+    recorder: Option<Recorder>,
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<StationOutcome, StationError> {
-    let mut pipe = Pipeline::new(cfg)?;
     for w in cfg.warnings() {
         tracing::warn!("{w}");
     }
@@ -315,9 +342,8 @@ pub async fn run_recorded(
                     }
                     if t - last_status >= 1.0 {
                         last_status = t;
-                        let (connected, total) = pipe.pairs();
                         let s = &pipe.stats;
-                        tracing::info!("t={t:.1}s pairs {connected}/{total} frames {} ticks {} drops {}", s.frames, s.ticks, s.dropped_malformed + s.dropped_source);
+                        tracing::info!("t={t:.1}s {} frames {} ticks {} drops {}", pipe.progress(), s.frames, s.ticks, s.dropped_malformed + s.dropped_source);
                     }
                 }
                 if pipe.finished() {

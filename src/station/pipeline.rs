@@ -8,6 +8,7 @@
 //! Time comes in as seconds since the station started.
 
 use super::{percentile, StationError, StationOutcome, StationStats, TICK_WINDOW};
+use crate::calibrate::sweep::Sweep;
 use crate::config::LabConfig;
 use crate::control::{ConfigurationController, TickReport};
 use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
@@ -60,6 +61,9 @@ pub struct Pipeline {
     assembler: vicon::FrameAssembler,
     /// Built when every robot has been seen once.
     mission: Option<Mission>,
+    /// Instead of the mission: the calibration sweep of one robot (its
+    /// index); every other robot is sent stops.
+    sweep: Option<(usize, Sweep)>,
     first_frame: Option<f64>,
     frame_times: VecDeque<f64>,
     tick_times: VecDeque<f64>,
@@ -83,6 +87,7 @@ impl Pipeline {
             safety: Supervisor::new(cfg.safety, vec![Pose::default(); n]),
             assembler: vicon::FrameAssembler::new(names.clone()),
             mission: None,
+            sweep: None,
             first_frame: None,
             frame_times: VecDeque::new(),
             tick_times: VecDeque::with_capacity(TICK_WINDOW),
@@ -93,6 +98,50 @@ impl Pipeline {
             names,
             specs,
         })
+    }
+
+    /// A pipeline that runs the calibration sweep of `robot` (paper Sec.
+    /// V-A, `[calibrate]`) instead of the mission. The configuration needs
+    /// `safety.arena`: a sweep drives a robot open-loop.
+    pub fn sweep(cfg: &LabConfig, robot: &str) -> Result<Self, StationError> {
+        let mut pipe = Self::new(cfg)?;
+        let k = pipe.names.iter().position(|n| n == robot).ok_or_else(|| {
+            StationError::Config(crate::config::ConfigError::Invalid {
+                key: "robot".into(),
+                message: format!(
+                    "no robot named `{robot}` (configured: {})",
+                    pipe.names.join(", ")
+                ),
+            })
+        })?;
+        if cfg.safety.arena.is_none() {
+            return Err(StationError::Config(crate::config::ConfigError::Invalid {
+                key: "safety.arena".into(),
+                message: "a calibration sweep needs an arena: set [[x_min, y_min], [x_max, y_max]]"
+                    .into(),
+            }));
+        }
+        let spec = &pipe.specs[k];
+        let sweep = Sweep::new(
+            robot.to_string(),
+            cfg.calibrate.clone(),
+            spec.calibration,
+            cfg.safety.arena,
+        );
+        pipe.sweep = Some((k, sweep));
+        Ok(pipe)
+    }
+
+    /// The pipeline a recording was made with: the sweep for a
+    /// `calibrate-sweep` recording (its `robot` metadata), else the mission.
+    pub fn for_recording(
+        run: &std::collections::BTreeMap<String, String>,
+        cfg: &LabConfig,
+    ) -> Result<Self, StationError> {
+        match (run.get("command").map(String::as_str), run.get("robot")) {
+            (Some(crate::calibrate::SWEEP_COMMAND), Some(robot)) => Self::sweep(cfg, robot),
+            _ => Self::new(cfg),
+        }
     }
 
     /// The robots' names (mocap object names), in configuration order.
@@ -174,6 +223,10 @@ impl Pipeline {
             poses,
             tick: None,
         };
+        if self.sweep.is_some() {
+            self.sweep_tick(&mut step);
+            return Ok(step);
+        }
         if self.mission.is_none() && (0..n).all(|k| self.safety.age(k, t).is_finite()) {
             self.mission = Some(Mission::new(
                 self.cfg.mission.clone(),
@@ -223,6 +276,48 @@ impl Pipeline {
         Ok(step)
     }
 
+    /// One frame of the calibration sweep: the swept robot's command, stops
+    /// to the others, the safety holds on top.
+    fn sweep_tick(&mut self, step: &mut FrameStep) {
+        let Some((k, sweep)) = self.sweep.as_mut() else {
+            return;
+        };
+        let (k, t) = (*k, step.t);
+        if sweep.finished() {
+            return;
+        }
+        let t0 = std::time::Instant::now();
+        if self.first_frame.is_none() && self.safety.age(k, t).is_finite() {
+            self.first_frame = Some(t);
+        }
+        let holds = self.safety.holds(t, &[]);
+        let pose = self
+            .safety
+            .age(k, t)
+            .is_finite()
+            .then(|| self.safety.poses()[k]);
+        let out = sweep.tick(t, pose, holds[k]);
+        let mut commands = vec![WheelCommand::STOP; self.names.len()];
+        commands[k] = out.command;
+        Supervisor::apply(&holds, &mut commands);
+        self.stats.ticks += 1;
+        self.safety.commands_sent(t);
+        for e in &out.events {
+            if e.kind == crate::calibrate::sweep::event::STEP {
+                tracing::debug!("{}: {}", e.kind, e.detail);
+            } else {
+                tracing::info!("{}: {}", e.kind, e.detail);
+            }
+        }
+        step.tick = Some(TickStep {
+            commands,
+            holds,
+            report: TickReport::default(),
+            events: out.events,
+            tick_time_s: t0.elapsed().as_secs_f64(),
+        });
+    }
+
     /// Robot `robot` answered at `t`.
     pub fn answer(&mut self, t: f64, robot: usize) {
         if robot < self.len() {
@@ -250,12 +345,18 @@ impl Pipeline {
             if let Some(m) = self.mission.as_mut() {
                 m.resume();
             }
+            if let Some((_, s)) = self.sweep.as_mut() {
+                s.resume();
+            }
         }
     }
 
     /// What the station is doing: `waiting-for-mocap`, the current stage's
     /// kind (`form`, `drive`, …), `done` or `failed`.
     pub fn stage(&self) -> &'static str {
+        if let Some((_, s)) = &self.sweep {
+            return s.stage_name();
+        }
         self.mission
             .as_ref()
             .map_or("waiting-for-mocap", Mission::stage_name)
@@ -263,6 +364,9 @@ impl Pipeline {
 
     /// Whether the mission has ended (every stage done, or one failed).
     pub fn finished(&self) -> bool {
+        if let Some((_, s)) = &self.sweep {
+            return s.finished();
+        }
         self.mission.as_ref().is_some_and(Mission::finished)
     }
 
@@ -272,6 +376,23 @@ impl Pipeline {
             .as_ref()
             .and_then(Mission::controller)
             .map_or((0, 0), ConfigurationController::connected)
+    }
+
+    /// One line of progress for the log: goal pairs connected, or the
+    /// sweep's steps done.
+    pub fn progress(&self) -> String {
+        match &self.sweep {
+            Some((_, s)) => format!(
+                "{} step {}/{}",
+                s.stage_name(),
+                s.completed(),
+                s.steps().len()
+            ),
+            None => {
+                let (connected, total) = self.pairs();
+                format!("{} pairs {connected}/{total}", self.stage())
+            }
+        }
     }
 
     /// The answer to `ctl status` at `t`.
@@ -294,6 +415,7 @@ impl Pipeline {
             "stage": self.stage(),
             "stage_index": self.mission.as_ref().map(Mission::stage_index),
             "stopped": self.safety.operator_stop(),
+            "sweep_steps": self.sweep.as_ref().map(|(_, s)| [s.completed(), s.steps().len()]),
             "pairs_connected": connected,
             "pairs_total": total,
             "frame_rate_hz": self.frame_times.len(),
@@ -317,10 +439,15 @@ impl Pipeline {
         StationOutcome {
             formed: formed_at.is_some(),
             time_to_formed: formed_at.map(|f| f - self.first_frame.unwrap_or(f)),
-            mission_done: m.is_some_and(|m| m.status() == StageStatus::Done),
+            mission_done: m.is_some_and(|m| m.status() == StageStatus::Done)
+                || self.sweep.as_ref().is_some_and(|(_, s)| s.finished()),
             failure: m.and_then(Mission::failure).map(str::to_string),
             stages: m.map(|m| m.results().to_vec()).unwrap_or_default(),
             pairs: self.pairs(),
+            sweep_steps: self
+                .sweep
+                .as_ref()
+                .map(|(_, s)| (s.completed(), s.steps().len())),
             stats,
             recording: None,
         }
