@@ -37,6 +37,9 @@ pub struct StepMeasure {
     pub samples: usize,
     /// What the fitted Eq. 10 predicts, (m/s, rad/s).
     pub predicted: [f64; 2],
+    /// Left out of the fit: far from what every other step says (a bump,
+    /// a slip, a robot in the way).
+    pub outlier: bool,
 }
 
 /// One level of the start-up ramp.
@@ -159,6 +162,7 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
                 omega,
                 samples,
                 predicted: [0.0, 0.0],
+                outlier: false,
             }),
             None => unseen += 1,
         }
@@ -186,12 +190,21 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
     }
     let mut notes = Vec::new();
     let (startup, m_min) = start_up(&steps, &plan.config, &name, &mut notes)?;
-    let (k_v, k_omega_signed) = least_squares(&steps, m_min).ok_or_else(|| {
+    let underdetermined = || {
         CalibrateError::Underdetermined {
-            robot: name.clone(),
-            detail: "no step drives both wheels above M_min with a difference (add `calibrate.means` and `calibrate.differences`)".into(),
-        }
-    })?;
+        robot: name.clone(),
+        detail: "no step drives both wheels above M_min with a difference (add `calibrate.means` and `calibrate.differences`)".into(),
+    }
+    };
+    let (mut k_v, mut k_omega_signed) = least_squares(&steps, m_min).ok_or_else(underdetermined)?;
+    let outliers = mark_outliers(&mut steps, m_min, k_v, k_omega_signed);
+    if !outliers.is_empty() {
+        (k_v, k_omega_signed) = least_squares(&steps, m_min).ok_or_else(underdetermined)?;
+        notes.push(format!(
+            "left out of the fit, far from every other step (did the robot bump into something or slip?): {}",
+            outliers.join(", ")
+        ));
+    }
     if k_v <= 0.0 {
         return Err(CalibrateError::TooLittleMotion {
             robot: name,
@@ -218,12 +231,36 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
     let (mut sq, mut meas) = ([0.0; 2], [0.0; 2]);
     for s in &mut steps {
         s.predicted = predict(&calibration, s.step.command);
+    }
+    let used = || steps.iter().filter(|s| !s.outlier);
+    for s in used() {
         sq[0] += (s.v - s.predicted[0]).powi(2);
         sq[1] += (s.omega - s.predicted[1]).powi(2);
         meas[0] += s.v * s.v;
         meas[1] += s.omega * s.omega;
     }
-    let n = steps.len().max(1) as f64;
+    let n = used().count().max(1) as f64;
+    // Eq. 10 has no term for unequal wheels; say so if straight steps turn
+    let (mut num, mut den) = (0.0, 0.0);
+    for s in used() {
+        let c = s.step.command;
+        let mean = (effective(c.left, m_min) + effective(c.right, m_min)) / 2.0;
+        num += (s.omega - s.predicted[1]) * mean;
+        den += mean * mean;
+    }
+    let imbalance = if den > 0.0 {
+        num / den / calibration.k_omega
+    } else {
+        0.0
+    };
+    if imbalance.abs() > 0.02 {
+        notes.push(format!(
+            "straight commands turn: the {} wheel drives about {:.1} % more than the {} (Eq. 10 has no term for it; the controller's feedback corrects it, and it is most of the ω residual)",
+            if (imbalance > 0.0) != calibration.swap_wheels { "right" } else { "left" },
+            imbalance.abs() * 100.0,
+            if (imbalance > 0.0) != calibration.swap_wheels { "left" } else { "right" },
+        ));
+    }
     let rms = [(sq[0] / n).sqrt(), (sq[1] / n).sqrt()];
     let rel = |k: usize| {
         if meas[k] > 0.0 {
@@ -232,7 +269,7 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
             0.0
         }
     };
-    let points: Vec<[f64; 2]> = steps.iter().map(|s| [s.v.abs(), s.omega.abs()]).collect();
+    let points: Vec<[f64; 2]> = used().map(|s| [s.v.abs(), s.omega.abs()]).collect();
     let (a, b_v) = region_hull(&points).ok_or_else(|| CalibrateError::Underdetermined {
         robot: name.clone(),
         detail: "no step turned while driving, so the region's A is unknown (add non-zero `calibrate.differences`)".into(),
@@ -415,10 +452,11 @@ pub fn predict(cal: &Calibration, wire: WheelCommand) -> [f64; 2] {
     [cal.k_v * (l + r) / 2.0, cal.k_omega * (r - l)]
 }
 
-/// Least-squares k_v and (signed, in wire terms) k_ω over every step.
+/// Least-squares k_v and (signed, in wire terms) k_ω over every step that
+/// is not an outlier.
 fn least_squares(steps: &[StepMeasure], m_min: i32) -> Option<(f64, f64)> {
     let (mut sv, mut ss, mut dw, mut dd) = (0.0, 0.0, 0.0, 0.0);
-    for s in steps {
+    for s in steps.iter().filter(|s| !s.outlier) {
         let c = s.step.command;
         let (l, r) = (effective(c.left, m_min), effective(c.right, m_min));
         let (mean, diff) = ((l + r) / 2.0, r - l);
@@ -428,6 +466,52 @@ fn least_squares(steps: &[StepMeasure], m_min: i32) -> Option<(f64, f64)> {
         dd += diff * diff;
     }
     (ss > 0.0 && dd > 0.0).then(|| (sv / ss, dw / dd))
+}
+
+/// Residual beyond this many robust standard deviations makes a step an
+/// outlier.
+const OUTLIER_SIGMAS: f64 = 5.0;
+/// At most this fraction of the steps may be left out; beyond it the model
+/// is wrong, not the steps, and every step is kept.
+const MAX_OUTLIERS: f64 = 0.2;
+
+/// Marks the steps whose v or ω is more than [`OUTLIER_SIGMAS`] robust
+/// standard deviations (1.4826 × the median absolute residual, at least
+/// 0.5 mm/s and 0.01 rad/s) from the first fit; returns them by name.
+fn mark_outliers(steps: &mut [StepMeasure], m_min: i32, k_v: f64, k_omega: f64) -> Vec<String> {
+    let cal = Calibration {
+        k_v,
+        k_omega,
+        m_min,
+        m_max: FIRMWARE_PWM_LIMIT,
+        swap_wheels: false,
+    };
+    let res: Vec<[f64; 2]> = steps
+        .iter()
+        .map(|s| {
+            let p = predict(&cal, s.step.command);
+            [(s.v - p[0]).abs(), (s.omega - p[1]).abs()]
+        })
+        .collect();
+    let sigma = |k: usize, floor: f64| {
+        let mut r: Vec<f64> = res.iter().map(|x| x[k]).collect();
+        r.sort_by(|a, b| a.total_cmp(b));
+        (1.4826 * r.get(r.len() / 2).copied().unwrap_or(0.0)).max(floor)
+    };
+    let (sv, sw) = (sigma(0, 5e-4), sigma(1, 0.01));
+    let out: Vec<usize> = (0..steps.len())
+        .filter(|&k| res[k][0] > OUTLIER_SIGMAS * sv || res[k][1] > OUTLIER_SIGMAS * sw)
+        .collect();
+    if out.len() as f64 > MAX_OUTLIERS * steps.len() as f64 {
+        return Vec::new();
+    }
+    out.iter()
+        .map(|&k| {
+            steps[k].outlier = true;
+            let c = steps[k].step.command;
+            format!("#{} ({},{})", steps[k].step.index, c.left, c.right)
+        })
+        .collect()
 }
 
 /// The least-area quadrilateral O, A, B, A′ (A = (a_v, a_ω) with a_ω > 0
@@ -479,7 +563,7 @@ impl CalibrationFit {
              [[robot]]\nname = \"{}\"\n\
              calibration = {{ k_v = {}, k_omega = {}, m_min = {}, m_max = {}, swap_wheels = {} }}\n\
              region = {{ a = [{}, {}], b_v = {}, v_max = {}, omega_max = {} }}\n",
-            self.steps.len(),
+            self.steps.iter().filter(|s| !s.outlier).count(),
             self.rms[0] * 1e3,
             self.rms[1],
             self.robot,
@@ -518,7 +602,11 @@ impl CalibrationFit {
             } else {
                 "-".into()
             };
-            s.push_str(&format!("{k:<12} {a:>12.5} {b:>12.5} {change:>8}\n"));
+            s.push_str(&format!(
+                "{k:<12} {:>12} {:>12} {change:>8}\n",
+                a.to_string(),
+                b.to_string()
+            ));
         };
         row("k_v", c0.k_v, c.k_v);
         row("k_omega", c0.k_omega, c.k_omega);
@@ -536,7 +624,7 @@ impl CalibrationFit {
             self.rms[1],
             self.rms_relative[1] * 100.0
         ));
-        let worst = self.steps.iter().max_by(|a, b| {
+        let worst = self.steps.iter().filter(|s| !s.outlier).max_by(|a, b| {
             let e = |s: &StepMeasure| {
                 (s.v - s.predicted[0]).abs() / self.rms[0].max(1e-12)
                     + (s.omega - s.predicted[1]).abs() / self.rms[1].max(1e-12)

@@ -2,7 +2,7 @@
 //! mean, (b) ω against the PWM difference, each with Eq. 10's fitted line,
 //! and (c) the measured (v, ω) cloud with the fitted feasibility region.
 
-use super::fit::{predict, CalibrationFit};
+use super::fit::{predict, CalibrationFit, StepMeasure};
 use super::sweep::SweepPart;
 use super::CalibrateError;
 use crate::drive::WheelCommand;
@@ -56,10 +56,13 @@ fn draw(fit: &CalibrationFit) -> Result<String, String> {
     Ok(out)
 }
 
-fn point_colour(part: SweepPart) -> RGBColor {
-    match part {
-        SweepPart::Startup => STARTUP,
-        SweepPart::Grid => MEASURED,
+const OUTLIER: RGBColor = RGBColor(150, 150, 150);
+
+fn point_colour(s: &StepMeasure) -> RGBColor {
+    match (s.outlier, s.step.part) {
+        (true, _) => OUTLIER,
+        (false, SweepPart::Startup) => STARTUP,
+        (false, SweepPart::Grid) => MEASURED,
     }
 }
 
@@ -71,7 +74,7 @@ fn speed_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
     let ys = range(fit.steps.iter().map(|s| s.v));
     let mut chart = ChartBuilder::on(area)
         .caption(
-            "(a) v (m/s) against PWM mean (blue: grid, orange: start-up ramp; red: Eq. 10 fitted)",
+            "(a) v (m/s) vs PWM mean: grid blue, ramp orange, left out grey; fit red",
             (FONT, 13),
         )
         .margin(10)
@@ -81,13 +84,11 @@ fn speed_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
         .ctx()?;
     chart.configure_mesh().draw().ctx()?;
     chart
-        .draw_series(fit.steps.iter().map(|s| {
-            Circle::new(
-                (mean(s.step.command), s.v),
-                3,
-                point_colour(s.step.part).filled(),
-            )
-        }))
+        .draw_series(
+            fit.steps
+                .iter()
+                .map(|s| Circle::new((mean(s.step.command), s.v), 3, point_colour(s).filled())),
+        )
         .ctx()?;
     let line = (xs.start.round() as i32..=xs.end.round() as i32).map(|m| {
         (
@@ -108,7 +109,7 @@ fn turn_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
     let ys = range(fit.steps.iter().map(|s| s.omega));
     let mut chart = ChartBuilder::on(area)
         .caption(
-            "(b) ω (rad/s) against PWM difference right − left (red: k_ω fitted)",
+            "(b) ω (rad/s) vs PWM difference right − left; k_ω fit red",
             (FONT, 13),
         )
         .margin(10)
@@ -118,13 +119,11 @@ fn turn_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
         .ctx()?;
     chart.configure_mesh().draw().ctx()?;
     chart
-        .draw_series(fit.steps.iter().map(|s| {
-            Circle::new(
-                (diff(s.step.command), s.omega),
-                3,
-                point_colour(s.step.part).filled(),
-            )
-        }))
+        .draw_series(
+            fit.steps
+                .iter()
+                .map(|s| Circle::new((diff(s.step.command), s.omega), 3, point_colour(s).filled())),
+        )
         .ctx()?;
     let sign = if fit.calibration.swap_wheels {
         -1.0
@@ -187,7 +186,7 @@ fn region_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
         .draw_series(
             fit.steps
                 .iter()
-                .map(|s| Circle::new((s.v, s.omega), 3, point_colour(s.step.part).filled())),
+                .map(|s| Circle::new((s.v, s.omega), 3, point_colour(s).filled())),
         )
         .ctx()?;
     Ok(())

@@ -13,13 +13,15 @@
 //!
 //! Safety, on top of the station's supervisor: before a step starts, its
 //! path is predicted with the configured calibration, and a step that would
-//! leave the arena (shrunk by `arena_margin_m`) runs after its mirror, or
-//! the sweep pauses; a robot that leaves that box while driving is stopped
-//! and the sweep pauses until the operator re-centres it and resumes. A
+//! leave the arena (shrunk by `arena_margin_m`) or pass within
+//! `clearance_m` of another robot the mocap sees runs after its mirror, or
+//! the sweep pauses; a robot that leaves that box or comes that close to
+//! another while driving is stopped and the sweep pauses until the operator
+//! clears the way and resumes. A
 //! robot that is lost (stale pose, silent link) is stopped; its step is
 //! driven again once it is back. Only completed steps are reported.
 
-use crate::drive::{pwm, WheelCommand};
+use crate::drive::WheelCommand;
 use crate::geometry::Pose;
 use crate::mission::MissionEvent;
 use crate::robot::{Calibration, FIRMWARE_PWM_LIMIT};
@@ -52,6 +54,9 @@ pub struct SweepConfig {
     pub settle_s: f64,
     /// Distance kept from the arena's edges (`safety.arena`), m.
     pub arena_margin_m: f64,
+    /// Centre distance kept from every other robot the mocap sees, m (a
+    /// bump spoils a step's average, and may couple the two).
+    pub clearance_m: f64,
 }
 
 impl Default for SweepConfig {
@@ -67,6 +72,7 @@ impl Default for SweepConfig {
             rest_s: 0.75,
             settle_s: 0.5,
             arena_margin_m: 0.1,
+            clearance_m: 0.12,
         }
     }
 }
@@ -110,6 +116,9 @@ impl SweepConfig {
         }
         if !(self.arena_margin_m.is_finite() && self.arena_margin_m >= 0.0) {
             return bad("arena_margin_m", "must be metres ≥ 0");
+        }
+        if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
+            return bad("clearance_m", "must be metres ≥ 0");
         }
         Ok(())
     }
@@ -171,7 +180,8 @@ pub struct SweepStep {
     /// What is sent, as on the wire (before any wiring swap: the sweep
     /// measures what the wire's left and right do).
     pub command: WheelCommand,
-    /// How long it is held, s.
+    /// How long it is held, s (shorter than configured if it would drive
+    /// further than half the arena).
     pub hold_s: f64,
 }
 
@@ -212,6 +222,12 @@ pub mod event {
     pub const DONE: &str = "calibrate-done";
 }
 
+/// (v, ω) that `cal` predicts for a wire command, dead band and wiring
+/// included.
+fn predicted_twist(cal: &Calibration, wire: WheelCommand) -> [f64; 2] {
+    crate::calibrate::fit::predict(cal, wire)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     /// Not yet seen.
@@ -238,6 +254,8 @@ pub struct Sweep {
     cal: Calibration,
     /// The arena shrunk by the margin; `None`: no arena check.
     keep_in: Option<[[f64; 2]; 2]>,
+    /// Other robots seen lately: name and pose.
+    others: Vec<(String, Pose)>,
     next: usize,
     phase: Phase,
     resume_requested: bool,
@@ -263,12 +281,26 @@ impl Sweep {
     ) -> Self {
         let m = cfg.arena_margin_m;
         let keep_in = arena.map(|[lo, hi]| [[lo[0] + m, lo[1] + m], [hi[0] - m, hi[1] - m]]);
+        let mut steps = cfg.steps();
+        if let Some([lo, hi]) = keep_in {
+            // no step may drive further than half the arena's smaller side:
+            // a fast one is held shorter (never shorter than its settling
+            // time and half a second of average)
+            let reach = ((hi[0] - lo[0]).min(hi[1] - lo[1]) / 2.0).max(0.0);
+            for st in &mut steps {
+                let v = predicted_twist(&cal, st.command)[0].abs();
+                if v * st.hold_s > reach {
+                    st.hold_s = (reach / v).max(cfg.settle_s + 0.5).min(st.hold_s);
+                }
+            }
+        }
         Sweep {
             robot,
-            steps: cfg.steps(),
+            steps,
             cfg,
             cal,
             keep_in,
+            others: Vec::new(),
             next: 0,
             phase: Phase::Waiting,
             resume_requested: false,
@@ -301,34 +333,37 @@ impl Sweep {
     }
 
     /// The operator resumed (`ctl resume`): a paused sweep goes on at the
-    /// next frame that shows the robot inside the arena.
+    /// next frame that shows the robot inside the arena, clear of others.
     pub fn resume(&mut self) {
         self.resume_requested = true;
     }
 
-    fn inside(&self, p: &Pose) -> bool {
-        self.keep_in
-            .is_none_or(|[lo, hi]| (lo[0]..=hi[0]).contains(&p.x) && (lo[1]..=hi[1]).contains(&p.y))
+    /// Why the robot may not be at `p` (outside the arena's margin, or too
+    /// close to another robot), or `None`.
+    fn blocked(&self, p: &Pose) -> Option<String> {
+        let inside = self.keep_in.is_none_or(|[lo, hi]| {
+            (lo[0]..=hi[0]).contains(&p.x) && (lo[1]..=hi[1]).contains(&p.y)
+        });
+        if !inside {
+            return Some("at the arena's margin".into());
+        }
+        self.others
+            .iter()
+            .find(|(_, o)| o.distance(p) < self.cfg.clearance_m)
+            .map(|(name, o)| format!("{:.0} mm from {name}", o.distance(p) * 1e3))
     }
 
     /// Whether the path of `step` from `p`, as the configured calibration
-    /// predicts it (dead band included), stays inside the arena.
-    pub fn predicted_inside(&self, p: &Pose, step: &SweepStep) -> bool {
-        let own = pwm::to_wire(&self.cal, step.command); // the swap is its own inverse
-        let dead = |m: i32| if m.abs() < self.cal.m_min { 0 } else { m };
-        let u = pwm::predicted_twist(
-            &self.cal,
-            WheelCommand {
-                left: dead(own.left),
-                right: dead(own.right),
-            },
-        );
+    /// predicts it (dead band included), stays inside the arena's margin and
+    /// clear of the other robots.
+    pub fn predicted_clear(&self, p: &Pose, step: &SweepStep) -> bool {
+        let u = predicted_twist(&self.cal, step.command);
         const SAMPLES: usize = 40;
         let dt = step.hold_s / SAMPLES as f64;
         let mut q = *p;
         (0..SAMPLES).all(|_| {
             q = q.unicycle_step(u, dt);
-            self.inside(&q)
+            self.blocked(&q).is_none()
         })
     }
 
@@ -337,8 +372,17 @@ impl Sweep {
     }
 
     /// One frame at `t`: the robot's last known pose (`None`: never seen),
-    /// and the safety hold the station puts on it, if any.
-    pub fn tick(&mut self, t: f64, pose: Option<Pose>, hold: Option<HoldReason>) -> SweepTick {
+    /// the safety hold the station puts on it, if any, and the other robots
+    /// the mocap saw lately (name, pose).
+    pub fn tick(
+        &mut self,
+        t: f64,
+        pose: Option<Pose>,
+        hold: Option<HoldReason>,
+        others: &[(String, Pose)],
+    ) -> SweepTick {
+        self.others.clear();
+        self.others.extend_from_slice(others);
         let mut events = Vec::new();
         let stop = WheelCommand::STOP;
         let resume = std::mem::take(&mut self.resume_requested);
@@ -367,15 +411,14 @@ impl Sweep {
             );
             self.phase = Phase::Rest { since: t };
         }
-        // Interruptions first: a held or escaping robot stops at once.
+        // Interruptions first: a held, escaping or crowded robot stops at once.
         if let Phase::Drive { .. } = self.phase {
             let why = match hold {
-                Some(HoldReason::Operator) => Some("operator stop"),
-                Some(HoldReason::OutOfArena) => Some("left the arena"),
-                Some(HoldReason::Stale) => Some("not seen by mocap"),
-                Some(HoldReason::LinkLost) => Some("its link is silent"),
-                Some(HoldReason::Partner) => None,
-                None => (!self.inside(&p)).then_some("reached the arena's margin"),
+                Some(HoldReason::Operator) => Some("operator stop".to_string()),
+                Some(HoldReason::OutOfArena) => Some("left the arena".into()),
+                Some(HoldReason::Stale) => Some("not seen by mocap".into()),
+                Some(HoldReason::LinkLost) => Some("its link is silent".into()),
+                Some(HoldReason::Partner) | None => self.blocked(&p),
             };
             if let Some(why) = why {
                 let step = self.steps[self.next];
@@ -383,25 +426,25 @@ impl Sweep {
                     t,
                     event::ABORTED,
                     format!(
-                        "step {} ({},{}) interrupted: {}",
-                        step.index, step.command.left, step.command.right, why
+                        "step {} ({},{}) interrupted: {why}",
+                        step.index, step.command.left, step.command.right
                     ),
                 ));
-                self.phase = match hold {
-                    Some(HoldReason::Stale) | Some(HoldReason::LinkLost) => Phase::Lost,
-                    _ => self.pause(t, &mut events, why),
-                };
+                match hold {
+                    Some(HoldReason::Stale) | Some(HoldReason::LinkLost) => {
+                        self.phase = Phase::Lost
+                    }
+                    _ => self.pause(t, &mut events, &why),
+                }
             }
         }
         match self.phase {
             Phase::Lost if hold.is_none() => self.phase = Phase::Rest { since: t },
-            Phase::Paused if resume || hold.is_none() && self.resume_requested => {
-                if hold.is_none() && self.inside(&p) {
-                    self.phase = Phase::Rest { since: t };
-                } else {
-                    self.pause(t, &mut events, "still outside the arena's margin or held");
-                }
-            }
+            Phase::Paused if resume => match (hold, self.blocked(&p)) {
+                (None, None) => self.phase = Phase::Rest { since: t },
+                (_, Some(why)) => self.pause(t, &mut events, &format!("still {why}")),
+                (Some(h), None) => self.pause(t, &mut events, &format!("still held ({h:?})")),
+            },
             Phase::Drive { since } => {
                 let step = self.steps[self.next];
                 if t - since >= step.hold_s {
@@ -441,16 +484,19 @@ impl Sweep {
     }
 
     /// Starts the next step, or its mirror first if only that one stays
-    /// inside the arena, or pauses.
+    /// clear, or pauses.
     fn start_next(&mut self, t: f64, p: &Pose, events: &mut Vec<MissionEvent>) {
         let k = self.next;
-        if !self.predicted_inside(p, &self.steps[k]) {
+        if !self.predicted_clear(p, &self.steps[k]) {
             let mirror = k + 1 < self.steps.len()
                 && self.steps[k + 1].command.left == -self.steps[k].command.left
                 && self.steps[k + 1].command.right == -self.steps[k].command.right
-                && self.predicted_inside(p, &self.steps[k + 1]);
+                && self.predicted_clear(p, &self.steps[k + 1]);
             if !mirror {
-                self.pause(t, events, "the next step would leave the arena");
+                let why = self.blocked(p).unwrap_or_else(|| {
+                    "the next step would leave the arena or come too close to another robot".into()
+                });
+                self.pause(t, events, &why);
                 return;
             }
             // keep each step's index: only the order of the two changes
@@ -459,16 +505,16 @@ impl Sweep {
         self.phase = Phase::Drive { since: t };
     }
 
-    fn pause(&mut self, t: f64, events: &mut Vec<MissionEvent>, why: &str) -> Phase {
+    /// Stops and waits for `ctl resume`, saying why and what to do.
+    fn pause(&mut self, t: f64, events: &mut Vec<MissionEvent>, why: &str) {
         let msg = format!(
-            "{} stopped: {why}. Re-centre it in the arena, then run `puzzleswarm ctl resume`",
+            "{} stopped: {why}. Re-centre it in the arena, clear of other robots, then run `puzzleswarm ctl resume`",
             self.robot
         );
         tracing::warn!("{msg}");
         events.push(Self::event(t, event::PAUSED, msg));
         self.resume_requested = false;
         self.phase = Phase::Paused;
-        Phase::Paused
     }
 }
 
@@ -489,6 +535,7 @@ mod tests {
             rest_s: 0.2,
             settle_s: 0.1,
             arena_margin_m: 0.1,
+            clearance_m: 0.12,
         }
     }
 
@@ -514,7 +561,7 @@ mod tests {
         let mut out = Vec::new();
         let end = *t + secs;
         while *t < end - 1e-9 {
-            out.push(s.tick(*t, Some(p), hold));
+            out.push(s.tick(*t, Some(p), hold, &[]));
             *t += 0.01;
         }
         out
@@ -558,7 +605,7 @@ mod tests {
     fn drives_every_step_with_stops_between_and_reports_each() {
         let mut s = sweep();
         let mut t = 0.0;
-        assert!(s.tick(t, None, None).command.is_stop(), "unseen: stop");
+        assert!(s.tick(t, None, None, &[]).command.is_stop(), "unseen: stop");
         let ticks = run(&mut s, &mut t, 8.0, Pose::default(), None);
         assert!(s.finished());
         let k = kinds(&ticks);
@@ -600,7 +647,9 @@ mod tests {
         let mut t = 0.0;
         run(&mut s, &mut t, 0.3, Pose::default(), None);
         assert!(
-            !s.tick(t, Some(Pose::default()), None).command.is_stop(),
+            !s.tick(t, Some(Pose::default()), None, &[])
+                .command
+                .is_stop(),
             "driving step 0"
         );
         // the robot reaches the margin (0.1 m inside the arena)
@@ -650,8 +699,8 @@ mod tests {
         cfg.startup_hold_s = 1.0;
         let mut s = Sweep::new("p1".into(), cfg, cal, ARENA);
         let p = Pose::new(0.85, 0.0, 0.0);
-        assert!(!s.predicted_inside(&p, &s.steps()[0]));
-        assert!(s.predicted_inside(&p, &s.steps()[1]));
+        assert!(!s.predicted_clear(&p, &s.steps()[0]));
+        assert!(s.predicted_clear(&p, &s.steps()[1]));
         let mut t = 0.0;
         let ticks = run(&mut s, &mut t, 0.5, p, None);
         let first = ticks
@@ -672,5 +721,63 @@ mod tests {
         let ticks = run(&mut s, &mut t, 0.5, Pose::default(), None);
         assert!(ticks.iter().all(|k| k.command.is_stop()));
         assert!(kinds(&ticks).contains(&event::PAUSED));
+    }
+
+    #[test]
+    fn other_robots_are_kept_clear_of() {
+        let cal = Calibration::for_kind(RobotKind::Pilot);
+        let mut cfg = small();
+        cfg.startup_hold_s = 1.0;
+        // a robot 0.2 m ahead: the forward ramp step (0.12 m/s for 1 s) would
+        // reach it, the backward one runs first
+        let ahead = vec![("p9".to_string(), Pose::new(0.2, 0.0, 0.0))];
+        let mut s = Sweep::new("p1".into(), cfg.clone(), cal, ARENA);
+        let mut t = 0.0;
+        let mut first = None;
+        while first.is_none() && t < 1.0 {
+            let c = s.tick(t, Some(Pose::default()), None, &ahead).command;
+            first = (!c.is_stop()).then_some(c);
+            t += 0.01;
+        }
+        assert_eq!(
+            first,
+            Some(WheelCommand {
+                left: -50,
+                right: -50
+            })
+        );
+        // one that comes within the clearance while driving: stop and pause,
+        // naming it
+        let near = vec![("p9".to_string(), Pose::new(-0.1, 0.0, 0.0))];
+        let k = s.tick(t, Some(Pose::default()), None, &near);
+        assert!(k.command.is_stop());
+        assert!(
+            k.events
+                .iter()
+                .any(|e| e.kind == event::PAUSED && e.detail.contains("100 mm from p9")),
+            "{:?}",
+            k.events
+        );
+        assert_eq!(s.stage_name(), "paused");
+    }
+
+    #[test]
+    fn fast_steps_are_held_shorter_to_stay_in_the_arena() {
+        // a pilot at mean 200 drives about 0.48 m/s: 3 s would be 1.4 m
+        let cal = Calibration::for_kind(RobotKind::Pilot);
+        let cfg = SweepConfig::default();
+        let s = Sweep::new("p1".into(), cfg.clone(), cal, ARENA);
+        let fast = s
+            .steps()
+            .iter()
+            .find(|st| st.command.left == 200 && st.command.right == 200)
+            .unwrap();
+        let v = predicted_twist(&cal, fast.command)[0];
+        assert!(
+            (v * fast.hold_s - 0.9).abs() < 1e-9,
+            "reach is half of 1.8 m"
+        );
+        // a slow ramp step keeps its hold
+        assert_eq!(s.steps()[0].hold_s, cfg.startup_hold_s);
     }
 }

@@ -20,6 +20,10 @@ use crate::wire::vicon;
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 
+/// During a sweep, other robots seen this recently (s) are kept clear of;
+/// a robot taken off the floor stops counting after this long.
+const OTHERS_SEEN_WITHIN: f64 = 1.0;
+
 /// One motion-capture frame handed on by the assembler, and the tick it
 /// caused (none until every robot has been seen once).
 #[derive(Debug, Clone, PartialEq)]
@@ -296,7 +300,11 @@ impl Pipeline {
             .age(k, t)
             .is_finite()
             .then(|| self.safety.poses()[k]);
-        let out = sweep.tick(t, pose, holds[k]);
+        let others: Vec<(String, Pose)> = (0..self.names.len())
+            .filter(|&j| j != k && self.safety.age(j, t) < OTHERS_SEEN_WITHIN)
+            .map(|j| (self.names[j].clone(), self.safety.poses()[j]))
+            .collect();
+        let out = sweep.tick(t, pose, holds[k], &others);
         let mut commands = vec![WheelCommand::STOP; self.names.len()];
         commands[k] = out.command;
         Supervisor::apply(&holds, &mut commands);
