@@ -15,6 +15,28 @@ fn sim_lab_config_parses_and_validates() {
 }
 
 #[test]
+fn calibration_sim_lab_config_parses_and_its_robot_is_in_the_default_lab() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let text = std::fs::read_to_string(format!("{dir}/config/sim-lab-calibrate.toml")).unwrap();
+    let cfg: LabConfig = toml::from_str(&text).unwrap();
+    cfg.validate().unwrap();
+    let plant = cfg.robots[0].plant.expect("a plant to recover");
+    assert_eq!(plant.gain, [0.98, 1.02]);
+    // docs/calibration.md sweeps it with config/default.toml
+    let station = puzzleswarm::config::LabConfig::load(std::path::Path::new(&format!(
+        "{dir}/config/default.toml"
+    )))
+    .unwrap();
+    let r = station
+        .robots
+        .iter()
+        .find(|r| r.name == cfg.robots[0].name)
+        .unwrap();
+    assert_eq!(r.address, cfg.robots[0].address);
+    assert!(station.safety.arena.is_some(), "a sweep needs the arena");
+}
+
+#[test]
 fn example_poses_parse() {
     let path = format!("{}/config/example-poses.json", env!("CARGO_MANIFEST_DIR"));
     let robots = puzzleswarm::dryrun::parse_poses(&std::fs::read_to_string(path).unwrap()).unwrap();
