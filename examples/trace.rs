@@ -1,4 +1,6 @@
 //! Debug trace of one physics formation run: latches, collisions, pair phases.
+//! Usage: `trace GOAL PILOTS SEED`; `PS_TRACE_PAIR=k` also prints goal pair
+//! k's geometry in the world every 0.1 s while it executes.
 use puzzleswarm::control::{ConfigurationController, PairPhase};
 use puzzleswarm::drive::{wheel_commands, PwmWeights};
 use puzzleswarm::geometry::{penetration_depth, RobotBody};
@@ -110,6 +112,30 @@ fn main() {
             }
         }
         phases = out.report.pairs.iter().map(|p| p.phase).collect();
+        // PS_TRACE_PAIR=k: pair k's geometry in the world every 0.1 s while it executes
+        if let Some(k) = std::env::var("PS_TRACE_PAIR")
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok())
+        {
+            let p = &plan.pairs[k];
+            if phases.get(k) == Some(&PairPhase::Executing)
+                && (frame.delivery_time * 100.0).round() as u64 % 10 == 0
+            {
+                let [x, y] = p.robots;
+                let have = world.robots[x].pose.relative(&world.robots[y].pose);
+                println!(
+                    "{:7.2}   pair {k}: contact {:.2} mm, rel ({:.4}, {:.4}, {:.2}°) want ({:.3}, {:.3}), face {:?}",
+                    world.time,
+                    world.contact_distance(x, y) * 1e3,
+                    have.x,
+                    have.y,
+                    have.theta.to_degrees(),
+                    p.relative.x,
+                    p.relative.y,
+                    puzzleswarm::sim::world::face_normal(body.side, &world.robots[x].pose, &world.robots[y].pose, 0.004).is_some()
+                );
+            }
+        }
         if world.time >= next_dump {
             next_dump += 2.0;
             let s: Vec<String> = world

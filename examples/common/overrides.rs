@@ -1,6 +1,7 @@
 //! Debugging aids shared by `sim_probe` and `trace`: gains and world
 //! constants overridden from the environment (`PS_STAGING`, `PS_TILT`,
-//! `PS_MARGIN`, `PS_PRESS`, `PS_SLIDE`, `PS_BRAKE`).
+//! `PS_MARGIN`, `PS_PRESS`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
+//! `PS_BRAKE`).
 
 use puzzleswarm::sim::FormationCase;
 
@@ -27,6 +28,15 @@ pub fn apply(case: &mut FormationCase) {
     }
     if let Some(v) = get("PS_SLIDE") {
         case.world.slide_speed = v;
+    }
+    if let Some(v) = get("PS_PRESS_SPEED") {
+        case.world.press_speed = v;
+    }
+    if let Some(v) = get("PS_PLACE_HEADING") {
+        case.control.place_heading = v;
+    }
+    if let Some(v) = get("PS_CONNECT") {
+        case.control.connect_distance = v;
     }
     if let Some(v) = get("PS_BRAKE") {
         case.world.brake_weight = v;

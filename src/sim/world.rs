@@ -34,6 +34,9 @@
 //!    side (the knobs sit on the faces: corners cannot engage them), and
 //!    they are being pushed together across that face at `press_speed` or
 //!    more (knobs engage when pushed in, not when sliding past a face).
+//!    When two assemblies latch, every other pair across them that then
+//!    sits as knobs engage latches with it: one press pushes whole faces
+//!    together.
 
 use crate::drive::WheelCommand;
 use crate::geometry::{penetration, wrap_quarter, Pose, RobotBody};
@@ -520,10 +523,28 @@ impl World {
         self.contacts = touching;
     }
 
+    /// Whether the knobs of `a` and `b` sit as they engage, by geometry
+    /// alone (connection points within range, headings aligned, not
+    /// overlapping, face to face): the touching face's normal (from `a`).
+    fn engage_normal(&self, a: usize, b: usize) -> Option<[f64; 2]> {
+        let p = self.params;
+        let body = RobotBody::new(p.body_side);
+        let (pa, pb) = (self.robots[a].pose, self.robots[b].pose);
+        if pa.distance(&pb) > p.body_side * 1.25f64.sqrt() * 1.2
+            || self.fallen[a]
+            || self.fallen[b]
+            || wrap_quarter(pa.theta - pb.theta).abs() > p.latch_angle
+            || min_distance_pair(&body, &pa, &pb).1 > p.latch_distance
+            || penetration(p.body_side, &pa, &pb).is_some_and(|(depth, _)| depth > p.latch_overlap)
+        {
+            return None;
+        }
+        face_normal(p.body_side, &pa, &pb, p.latch_distance)
+    }
+
     fn latch_new_pairs(&mut self, velocity: &[[f64; 2]]) {
         let p = self.params;
         let body = RobotBody::new(p.body_side);
-        let reach = p.body_side * 1.25f64.sqrt() * 1.2;
         let n = self.robots.len();
         let robots = &self.robots;
         self.cooling.retain(|k| {
@@ -532,28 +553,10 @@ impl World {
         });
         for a in 0..n {
             for b in a + 1..n {
-                let (pa, pb) = (self.robots[a].pose, self.robots[b].pose);
-                if pa.distance(&pb) > reach
-                    || self.fallen[a]
-                    || self.fallen[b]
-                    || self.latched(a, b)
-                    || self.cooling.contains(&key(a, b))
-                {
+                if self.latched(a, b) || self.cooling.contains(&key(a, b)) {
                     continue;
                 }
-                if wrap_quarter(pa.theta - pb.theta).abs() > p.latch_angle {
-                    continue;
-                }
-                let (_, d) = min_distance_pair(&body, &pa, &pb);
-                if d > p.latch_distance {
-                    continue;
-                }
-                if penetration(p.body_side, &pa, &pb)
-                    .is_some_and(|(depth, _)| depth > p.latch_overlap)
-                {
-                    continue;
-                }
-                let Some(normal) = face_normal(p.body_side, &pa, &pb, p.latch_distance) else {
+                let Some(normal) = self.engage_normal(a, b) else {
                     continue;
                 };
                 // Knobs engage when pushed in, not when sliding past a face.
@@ -568,11 +571,29 @@ impl World {
                 if slide > p.slide_speed {
                     continue;
                 }
+                let comp = self.assemblies();
                 self.snap(a, b);
                 self.latches.push(Latch {
                     robots: key(a, b),
                     pull_time: 0.0,
                 });
+                // The same press pushed the two assemblies' whole faces
+                // together: every other pair across them that now sits as
+                // knobs engage latches too (a column joining a column
+                // engages all of its side knobs at once).
+                for i in (0..n).filter(|&i| comp[i] == comp[a]) {
+                    for j in (0..n).filter(|&j| comp[j] == comp[b]) {
+                        if !self.latched(i, j)
+                            && !self.cooling.contains(&key(i, j))
+                            && self.engage_normal(i, j).is_some()
+                        {
+                            self.latches.push(Latch {
+                                robots: key(i, j),
+                                pull_time: 0.0,
+                            });
+                        }
+                    }
+                }
             }
         }
     }
@@ -925,5 +946,32 @@ mod tests {
             assert!(depth < 1e-4, "overlap {depth}");
         }
         assert!(w.hard_collisions >= 1, "a 0.24 m/s head-on contact is hard");
+    }
+
+    #[test]
+    fn a_column_pressed_against_a_column_latches_every_touching_pair() {
+        // column A: 0 ahead of 1; column B: 2 ahead of 3, half a body ahead
+        // of A and side by side with it (brick offset), 1 mm apart
+        let gap = 0.051;
+        let mut w = World::new(
+            WorldParams::default(),
+            vec![
+                robot(Pose::new(0.0, 0.0, 0.0)),
+                robot(Pose::new(-0.05, 0.0, 0.0)),
+                robot(Pose::new(0.025, gap, 0.0)),
+                robot(Pose::new(-0.025, gap, 0.0)),
+            ],
+        );
+        latch(&mut w, 0, 1);
+        latch(&mut w, 2, 3);
+        // only 2 is seen pressing into A (say 3's velocity is lost in slip):
+        // 3 alone would not latch to anyone
+        let v = [[0.0, 0.0], [0.0, 0.0], [0.0, -0.01], [0.0, 0.0]];
+        w.latch_new_pairs(&v);
+        assert!(w.latched(0, 2), "the pressed pair latches");
+        // the press pushed the whole faces together: 3 beside 0 and beside
+        // 1 latches with it
+        assert!(w.latched(0, 3) && w.latched(1, 3), "{:?}", w.latches);
+        assert!(!w.latched(1, 2), "1 and 2 do not touch");
     }
 }
