@@ -115,7 +115,7 @@ impl Default for ControlParams {
             corridor_heading: 0.25,
             settle_ticks: 100,
             settle_distance: 0.0005,
-            staging_distance: 0.08,
+            staging_distance: 0.0,
             staging_tilt: 0.03,
             side_press: 0.0,
             avoid_margin: 0.0,
