@@ -485,10 +485,8 @@ pub async fn record_mocap(
                 };
                 for frame in assembler.push(d) {
                     stats.frames += 1;
-                    let poses: Vec<_> = names
-                        .iter()
-                        .map(|nm| frame.objects.iter().find(|o| o.name == *nm).and_then(|o| o.pose()))
-                        .collect();
+                    let (poses, unknown) = assembler.poses(&frame);
+                    stats.unknown_objects += unknown;
                     let step = FrameStep { t, frame_number: frame.frame_number, complete: frame.complete, poses, tick: None };
                     tape.frame(&step, "record");
                 }

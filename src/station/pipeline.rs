@@ -208,13 +208,8 @@ impl Pipeline {
     fn frame(&mut self, t: f64, frame: vicon::AssembledFrame) -> Result<FrameStep, StationError> {
         let n = self.len();
         self.stats.frames += 1;
-        let mut poses = vec![None; n];
-        for o in &frame.objects {
-            match self.names.iter().position(|nm| *nm == o.name) {
-                Some(k) => poses[k] = o.pose(),
-                None => self.stats.unknown_objects += 1,
-            }
-        }
+        let (poses, unknown) = self.assembler.poses(&frame);
+        self.stats.unknown_objects += unknown;
         self.safety.observe(t, &poses);
         self.frame_times.push_back(t);
         while self.frame_times.front().is_some_and(|f| t - f > 1.0) {

@@ -266,6 +266,21 @@ impl FrameAssembler {
         a != b && a.wrapping_sub(b) < u32::MAX / 2
     }
 
+    /// The poses of `frame` in the order of the expected names (`None`:
+    /// occluded or missing), m and rad, and how many of its objects have a
+    /// name that is not expected.
+    pub fn poses(&self, frame: &AssembledFrame) -> (Vec<Option<crate::geometry::Pose>>, u64) {
+        let mut poses = vec![None; self.expected.len()];
+        let mut unknown = 0;
+        for o in &frame.objects {
+            match self.index.get(&o.name) {
+                Some(&k) => poses[k] = o.pose(),
+                None => unknown += 1,
+            }
+        }
+        (poses, unknown)
+    }
+
     /// Adds a datagram; returns the frames it completes (0, 1 or 2).
     pub fn push(&mut self, d: Datagram) -> Vec<AssembledFrame> {
         let mut out = Vec::new();
@@ -544,5 +559,24 @@ mod tests {
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].frame_number, 3);
         assert_eq!(a.late, late_before + 1);
+    }
+
+    #[test]
+    fn frame_poses_come_in_configuration_order_with_strangers_counted() {
+        let asm = FrameAssembler::new(vec!["a".into(), "b".into(), "c".into()]);
+        let frame = AssembledFrame {
+            frame_number: 1,
+            objects: vec![
+                ViconObject::from_pose("c", &Pose::new(0.3, 0.0, 0.0)),
+                ViconObject::from_pose("zed", &Pose::new(0.9, 0.0, 0.0)),
+                ViconObject::from_pose("a", &Pose::new(0.1, 0.0, 0.0)),
+            ],
+            complete: false,
+        };
+        let (poses, unknown) = asm.poses(&frame);
+        assert_eq!(unknown, 1);
+        assert!((poses[0].unwrap().x - 0.1).abs() < 1e-9);
+        assert!(poses[1].is_none(), "b is missing");
+        assert!((poses[2].unwrap().x - 0.3).abs() < 1e-9);
     }
 }
