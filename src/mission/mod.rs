@@ -127,7 +127,8 @@ enum Active {
 /// A mission being run.
 #[derive(Debug)]
 pub struct Mission {
-    cfg: MissionConfig,
+    /// Shared, so a tick borrows its stage without copying it.
+    cfg: std::sync::Arc<MissionConfig>,
     goal: GoalSettings,
     specs: Vec<RobotSpec>,
     names: Vec<String>,
@@ -196,7 +197,7 @@ impl Mission {
         Mission {
             last_commands: vec![[0.0; 2]; specs.len()],
             names: specs.iter().map(|s| s.name.clone()).collect(),
-            cfg,
+            cfg: std::sync::Arc::new(cfg),
             goal,
             specs,
             base,
@@ -315,7 +316,8 @@ impl Mission {
 
     /// Starts the current stage at the poses of `t`.
     fn start(&mut self, t: f64, poses: &[Pose]) -> Result<Active, String> {
-        let stage = self.cfg.stages[self.index].clone();
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let stage = &cfg.stages[self.index];
         let params = stage.params(&self.base)?;
         let active = match &stage.kind {
             StageKind::Form(f) => {
@@ -408,8 +410,9 @@ impl Mission {
             self.active_s += self.last_t.map_or(0.0, |l| (t - l).max(0.0));
         }
         self.last_t = Some(t);
-        let stage = self.cfg.stages[self.index].clone();
-        let limit = stage.time_limit(&self.cfg);
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let stage = &cfg.stages[self.index];
+        let limit = stage.time_limit(&cfg);
         let all_fresh = fresh.iter().all(|f| *f);
         let (commands, report, outcome) = if !all_fresh && matches!(stage.kind, StageKind::Drive(_))
         {
@@ -423,7 +426,7 @@ impl Mission {
             };
             (keep, idle_report(n), None)
         } else {
-            self.run_stage(&stage, t, poses)?
+            self.run_stage(stage, t, poses)?
         };
         match outcome {
             Some(detail) => {
@@ -438,7 +441,7 @@ impl Mission {
                 })
             }
             None if self.active_s > limit => {
-                let why = self.progress(&stage, poses);
+                let why = self.progress(stage, poses);
                 self.fail(
                     t,
                     format!("not finished within {limit} s ({why})"),
