@@ -334,6 +334,27 @@ fn init_logs(format: &str) -> Result<()> {
     Ok(())
 }
 
+/// Runs `body` on a two-thread runtime, handing it a shutdown flag that
+/// turns true on SIGINT or SIGTERM.
+fn with_shutdown_signal<F, Fut, T>(body: F) -> Result<T>
+where
+    F: FnOnce(tokio::sync::watch::Receiver<bool>) -> Fut,
+    Fut: std::future::Future<Output = T>,
+{
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    Ok(rt.block_on(async move {
+        let (tx, rx) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            wait_for_signal().await;
+            let _ = tx.send(true);
+        });
+        body(rx).await
+    }))
+}
+
 /// Resolves on SIGINT or SIGTERM.
 async fn wait_for_signal() {
     #[cfg(unix)]
@@ -500,18 +521,9 @@ fn main() -> Result<()> {
                 }
                 None => None,
             };
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()?;
-            let outcome = rt.block_on(async move {
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                tokio::spawn(async move {
-                    wait_for_signal().await;
-                    let _ = tx.send(true);
-                });
+            let outcome = with_shutdown_signal(|rx| async move {
                 puzzleswarm::station::run_recorded(&cfg, time_limit, recorder, rx).await
-            })?;
+            })??;
             println!("{}", serde_json::to_string_pretty(&outcome)?);
             report_recording(&outcome.recording);
             ensure_mission_done(&outcome)?;
@@ -689,18 +701,9 @@ fn main() -> Result<()> {
                 cfg.network.mocap_listen,
                 path.display()
             );
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()?;
-            let (stats, summary) = rt.block_on(async move {
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                tokio::spawn(async move {
-                    wait_for_signal().await;
-                    let _ = tx.send(true);
-                });
+            let (stats, summary) = with_shutdown_signal(|rx| async move {
                 puzzleswarm::station::record_mocap(&cfg, recorder, duration, rx).await
-            })?;
+            })??;
             println!(
                 "{}",
                 serde_json::to_string_pretty(
@@ -964,19 +967,10 @@ fn calibrate(what: CalibrateCommand) -> Result<()> {
             let recorder =
                 Recorder::create(&path, meta).context("choose another file with --out FILE")?;
             tracing::info!("recording to {}", path.display());
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()?;
-            let outcome = rt.block_on(async move {
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                tokio::spawn(async move {
-                    wait_for_signal().await;
-                    let _ = tx.send(true);
-                });
+            let outcome = with_shutdown_signal(|rx| async move {
                 puzzleswarm::station::calibrate_sweep(&cfg, &robot, time_limit, Some(recorder), rx)
                     .await
-            })?;
+            })??;
             let (done, planned) = outcome.sweep_steps.unwrap_or((0, 0));
             println!("{done} of {planned} steps completed");
             report_recording(&outcome.recording);

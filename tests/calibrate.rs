@@ -15,13 +15,8 @@ use puzzleswarm::station::StationOutcome;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+mod common;
+use common::free_udp_port;
 
 fn out_path(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("puzzleswarm-calibrate-{}", std::process::id()));

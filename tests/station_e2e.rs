@@ -9,13 +9,8 @@ use puzzleswarm::sim::lab::{demo_robots, Lab, LabConfig as SimLabConfig};
 use puzzleswarm::wire::vicon;
 use std::net::SocketAddr;
 
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+mod common;
+use common::free_udp_port;
 
 /// A two-robot lab on loopback and a station config that drives it.
 async fn setup(starts: &[Pose]) -> (Lab, LabConfig) {

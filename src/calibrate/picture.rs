@@ -66,17 +66,20 @@ fn point_colour(s: &StepMeasure) -> RGBColor {
     }
 }
 
-/// (a): v against (M_l + M_r)/2, the fitted straight-line v (dead band
-/// included).
-fn speed_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
-    let mean = |c: WheelCommand| (c.left + c.right) as f64 / 2.0;
-    let xs = range(fit.steps.iter().map(|s| mean(s.step.command)));
-    let ys = range(fit.steps.iter().map(|s| s.v));
+/// One scatter panel: every step at (`x`, `y`) coloured by its part, and
+/// the fitted `line` over the x range.
+fn scatter_panel(
+    area: &Area<'_>,
+    fit: &CalibrationFit,
+    caption: &str,
+    x: impl Fn(&StepMeasure) -> f64,
+    y: impl Fn(&StepMeasure) -> f64,
+    line: impl Fn(std::ops::Range<f64>) -> Vec<(f64, f64)>,
+) -> Result<(), String> {
+    let xs = range(fit.steps.iter().map(&x));
+    let ys = range(fit.steps.iter().map(&y));
     let mut chart = ChartBuilder::on(area)
-        .caption(
-            "(a) v (m/s) vs PWM mean: grid blue, ramp orange, left out grey; fit red",
-            (FONT, 13),
-        )
+        .caption(caption, (FONT, 13))
         .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(55)
@@ -87,57 +90,49 @@ fn speed_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
         .draw_series(
             fit.steps
                 .iter()
-                .map(|s| Circle::new((mean(s.step.command), s.v), 3, point_colour(s).filled())),
+                .map(|s| Circle::new((x(s), y(s)), 3, point_colour(s).filled())),
         )
         .ctx()?;
-    let line = (xs.start.round() as i32..=xs.end.round() as i32).map(|m| {
-        (
-            m as f64,
-            predict(&fit.calibration, WheelCommand { left: m, right: m })[0],
-        )
-    });
     chart
-        .draw_series(LineSeries::new(line, FITTED.stroke_width(2)))
+        .draw_series(LineSeries::new(line(xs), FITTED.stroke_width(2)))
         .ctx()?;
     Ok(())
 }
 
+/// (a): v against (M_l + M_r)/2, the fitted straight-line v (dead band
+/// included).
+fn speed_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
+    let c = fit.calibration;
+    scatter_panel(
+        area,
+        fit,
+        "(a) v (m/s) vs PWM mean: grid blue, ramp orange, left out grey; fit red",
+        |s| (s.step.command.left + s.step.command.right) as f64 / 2.0,
+        |s| s.v,
+        |xs| {
+            (xs.start.round() as i32..=xs.end.round() as i32)
+                .map(|m| (m as f64, predict(&c, WheelCommand { left: m, right: m })[0]))
+                .collect()
+        },
+    )
+}
+
 /// (b): ω against M_r − M_l, the fitted k_ω line.
 fn turn_panel(area: &Area<'_>, fit: &CalibrationFit) -> Result<(), String> {
-    let diff = |c: WheelCommand| (c.right - c.left) as f64;
-    let xs = range(fit.steps.iter().map(|s| diff(s.step.command)));
-    let ys = range(fit.steps.iter().map(|s| s.omega));
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "(b) ω (rad/s) vs PWM difference right − left; k_ω fit red",
-            (FONT, 13),
-        )
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(55)
-        .build_cartesian_2d(xs.clone(), ys)
-        .ctx()?;
-    chart.configure_mesh().draw().ctx()?;
-    chart
-        .draw_series(
-            fit.steps
-                .iter()
-                .map(|s| Circle::new((diff(s.step.command), s.omega), 3, point_colour(s).filled())),
-        )
-        .ctx()?;
     let sign = if fit.calibration.swap_wheels {
         -1.0
     } else {
         1.0
     };
     let k = fit.calibration.k_omega * sign;
-    chart
-        .draw_series(LineSeries::new(
-            [xs.start, xs.end].map(|d| (d, k * d)),
-            FITTED.stroke_width(2),
-        ))
-        .ctx()?;
-    Ok(())
+    scatter_panel(
+        area,
+        fit,
+        "(b) ω (rad/s) vs PWM difference right − left; k_ω fit red",
+        |s| (s.step.command.right - s.step.command.left) as f64,
+        |s| s.omega,
+        |xs| vec![(xs.start, k * xs.start), (xs.end, k * xs.end)],
+    )
 }
 
 /// (c): every step's (v, ω) with the fitted region O, A, B, A′ and its
