@@ -956,6 +956,8 @@ fn calibrate(what: CalibrateCommand) -> Result<()> {
                 time_limit.is_finite() && time_limit > 0.0,
                 "--time-limit must be positive"
             );
+            // refuse an unknown robot or a missing arena before creating a file
+            puzzleswarm::station::pipeline::Pipeline::sweep(&cfg, &robot)?;
             let path = out.unwrap_or_else(|| {
                 puzzleswarm::record::writer::default_path(calibrate::SWEEP_COMMAND)
             });
