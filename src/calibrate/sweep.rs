@@ -21,6 +21,7 @@
 //! robot that is lost (stale pose, silent link) is stopped; its step is
 //! driven again once it is back. Only completed steps are reported.
 
+use super::fit::predict;
 use crate::drive::WheelCommand;
 use crate::geometry::Pose;
 use crate::mission::MissionEvent;
@@ -222,12 +223,6 @@ pub mod event {
     pub const DONE: &str = "calibrate-done";
 }
 
-/// (v, ω) that `cal` predicts for a wire command, dead band and wiring
-/// included.
-fn predicted_twist(cal: &Calibration, wire: WheelCommand) -> [f64; 2] {
-    crate::calibrate::fit::predict(cal, wire)
-}
-
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     /// Not yet seen.
@@ -247,15 +242,17 @@ enum Phase {
 /// The sweep of one robot, ticked once per mocap frame.
 #[derive(Debug, Clone)]
 pub struct Sweep {
-    robot: String,
+    /// Every configured robot's name, and which of them is swept.
+    names: Vec<String>,
+    robot: usize,
     cfg: SweepConfig,
     steps: Vec<SweepStep>,
     /// The configured calibration (to predict where a step goes).
     cal: Calibration,
     /// The arena shrunk by the margin; `None`: no arena check.
     keep_in: Option<[[f64; 2]; 2]>,
-    /// Other robots seen lately: name and pose.
-    others: Vec<(String, Pose)>,
+    /// Other robots seen lately: index into `names`, and pose.
+    others: Vec<(usize, Pose)>,
     next: usize,
     phase: Phase,
     resume_requested: bool,
@@ -271,10 +268,11 @@ pub struct SweepTick {
 }
 
 impl Sweep {
-    /// A sweep of `robot` (configured calibration `cal`) inside `arena`
-    /// (`[[x_min, y_min], [x_max, y_max]]`, m).
+    /// A sweep of robot `names[robot]` (configured calibration `cal`)
+    /// inside `arena` (`[[x_min, y_min], [x_max, y_max]]`, m).
     pub fn new(
-        robot: String,
+        names: Vec<String>,
+        robot: usize,
         cfg: SweepConfig,
         cal: Calibration,
         arena: Option<[[f64; 2]; 2]>,
@@ -288,13 +286,14 @@ impl Sweep {
             // time and half a second of average)
             let reach = ((hi[0] - lo[0]).min(hi[1] - lo[1]) / 2.0).max(0.0);
             for st in &mut steps {
-                let v = predicted_twist(&cal, st.command)[0].abs();
+                let v = predict(&cal, st.command)[0].abs();
                 if v * st.hold_s > reach {
                     st.hold_s = (reach / v).max(cfg.settle_s + 0.5).min(st.hold_s);
                 }
             }
         }
         Sweep {
+            names,
             robot,
             steps,
             cfg,
@@ -305,6 +304,11 @@ impl Sweep {
             phase: Phase::Waiting,
             resume_requested: false,
         }
+    }
+
+    /// The swept robot's name.
+    fn name(&self) -> &str {
+        &self.names[self.robot]
     }
 
     /// The plan.
@@ -349,15 +353,16 @@ impl Sweep {
         }
         self.others
             .iter()
-            .find(|(_, o)| o.distance(p) < self.cfg.clearance_m)
-            .map(|(name, o)| format!("{:.0} mm from {name}", o.distance(p) * 1e3))
+            .map(|(k, o)| (k, o.distance(p)))
+            .find(|(_, d)| *d < self.cfg.clearance_m)
+            .map(|(k, d)| format!("{:.0} mm from {}", d * 1e3, self.names[*k]))
     }
 
     /// Whether the path of `step` from `p`, as the configured calibration
     /// predicts it (dead band included), stays inside the arena's margin and
     /// clear of the other robots.
     pub fn predicted_clear(&self, p: &Pose, step: &SweepStep) -> bool {
-        let u = predicted_twist(&self.cal, step.command);
+        let u = predict(&self.cal, step.command);
         const SAMPLES: usize = 40;
         let dt = step.hold_s / SAMPLES as f64;
         let mut q = *p;
@@ -373,13 +378,13 @@ impl Sweep {
 
     /// One frame at `t`: the robot's last known pose (`None`: never seen),
     /// the safety hold the station puts on it, if any, and the other robots
-    /// the mocap saw lately (name, pose).
+    /// the mocap saw lately (index into the names, pose).
     pub fn tick(
         &mut self,
         t: f64,
         pose: Option<Pose>,
         hold: Option<HoldReason>,
-        others: &[(String, Pose)],
+        others: &[(usize, Pose)],
     ) -> SweepTick {
         self.others.clear();
         self.others.extend_from_slice(others);
@@ -394,7 +399,7 @@ impl Sweep {
         };
         if self.phase == Phase::Waiting {
             let plan = PlanRecord {
-                robot: self.robot.clone(),
+                robot: self.name().to_string(),
                 steps: self.steps.len(),
                 config: self.cfg.clone(),
             };
@@ -405,7 +410,7 @@ impl Sweep {
             ));
             tracing::info!(
                 "calibrating {}: {} steps, about {:.0} s",
-                self.robot,
+                self.name(),
                 self.steps.len(),
                 self.cfg.duration_s()
             );
@@ -463,7 +468,7 @@ impl Sweep {
                         events.push(Self::event(
                             t,
                             event::DONE,
-                            format!("{}: {} steps", self.robot, self.steps.len()),
+                            format!("{}: {} steps", self.name(), self.steps.len()),
                         ));
                         Phase::Done
                     } else {
@@ -509,7 +514,7 @@ impl Sweep {
     fn pause(&mut self, t: f64, events: &mut Vec<MissionEvent>, why: &str) {
         let msg = format!(
             "{} stopped: {why}. Re-centre it in the arena, clear of other robots, then run `puzzleswarm ctl resume`",
-            self.robot
+            self.name()
         );
         tracing::warn!("{msg}");
         events.push(Self::event(t, event::PAUSED, msg));
@@ -539,11 +544,17 @@ mod tests {
         }
     }
 
+    /// p1 is swept; p9 is another robot.
+    fn names() -> Vec<String> {
+        vec!["p1".into(), "p9".into()]
+    }
+
     const ARENA: Option<[[f64; 2]; 2]> = Some([[-1.0, -1.0], [1.0, 1.0]]);
 
     fn sweep() -> Sweep {
         Sweep::new(
-            "p1".into(),
+            names(),
+            0,
             small(),
             Calibration::for_kind(RobotKind::NonPilot),
             ARENA,
@@ -697,7 +708,7 @@ mod tests {
         let cal = Calibration::for_kind(RobotKind::Pilot);
         let mut cfg = small();
         cfg.startup_hold_s = 1.0;
-        let mut s = Sweep::new("p1".into(), cfg, cal, ARENA);
+        let mut s = Sweep::new(names(), 0, cfg, cal, ARENA);
         let p = Pose::new(0.85, 0.0, 0.0);
         assert!(!s.predicted_clear(&p, &s.steps()[0]));
         assert!(s.predicted_clear(&p, &s.steps()[1]));
@@ -717,7 +728,7 @@ mod tests {
         );
         // in an arena too small for either direction it pauses instead
         let tiny = Some([[-0.11, -0.11], [0.11, 0.11]]);
-        let mut s = Sweep::new("p1".into(), small(), cal, tiny);
+        let mut s = Sweep::new(names(), 0, small(), cal, tiny);
         let ticks = run(&mut s, &mut t, 0.5, Pose::default(), None);
         assert!(ticks.iter().all(|k| k.command.is_stop()));
         assert!(kinds(&ticks).contains(&event::PAUSED));
@@ -730,8 +741,8 @@ mod tests {
         cfg.startup_hold_s = 1.0;
         // a robot 0.2 m ahead: the forward ramp step (0.12 m/s for 1 s) would
         // reach it, the backward one runs first
-        let ahead = vec![("p9".to_string(), Pose::new(0.2, 0.0, 0.0))];
-        let mut s = Sweep::new("p1".into(), cfg.clone(), cal, ARENA);
+        let ahead = vec![(1, Pose::new(0.2, 0.0, 0.0))];
+        let mut s = Sweep::new(names(), 0, cfg.clone(), cal, ARENA);
         let mut t = 0.0;
         let mut first = None;
         while first.is_none() && t < 1.0 {
@@ -748,7 +759,7 @@ mod tests {
         );
         // one that comes within the clearance while driving: stop and pause,
         // naming it
-        let near = vec![("p9".to_string(), Pose::new(-0.1, 0.0, 0.0))];
+        let near = vec![(1, Pose::new(-0.1, 0.0, 0.0))];
         let k = s.tick(t, Some(Pose::default()), None, &near);
         assert!(k.command.is_stop());
         assert!(
@@ -766,13 +777,13 @@ mod tests {
         // a pilot at mean 200 drives about 0.48 m/s: 3 s would be 1.4 m
         let cal = Calibration::for_kind(RobotKind::Pilot);
         let cfg = SweepConfig::default();
-        let s = Sweep::new("p1".into(), cfg.clone(), cal, ARENA);
+        let s = Sweep::new(names(), 0, cfg.clone(), cal, ARENA);
         let fast = s
             .steps()
             .iter()
             .find(|st| st.command.left == 200 && st.command.right == 200)
             .unwrap();
-        let v = predicted_twist(&cal, fast.command)[0];
+        let v = predict(&cal, fast.command)[0];
         assert!(
             (v * fast.hold_s - 0.9).abs() < 1e-9,
             "reach is half of 1.8 m"

@@ -109,25 +109,27 @@ impl Pipeline {
     /// `safety.arena`: a sweep drives a robot open-loop.
     pub fn sweep(cfg: &LabConfig, robot: &str) -> Result<Self, StationError> {
         let mut pipe = Self::new(cfg)?;
+        use crate::config::invalid;
         let k = pipe.names.iter().position(|n| n == robot).ok_or_else(|| {
-            StationError::Config(crate::config::ConfigError::Invalid {
-                key: "robot".into(),
-                message: format!(
+            invalid(
+                "robot",
+                format!(
                     "no robot named `{robot}` (configured: {})",
                     pipe.names.join(", ")
                 ),
-            })
+            )
         })?;
         if cfg.safety.arena.is_none() {
-            return Err(StationError::Config(crate::config::ConfigError::Invalid {
-                key: "safety.arena".into(),
-                message: "a calibration sweep needs an arena: set [[x_min, y_min], [x_max, y_max]]"
-                    .into(),
-            }));
+            return Err(invalid(
+                "safety.arena",
+                "a calibration sweep needs an arena: set [[x_min, y_min], [x_max, y_max]]",
+            )
+            .into());
         }
         let spec = &pipe.specs[k];
         let sweep = Sweep::new(
-            robot.to_string(),
+            pipe.names.clone(),
+            k,
             cfg.calibrate.clone(),
             spec.calibration,
             cfg.safety.arena,
@@ -286,18 +288,15 @@ impl Pipeline {
             return;
         }
         let t0 = std::time::Instant::now();
-        if self.first_frame.is_none() && self.safety.age(k, t).is_finite() {
+        let seen = self.safety.age(k, t).is_finite();
+        if self.first_frame.is_none() && seen {
             self.first_frame = Some(t);
         }
         let holds = self.safety.holds(t, &[]);
-        let pose = self
-            .safety
-            .age(k, t)
-            .is_finite()
-            .then(|| self.safety.poses()[k]);
-        let others: Vec<(String, Pose)> = (0..self.names.len())
+        let pose = seen.then(|| self.safety.poses()[k]);
+        let others: Vec<(usize, Pose)> = (0..self.names.len())
             .filter(|&j| j != k && self.safety.age(j, t) < OTHERS_SEEN_WITHIN)
-            .map(|j| (self.names[j].clone(), self.safety.poses()[j]))
+            .map(|j| (j, self.safety.poses()[j]))
             .collect();
         let out = sweep.tick(t, pose, holds[k], &others);
         let mut commands = vec![WheelCommand::STOP; self.names.len()];
