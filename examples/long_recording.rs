@@ -96,6 +96,7 @@ fn main() {
             completed: Vec::new(),
             started: Vec::new(),
             broken: Vec::new(),
+            released: Vec::new(),
             qp_status: QpStatus::Solved,
             qp_fallback: false,
             qp_iterations: 8,

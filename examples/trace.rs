@@ -111,6 +111,9 @@ fn main() {
                 );
             }
         }
+        for r in &out.report.released {
+            println!("{:7.2} RELEASE {:?}", world.time, r);
+        }
         phases = out.report.pairs.iter().map(|p| p.phase).collect();
         // PS_TRACE_PAIR=k: pair k's geometry in the world every 0.1 s while it executes
         if let Some(k) = std::env::var("PS_TRACE_PAIR")
@@ -132,7 +135,7 @@ fn main() {
                     have.theta.to_degrees(),
                     p.relative.x,
                     p.relative.y,
-                    puzzleswarm::sim::world::face_normal(body.side, &world.robots[x].pose, &world.robots[y].pose, 0.004).is_some()
+                    puzzleswarm::geometry::face_normal(body.side, &world.robots[x].pose, &world.robots[y].pose, 0.004).is_some()
                 );
             }
         }

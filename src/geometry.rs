@@ -266,6 +266,25 @@ pub fn separation(side: f64, a: &Pose, b: &Pose) -> f64 {
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
+/// If two aligned (mod 90°) square bodies touch face to face over at least
+/// half a side, the unit normal of the touching face pointing from `a` to
+/// `b` (world frame). The knobs sit on the faces, so corner-to-corner
+/// contact cannot engage them.
+pub fn face_normal(side: f64, a: &Pose, b: &Pose, tol: f64) -> Option<Vec2> {
+    let rel = a.relative(b);
+    let (dx, dy) = (rel.x.abs(), rel.y.abs());
+    let half = side / 2.0 + tol;
+    let local = if (dx - side).abs() <= tol && dy <= half {
+        [rel.x.signum(), 0.0]
+    } else if (dy - side).abs() <= tol && dx <= half {
+        [0.0, rel.y.signum()]
+    } else {
+        return None;
+    };
+    let (s, c) = a.theta.sin_cos();
+    Some([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

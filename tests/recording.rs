@@ -108,8 +108,9 @@ fn info_summarises_a_recording() {
     assert_eq!(i.robots, ["p11", "p12", "p13", "p14"]);
     assert!(i.frames > 100 && i.ticks == i.frames);
     assert!((i.frame_rate_hz - 100.0).abs() < 5.0, "{}", i.frame_rate_hz);
-    assert_eq!(i.stages, ["form", "formed"]);
-    assert_eq!(i.events.get("formed"), Some(&1));
+    assert_eq!(i.stages, ["form", "done"]);
+    assert_eq!(i.events.get("stage-done"), Some(&1));
+    assert_eq!(i.events.get("mission-done"), Some(&1));
 }
 
 #[test]

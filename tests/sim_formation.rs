@@ -1,9 +1,9 @@
 //! The full loop in the physics world, in-process: controller, Eq. 10,
 //! PWM-level robots, geometric latching, mocap noise.
 //!
-//! Formation from random starts is not yet reliable (see
+//! Formation from random starts is not yet reliable for every case (see
 //! docs/performance.md, `bench formation`); these seeds form today, so the
-//! test guards the whole pipeline against regressions rather than measuring
+//! tests guard the whole pipeline against regressions rather than measure
 //! the success rate.
 
 use puzzleswarm::sim::{run_formation, FormationCase};
@@ -24,6 +24,57 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
         assert_eq!(r.hard_collisions, 0, "seed {seed}");
         assert_eq!(r.unplanned_latches, 0, "seed {seed}");
         assert_eq!(r.qp_fallbacks, 0);
+    }
+}
+
+/// Seed 3's mover couples to the wrong robot on the way in; the controller
+/// sees it in the poses, pulls out (`control::release`) and forms. With
+/// releasing off the run sticks at one pair.
+#[test]
+fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
+    let case = FormationCase {
+        time_limit: 60.0,
+        ..FormationCase::new("mesh:2,2", 1, 3)
+    };
+    let r = run_formation(&case).unwrap();
+    assert!(r.formed, "{r:?}");
+    assert!(r.releases >= 1, "{r:?}");
+    assert_eq!(r.unplanned_latches, 0);
+    let mut off = case.clone();
+    off.control.release_distance = 0.0;
+    assert!(!run_formation(&off).unwrap().formed);
+}
+
+/// Lines of four with a pilot at the front: a robot docks only once the
+/// robot it docks to is in place, and a mover whose straight way runs
+/// through another robot (often the one it docks to) is routed round it.
+/// Before both, these seeds ended with the root dragged across the arena.
+#[test]
+fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
+    for seed in [0, 3, 5] {
+        let case = FormationCase {
+            time_limit: 60.0,
+            ..FormationCase::new("line:4", 1, seed)
+        };
+        let r = run_formation(&case).unwrap();
+        assert!(r.formed, "seed {seed}: {r:?}");
+        assert_eq!(r.hard_collisions, 0, "seed {seed}");
+    }
+}
+
+/// Two pilots (line:2): the router once panicked on a pilot's start-up
+/// speed, which is above its speed cap. A pilot may not move before it is
+/// coupled with a non-pilot, so these runs only have to run.
+#[test]
+fn two_pilots_run_without_a_panic() {
+    for seed in 0..6 {
+        let case = FormationCase {
+            time_limit: 3.0,
+            ..FormationCase::new("line:2", 2, seed)
+        };
+        let r = run_formation(&case).unwrap();
+        assert!(r.ticks > 100, "seed {seed}: {r:?}");
+        assert_eq!(r.hard_collisions, 0, "seed {seed}");
     }
 }
 

@@ -36,6 +36,8 @@ use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
 use super::avoid::{guard, path_clear, AvoidSettings};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
+use super::make_way::{way_out, Corridor};
+use super::release::{as_in_goal, engaged, Release};
 use super::route::{point_along, route, segment_clear, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
@@ -118,6 +120,9 @@ pub struct TickReport {
     pub started: Vec<usize>,
     /// Connected pairs found broken this tick (executed again).
     pub broken: Vec<usize>,
+    /// Unplanned couplings `[driven robot, other robot]` a release started
+    /// on this tick (`control::release`).
+    pub released: Vec<[usize; 2]>,
     /// QP status.
     pub qp_status: QpStatus,
     /// Whether the safe fallback replaced the QP solution.
@@ -158,6 +163,12 @@ pub struct ConfigurationController {
     /// Per goal pair: the parent's approach to its staging pose.
     pre_approach: Vec<Approach>,
     last_now: Option<f64>,
+    /// Per robot leading an assembly: its release from an unplanned
+    /// coupling, while it lasts.
+    release: Vec<Option<Release>>,
+    /// Robot pairs that sit as engaged knobs hold them, unplanned, and
+    /// since when (s).
+    touching: std::collections::BTreeMap<[usize; 2], f64>,
     /// Per robot: the side (+1 left, −1 right) the clearance guard last
     /// turned to, so a robot keeps going round an obstacle the same way.
     turn_pref: Vec<f64>,
@@ -165,12 +176,16 @@ pub struct ConfigurationController {
     pub fallbacks: u64,
     /// Total pop-outs (connected pairs found broken) since the start.
     pub pop_outs: u64,
+    /// Total releases from unplanned couplings since the start.
+    pub releases: u64,
 }
 
 /// Grid cell of the router, m.
 const ROUTE_CELL: f64 = 0.01;
 /// How far along its route a detouring robot aims, m.
 const ROUTE_LOOKAHEAD: f64 = 0.05;
+/// Least clearance a route keeps beyond the bodies' corners, m.
+const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
 const ROUTE_SPEED: f64 = 0.08;
 
@@ -204,6 +219,7 @@ struct Steps {
     completed: Vec<usize>,
     started: Vec<usize>,
     broken: Vec<usize>,
+    released: Vec<[usize; 2]>,
     /// The connection bias is added to the targets (missions), not blended.
     bias_added: bool,
 }
@@ -252,9 +268,12 @@ impl ConfigurationController {
             approach: vec![Approach::new(-1.0); pair_count],
             pre_approach: vec![Approach::new(-1.0); pair_count],
             last_now: None,
+            release: vec![None; n],
+            touching: Default::default(),
             turn_pref: vec![1.0; n],
             fallbacks: 0,
             pop_outs: 0,
+            releases: 0,
         };
         c.check_poses(poses)?;
         for k in 0..c.plan.pairs.len() {
@@ -560,6 +579,12 @@ impl ConfigurationController {
             if comp_busy[comp[parent]] || comp_busy[comp[child]] {
                 continue;
             }
+            if !self.placed[parent] && !self.joins_side_on(&pairs, parent) {
+                // Pre-positioned on its slot, a parent that later joins
+                // nose to tail would close the way into the slots between
+                // it and the structure: it waits to be docked itself.
+                continue;
+            }
             self.phase[k] = PairPhase::Executing;
             // Come in from the side of the target away from the parent
             // unless the other side's corridor is clearer.
@@ -615,12 +640,8 @@ impl ConfigurationController {
                     let side = self.approach_side(&tp, parent, poses, -1.0);
                     self.pre_approach[k].set_side(side);
                 }
-                let side = if comp_size[comp[parent]] == 1 {
-                    self.neighbour_side(&tp, parent, &comp, poses)
-                } else {
-                    0.0
-                };
-                self.pre_approach[k].set_neighbour_side(side);
+                // No side press here: a placement must end in its pose.
+                self.pre_approach[k].set_neighbour_side(0.0);
                 target[parent] =
                     self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
                 heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));
@@ -635,6 +656,15 @@ impl ConfigurationController {
                 target[r] = region.fit_curvature(target[r], region.v_max);
             }
         }
+        self.detour_far_field(&mut target, &mut heading_for, &comp_size, &comp, poses);
+        if prm.make_way_margin > 0.0 {
+            self.make_way(&pairs, poses, &comp_size, &comp, &mut target, &mut heading_for);
+        }
+        let released = if prm.release_distance > 0.0 {
+            self.release_unplanned(now_s, &pairs, poses, &comp, &leader, &mut target, &mut heading_for)
+        } else {
+            Vec::new()
+        };
         if prm.avoid_margin > 0.0 {
             self.keep_clear(&mut target, &heading_for, &comp, poses);
         }
@@ -648,6 +678,7 @@ impl ConfigurationController {
             completed,
             started,
             broken,
+            released,
             bias_added: false,
         };
         Ok(self.finish(dt, pairs, poses, target, stopped, steps))
@@ -860,6 +891,7 @@ impl ConfigurationController {
                 completed: steps.completed,
                 started: steps.started,
                 broken: steps.broken,
+                released: steps.released,
                 qp_status: out.status,
                 qp_fallback: out.fallback,
                 qp_iterations: out.iterations,
@@ -868,6 +900,194 @@ impl ConfigurationController {
                 maintained_violations: out.pair_satisfied.iter().filter(|s| !**s).count(),
                 formed: self.formed(),
             },
+        }
+    }
+
+    /// Step 4a (`control::make_way`): every idle lone non-pilot that stands
+    /// in the corridor of an executing pair's mover drives straight out of
+    /// it.
+    fn make_way(
+        &self,
+        pairs: &[GoalPair],
+        poses: &[Pose],
+        comp_size: &[usize],
+        comp: &[usize],
+        target: &mut [[f64; 2]],
+        heading_for: &mut [Option<Heading>],
+    ) {
+        let prm = self.params;
+        let side = self.plan.body.side;
+        let corridors: Vec<Corridor> = (0..pairs.len())
+            .filter(|&k| self.phase[k] == PairPhase::Executing)
+            .map(|k| {
+                let [parent, _] = pairs[k].robots;
+                if self.placed[parent] {
+                    let goal = poses[parent].compose(&pairs[k].relative);
+                    Corridor::new(&goal, self.approach[k].side, prm.predock_distance)
+                } else {
+                    let tp = self.staged_target(parent, poses);
+                    Corridor::new(&tp, self.pre_approach[k].side, prm.predock_distance)
+                }
+            })
+            .collect();
+        if corridors.is_empty() {
+            return;
+        }
+        for r in 0..poses.len() {
+            if self.busy[r]
+                || self.placed[r]
+                || comp_size[comp[r]] != 1
+                || self.robots[r].kind != RobotKind::NonPilot
+            {
+                continue;
+            }
+            let Some((dir, d)) = way_out(side, &poses[r], &corridors, prm.make_way_margin) else {
+                continue;
+            };
+            target[r] = [dir * 1.2 * self.min_speed(r), 0.0];
+            let exit = poses[r].compose(&Pose::new(dir * d, 0.0, 0.0));
+            heading_for[r] = Some(Heading {
+                pose: exit,
+                aim: exit.position(),
+                inserting: false,
+                far: false,
+            });
+        }
+    }
+
+    /// Whether `robot` joins the structure through a cross pair (side on,
+    /// the head of a staged column), not nose to tail.
+    fn joins_side_on(&self, pairs: &[GoalPair], robot: usize) -> bool {
+        let depth = &self.plan.stage_depth;
+        pairs
+            .iter()
+            .find(|p| p.robots[1] == robot)
+            .is_some_and(|p| depth[robot] > depth[p.robots[0]])
+    }
+
+    /// Step 4b (`control::release`): finds unplanned couplings that have
+    /// lasted `release_after`, starts a release for the leader of each
+    /// driven side, and replaces the target of every releasing leader by
+    /// its straight pull-out; a finished release restarts the leader's
+    /// docking approaches. Returns the releases started.
+    #[allow(clippy::too_many_arguments)]
+    fn release_unplanned(
+        &mut self,
+        now: f64,
+        pairs: &[GoalPair],
+        poses: &[Pose],
+        comp: &[usize],
+        leader: &[usize],
+        target: &mut [[f64; 2]],
+        heading_for: &mut [Option<Heading>],
+    ) -> Vec<[usize; 2]> {
+        let prm = self.params;
+        let n = poses.len();
+        let body = self.plan.body;
+        let slot = |r: usize| &self.plan.slot_poses[self.plan.robot_slot[r]];
+        // Unplanned touches, and how long each has lasted.
+        let mut touching = std::collections::BTreeMap::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                if comp[a] == comp[b]
+                    || engaged(&body, &poses[a], &poses[b], prm.release_distance).is_none()
+                    || as_in_goal(&poses[a], &poses[b], slot(a), slot(b))
+                {
+                    continue;
+                }
+                let since = self.touching.get(&[a, b]).copied().unwrap_or(now);
+                touching.insert([a, b], since);
+            }
+        }
+        self.touching = touching;
+        let mut started = Vec::new();
+        for (&[a, b], &since) in &self.touching {
+            if now - since < prm.release_after {
+                continue;
+            }
+            for (me, other) in [(a, b), (b, a)] {
+                let l = leader[comp[me]];
+                if l == usize::MAX || self.release[l].is_some() || target[l] == [0.0, 0.0] {
+                    continue;
+                }
+                self.release[l] = Some(Release::new(
+                    &poses[l], me, &poses[me], other, &poses[other], target[l][0], now,
+                ));
+                self.releases += 1;
+                started.push([me, other]);
+            }
+        }
+        for l in 0..n {
+            let Some(r) = self.release[l] else { continue };
+            if leader[comp[l]] != l || r.finished(&body, poses, 2.0 * prm.release_distance, now) {
+                self.release[l] = None;
+                self.restart_approaches(pairs, l);
+                continue;
+            }
+            target[l] = r.command(prm.release_speed.max(1.2 * self.min_speed(l)));
+            heading_for[l] = None;
+        }
+        started
+    }
+
+    /// Every docking approach `robot` drives in starts again from its far
+    /// field (one more retry).
+    fn restart_approaches(&mut self, pairs: &[GoalPair], robot: usize) {
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] != PairPhase::Executing {
+                continue;
+            }
+            let [parent, child] = p.robots;
+            let a = if child == robot && self.placed[parent] {
+                &mut self.approach[k]
+            } else if parent == robot && !self.placed[parent] {
+                &mut self.pre_approach[k]
+            } else {
+                continue;
+            };
+            let retries = a.retries + 1;
+            *a = Approach::new(a.side);
+            a.retries = retries;
+        }
+    }
+
+    /// A lone robot in the far field of its approach whose straight way to
+    /// its aim passes another robot follows a route round them instead
+    /// (`control::route`): Eq. 2 alone drives it through them, often
+    /// through the very robot it docks to. Its heading's aim becomes the
+    /// route's carrot, for the guard.
+    fn detour_far_field(
+        &self,
+        target: &mut [[f64; 2]],
+        heading_for: &mut [Option<Heading>],
+        comp_size: &[usize],
+        comp: &[usize],
+        poses: &[Pose],
+    ) {
+        let prm = self.params;
+        let side = self.plan.body.side;
+        let n = poses.len();
+        for r in 0..n {
+            let Some(h) = heading_for[r].as_mut() else { continue };
+            if !h.far || comp_size[comp[r]] != 1 {
+                continue;
+            }
+            let others: Vec<Pose> = (0..n).filter(|&j| j != r).map(|j| poses[j]).collect();
+            let Some(carrot) = self.detour(poses[r], h.aim, &others) else {
+                continue;
+            };
+            h.aim = carrot;
+            let local = poses[r].inverse().transform_point(carrot);
+            let dir = if local[0] < -0.5 * side { -1.0 } else { 1.0 };
+            // a pilot's start-up speed is above the route's cap
+            let slowest = 1.2 * self.min_speed(r);
+            let speed = (prm.k_rho * dist(poses[r].position(), carrot))
+                .clamp(slowest, ROUTE_SPEED.max(slowest));
+            let region = &self.robots[r].region;
+            target[r] = region.fit_curvature(
+                pure_pursuit(&poses[r], carrot, dir, speed, prm.lookahead),
+                region.v_max,
+            );
         }
     }
 
@@ -897,25 +1117,7 @@ impl ConfigurationController {
             }
             excluded[comp[r]] = true;
             let members: Vec<usize> = (0..n).filter(|&m| comp[m] == comp[r]).collect();
-            let mut aim = h.aim;
-            if h.far && members.len() == 1 {
-                let all: Vec<Pose> = (0..n)
-                    .filter(|&j| !excluded[comp[j]])
-                    .map(|j| poses[j])
-                    .collect();
-                if let Some(carrot) = self.detour(poses[r], h.aim, &all) {
-                    aim = carrot;
-                    let local = poses[r].inverse().transform_point(carrot);
-                    let dir = if local[0] < -0.5 * side { -1.0 } else { 1.0 };
-                    let speed = (prm.k_rho * dist(poses[r].position(), carrot))
-                        .clamp(1.2 * self.min_speed(r), ROUTE_SPEED);
-                    let region = &self.robots[r].region;
-                    target[r] = region.fit_curvature(
-                        pure_pursuit(&poses[r], carrot, dir, speed, prm.lookahead),
-                        region.v_max,
-                    );
-                }
-            }
+            let aim = h.aim;
             let reach = 2.0 * side + self.robots[r].region.v_max * prm.avoid_horizon;
             let obstacles: Vec<Pose> = (0..n)
                 .filter(|&j| !excluded[comp[j]] && poses[j].distance(&poses[r]) < reach)
@@ -984,7 +1186,8 @@ impl ConfigurationController {
         let side = self.plan.body.side;
         let s = RouteSettings {
             side,
-            clearance: side * std::f64::consts::FRAC_1_SQRT_2 + self.params.avoid_margin,
+            clearance: side * std::f64::consts::FRAC_1_SQRT_2
+                + self.params.avoid_margin.max(ROUTE_MARGIN),
             cell: ROUTE_CELL,
         };
         if segment_clear(pose.position(), aim, obstacles, &s) {

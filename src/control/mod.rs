@@ -5,8 +5,10 @@
 pub mod align;
 pub mod avoid;
 pub mod configuration;
+pub mod make_way;
 pub mod params;
 pub mod qp;
+pub mod release;
 pub mod route;
 
 pub use configuration::{ConfigurationController, ControlError, PairPhase, TickOutput, TickReport};

@@ -69,6 +69,22 @@ pub struct ControlParams {
     pub avoid_margin: f64,
     /// How far ahead (s) the guard predicts a moving robot's path.
     pub avoid_horizon: f64,
+    /// An idle lone robot that comes within this (m) of the corridor a
+    /// robot docks along drives straight out of it (see
+    /// `control::make_way`); 0 switches this off.
+    pub make_way_margin: f64,
+    /// Two robots Alg. 3 does not hold together whose connection points
+    /// stay within this (m) of each other, face to face and aligned, and
+    /// not as their goal slots are, count as an unplanned coupling; the
+    /// driven side pulls out of it (see `control::release`). 0 switches
+    /// releasing off.
+    pub release_distance: f64,
+    /// ... after they have sat so for this long, s ...
+    pub release_after: f64,
+    /// ... driving straight out at this speed, m/s (at least the robot's
+    /// start-up speed), until their points are twice `release_distance`
+    /// apart.
+    pub release_speed: f64,
     /// A pre-positioned robot counts as in place within this distance (m)
     /// across its axis (four times this along it) ...
     pub place_distance: f64,
@@ -120,6 +136,10 @@ impl Default for ControlParams {
             side_press: 0.0,
             avoid_margin: 0.0,
             avoid_horizon: 0.3,
+            make_way_margin: 0.01,
+            release_distance: 0.005,
+            release_after: 0.3,
+            release_speed: 0.05,
             place_distance: 0.001,
             place_heading: 0.015,
             weight_v: 1.0,
@@ -156,6 +176,8 @@ impl ControlParams {
             ("settle_distance", self.settle_distance),
             ("place_heading", self.place_heading),
             ("avoid_horizon", self.avoid_horizon),
+            ("release_after", self.release_after),
+            ("release_speed", self.release_speed),
             ("weight_v", self.weight_v),
             ("weight_omega", self.weight_omega),
             ("slack_quadratic", self.slack_quadratic),
@@ -177,6 +199,8 @@ impl ControlParams {
             ("staging_tilt", self.staging_tilt),
             ("avoid_margin", self.avoid_margin),
             ("side_press", self.side_press),
+            ("release_distance", self.release_distance),
+            ("make_way_margin", self.make_way_margin),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -160,6 +160,7 @@ fn idle_report(n: usize) -> TickReport {
         completed: Vec::new(),
         started: Vec::new(),
         broken: Vec::new(),
+        released: Vec::new(),
         qp_status: crate::control::qp::QpStatus::Trivial,
         qp_fallback: false,
         qp_iterations: 0,

@@ -343,6 +343,7 @@ mod tests {
             hard_collisions: h,
             pop_outs: 1,
             qp_fallbacks: 0,
+            releases: 0,
             ticks: 10,
             pairs_connected: 0,
             pairs_total: 1,

@@ -110,6 +110,9 @@ pub struct RunOutcome {
     pub pop_outs: u64,
     /// QP fallbacks in the controller.
     pub qp_fallbacks: u64,
+    /// Releases from unplanned couplings the controller started
+    /// (`control::release`).
+    pub releases: u64,
     /// Controller ticks run.
     pub ticks: u64,
     /// Goal pairs the controller counted as connected at the end.
@@ -305,6 +308,7 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
         hard_collisions: world.hard_collisions,
         pop_outs: world.pop_outs,
         qp_fallbacks: ctl.fallbacks,
+        releases: ctl.releases,
         ticks,
         pairs_connected: ctl
             .phases()

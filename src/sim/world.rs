@@ -39,7 +39,7 @@
 //!    together.
 
 use crate::drive::WheelCommand;
-use crate::geometry::{penetration, wrap_quarter, Pose, RobotBody};
+use crate::geometry::{face_normal, penetration, wrap_quarter, Pose, RobotBody};
 use crate::plan::pairs::min_distance_pair;
 use crate::robot::{RobotKind, FIRMWARE_PWM_LIMIT};
 use serde::{Deserialize, Serialize};
@@ -203,25 +203,6 @@ pub struct World {
     contacts: Vec<[usize; 2]>,
     /// Pairs that popped and may not re-latch until apart.
     cooling: Vec<[usize; 2]>,
-}
-
-/// If two aligned (mod 90°) square bodies touch face to face over at least
-/// half a side, the unit normal of the touching face pointing from `a` to
-/// `b` (world frame). The knobs sit on the faces, so corner-to-corner
-/// contact cannot engage them.
-pub fn face_normal(side: f64, a: &Pose, b: &Pose, tol: f64) -> Option<[f64; 2]> {
-    let rel = a.relative(b);
-    let (dx, dy) = (rel.x.abs(), rel.y.abs());
-    let half = side / 2.0 + tol;
-    let local = if (dx - side).abs() <= tol && dy <= half {
-        [rel.x.signum(), 0.0]
-    } else if (dy - side).abs() <= tol && dx <= half {
-        [0.0, rel.y.signum()]
-    } else {
-        return None;
-    };
-    let (s, c) = a.theta.sin_cos();
-    Some([c * local[0] - s * local[1], s * local[0] + c * local[1]])
 }
 
 /// Most pop-outs and falls kept in the logs (a sim lab may run for ever).
@@ -459,15 +440,7 @@ impl World {
         let mut touching = Vec::new();
         for _pass in 0..3 {
             let comp = self.assemblies();
-            let mut size = vec![0.0f64; n];
-            for (r, &c) in comp.iter().enumerate() {
-                let braked = self.robots[r].command == WheelCommand::STOP;
-                size[c] += if braked {
-                    1.0 + self.params.brake_weight
-                } else {
-                    1.0
-                };
-            }
+            let size = self.contact_weights(&comp);
             let mut any = false;
             for a in 0..n {
                 for b in a + 1..n {
@@ -598,16 +571,33 @@ impl World {
         }
     }
 
+    /// Per assembly (indexed by `comp`'s labels): how hard it resists being
+    /// pushed in a contact or pulled by a knob, in free robots (a braked
+    /// robot counts `1 + brake_weight`).
+    fn contact_weights(&self, comp: &[usize]) -> Vec<f64> {
+        let mut weight = vec![0.0f64; comp.len()];
+        for (r, &c) in comp.iter().enumerate() {
+            let braked = self.robots[r].command == WheelCommand::STOP;
+            weight[c] += if braked {
+                1.0 + self.params.brake_weight
+            } else {
+                1.0
+            };
+        }
+        weight
+    }
+
     /// On latching, the knob's chamfer pulls the two bodies into exact
-    /// contact: the smaller assembly (ties: `b`'s) turns to the nearest
+    /// contact: the assembly that resists less (`contact_weights`: fewer
+    /// robots, or driving rather than braked; ties: `b`'s) turns to the nearest
     /// multiple of 90° against the other and shifts until the two nearest
     /// connection points coincide (a correction of at most the latch range).
     fn snap(&mut self, a: usize, b: usize) {
         let comp = self.assemblies();
-        let size = |c: usize| comp.iter().filter(|&&x| x == c).count();
-        let (fixed, moving) = if size(comp[a]) > size(comp[b]) {
+        let weight = self.contact_weights(&comp);
+        let (fixed, moving) = if weight[comp[a]] > weight[comp[b]] {
             (a, b)
-        } else if size(comp[b]) > size(comp[a]) {
+        } else if weight[comp[b]] > weight[comp[a]] {
             (b, a)
         } else {
             (a, b)
@@ -690,6 +680,20 @@ mod tests {
         w.set_command(1, cmd);
         run(&mut w, seconds);
         (w.latched(0, 1), w)
+    }
+
+    /// The knob's chamfer turns the robot that drives in, not the braked
+    /// one it docks to (before, a tie in size moved whichever robot came
+    /// second, often a formation's root).
+    #[test]
+    fn a_robot_driving_in_slightly_turned_snaps_to_the_braked_one() {
+        // robot 0 drives backwards into robot 1, standing braked behind it
+        let mut w = pair(Pose::new(0.051, 0.0, 0.03), Pose::new(0.0, 0.0, 0.0));
+        w.set_command(0, BACKWARD);
+        run(&mut w, 0.3);
+        assert!(w.latched(0, 1));
+        assert!(w.robots[1].pose.theta.abs() < 1e-9, "the braked robot kept its heading");
+        assert!(w.robots[0].pose.theta.abs() < 1e-9, "{:?}", w.robots[0].pose);
     }
 
     #[test]

@@ -1,0 +1,169 @@
+//! Releasing unplanned couplings (our addition; the paper has none).
+//!
+//! A robot driving past another one can touch it face to face with headings
+//! aligned, and passive knobs then latch whether the plan wanted it or not.
+//! The controller cannot see a latch, only poses; but an unplanned coupling
+//! shows in them: two robots that Alg. 3 does not hold together sit, for
+//! a while, exactly as engaged knobs hold them (connection points
+//! coincident, headings equal modulo 90°, face to face), and not as their
+//! goal slots relate them. Left alone, the mover drags its accidental
+//! partner for good — often the root, which carries every target with it,
+//! so the whole formation runs away.
+//!
+//! The answer the knobs allow is to pull them out: the driven side drives
+//! straight away from the touching face (or, side on, shears along it, which
+//! pops knobs as well), until the two are clear, and then starts its docking
+//! approach again.
+
+use crate::geometry::{face_normal, wrap_angle, wrap_quarter, Pose, RobotBody};
+use crate::plan::pairs::min_distance_pair;
+
+/// How long a release may last before the mover tries its approach again,
+/// s (a release that has not separated the two by then will start again).
+pub const RELEASE_TIMEOUT: f64 = 3.0;
+
+/// Robots in the relation their goal slots give them are not an unplanned
+/// coupling: within this much along each axis, m ...
+const CONSISTENT_OFFSET: f64 = 0.004;
+/// ... and this much of heading, rad.
+const CONSISTENT_HEADING: f64 = 0.1;
+/// Headings count as equal modulo 90° (knobs can engage) within this, rad.
+const ENGAGE_HEADING: f64 = 0.1;
+
+/// Whether robots at `a` and `b` sit as engaged knobs hold them, by
+/// geometry alone: a connection point of each within `distance` (m) of one
+/// of the other, headings equal modulo 90°, face to face. Returns the face
+/// normal from `a` to `b`.
+pub fn engaged(body: &RobotBody, a: &Pose, b: &Pose, distance: f64) -> Option<[f64; 2]> {
+    if a.distance(b) > 1.5 * body.side
+        || wrap_quarter(a.theta - b.theta).abs() > ENGAGE_HEADING
+        || min_distance_pair(body, a, b).1 > distance
+    {
+        return None;
+    }
+    face_normal(body.side, a, b, distance)
+}
+
+/// Whether `a` and `b` stand as slots `slot_a` and `slot_b` of the goal do
+/// (up to where the whole goal is).
+pub fn as_in_goal(a: &Pose, b: &Pose, slot_a: &Pose, slot_b: &Pose) -> bool {
+    let have = a.relative(b);
+    let want = slot_a.relative(slot_b);
+    (have.x - want.x).abs() < CONSISTENT_OFFSET
+        && (have.y - want.y).abs() < CONSISTENT_OFFSET
+        && wrap_angle(have.theta - want.theta).abs() < CONSISTENT_HEADING
+}
+
+/// An assembly pulling out of an unplanned coupling.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Release {
+    /// The robot of the releasing assembly that touches `other`.
+    pub member: usize,
+    /// The robot it is coupled with.
+    pub other: usize,
+    /// +1 forward, −1 backward, along the releasing robot's heading.
+    pub dir: f64,
+    /// When the release started, s.
+    pub started: f64,
+}
+
+impl Release {
+    /// A release of the assembly led by a robot at `leader`, whose
+    /// `member` at `member_pose` touches `other` at `other_pose`, while the
+    /// leader was asked for linear speed `v`: back away from a robot in
+    /// front or behind; side on, shear by undoing the last motion (backward
+    /// when it stood still).
+    pub fn new(
+        leader: &Pose,
+        member: usize,
+        member_pose: &Pose,
+        other: usize,
+        other_pose: &Pose,
+        v: f64,
+        now: f64,
+    ) -> Self {
+        let d = [other_pose.x - member_pose.x, other_pose.y - member_pose.y];
+        let (s, c) = leader.theta.sin_cos();
+        let ahead = d[0] * c + d[1] * s;
+        let dir = if ahead.abs() > 0.5 * d[0].hypot(d[1]) {
+            -ahead.signum()
+        } else if v > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        Release {
+            member,
+            other,
+            dir,
+            started: now,
+        }
+    }
+
+    /// Whether the release is over at `now`: the two robots' connection
+    /// points are more than `clear` (m) apart, or it timed out.
+    pub fn finished(&self, body: &RobotBody, poses: &[Pose], clear: f64, now: f64) -> bool {
+        now - self.started > RELEASE_TIMEOUT
+            || min_distance_pair(body, &poses[self.member], &poses[self.other]).1 > clear
+    }
+
+    /// The command of the releasing leader: straight, at `speed` (m/s).
+    pub fn command(&self, speed: f64) -> [f64; 2] {
+        [self.dir * speed, 0.0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body() -> RobotBody {
+        RobotBody::new(0.05)
+    }
+
+    #[test]
+    fn engaged_needs_aligned_faces_and_coincident_points() {
+        let b = body();
+        let a = Pose::new(0.0, 0.0, 0.0);
+        // nose to tail, touching: engaged, normal along +x
+        let n = engaged(&b, &a, &Pose::new(0.05, 0.0, 0.0), 0.005).unwrap();
+        assert!((n[0] - 1.0).abs() < 1e-9 && n[1].abs() < 1e-9);
+        // turned by 90°: still engaged (knobs on every face)
+        assert!(engaged(&b, &a, &Pose::new(0.0, 0.05, 1.5708), 0.005).is_some());
+        // 1 cm apart, turned 20°, or corner to corner: not engaged
+        assert!(engaged(&b, &a, &Pose::new(0.06, 0.0, 0.0), 0.005).is_none());
+        assert!(engaged(&b, &a, &Pose::new(0.05, 0.0, 0.35), 0.005).is_none());
+        assert!(engaged(&b, &a, &Pose::new(0.05, 0.05, 0.0), 0.005).is_none());
+    }
+
+    #[test]
+    fn goal_relation_is_up_to_where_the_goal_is() {
+        let (s0, s1) = (Pose::new(0.0, 0.0, 0.0), Pose::new(-0.05, 0.0, 0.0));
+        let a = Pose::new(1.0, 2.0, 1.0);
+        let right = a.compose(&s0.relative(&s1));
+        assert!(as_in_goal(&a, &right, &s0, &s1));
+        // side by side instead of nose to tail: not as in the goal
+        let wrong = a.compose(&Pose::new(0.0, 0.05, 0.0));
+        assert!(!as_in_goal(&a, &wrong, &s0, &s1));
+    }
+
+    #[test]
+    fn a_release_backs_away_from_what_it_hit_and_shears_side_on() {
+        let me = Pose::new(0.0, 0.0, 0.0);
+        // hit something in front: back off
+        let r = Release::new(&me, 0, &me, 1, &Pose::new(0.05, 0.0, 0.0), 0.05, 0.0);
+        assert_eq!(r.command(0.05), [-0.05, 0.0]);
+        // something behind while reversing: drive forward
+        let r = Release::new(&me, 0, &me, 1, &Pose::new(-0.05, 0.0, 0.0), -0.05, 0.0);
+        assert_eq!(r.dir, 1.0);
+        // side on while driving forward: shear backwards
+        let r = Release::new(&me, 0, &me, 1, &Pose::new(0.0, 0.05, 0.0), 0.05, 0.0);
+        assert_eq!(r.dir, -1.0);
+        let b = body();
+        let poses = [me, Pose::new(0.05, 0.0, 0.0)];
+        assert!(!r.finished(&b, &poses, 0.01, 1.0));
+        assert!(r.finished(&b, &poses, 0.01, RELEASE_TIMEOUT + 0.1));
+        let apart = [me, Pose::new(0.07, 0.0, 0.0)];
+        assert!(r.finished(&b, &apart, 0.01, 1.0));
+    }
+}
