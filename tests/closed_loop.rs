@@ -139,3 +139,42 @@ fn mesh_2x2_with_a_pilot_forms_and_the_pilot_waits_until_coupled() {
     assert_eq!(r.controller.plan().root, 0);
     assert_shape(&r, 0.004);
 }
+
+/// Two robots that should couple nose to tail stand side by side, touching
+/// and aligned, as engaged knobs would hold them: an unplanned coupling.
+/// After `release_after` the driven one pulls straight out
+/// (`control::release`), and with releasing off nothing of the kind happens.
+#[test]
+fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
+    let body = RobotBody::default();
+    let goal = Goal::parse("line:2", &body).unwrap();
+    let start = vec![Pose::new(0.0, 0.0, 0.0), Pose::new(0.0, 0.05, 0.0)];
+    let controller = |params: ControlParams| {
+        ConfigurationController::for_goal(
+            &goal,
+            RobotSpec::roster(&[RobotKind::NonPilot; 2]),
+            &start,
+            &body,
+            GoalHeading::Fixed(0.0),
+            params,
+        )
+        .unwrap()
+    };
+    let mut c = controller(ControlParams::default());
+    let first = c.tick(0.0, &start).unwrap();
+    assert!(first.report.released.is_empty(), "not before release_after");
+    let out = c.tick(0.4, &start).unwrap();
+    assert_eq!(out.report.released.len(), 1, "{:?}", out.report);
+    let [driven, other] = out.report.released[0];
+    assert_ne!(driven, other);
+    let u = out.commands[driven];
+    assert!(u[0].abs() > 0.03 && u[1].abs() < 1e-6, "a straight pull: {u:?}");
+    assert_eq!(c.releases, 1);
+
+    let mut off = controller(ControlParams {
+        release_distance: 0.0,
+        ..ControlParams::default()
+    });
+    off.tick(0.0, &start).unwrap();
+    assert!(off.tick(0.4, &start).unwrap().report.released.is_empty());
+}

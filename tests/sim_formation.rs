@@ -28,21 +28,15 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
 }
 
 /// Seed 3's mover couples to the wrong robot on the way in; the controller
-/// sees it in the poses, pulls out (`control::release`) and forms. With
-/// releasing off the run sticks at one pair.
+/// sees it in the poses, pulls out (`control::release`) and the mesh still
+/// forms, every goal pair latched and nothing else.
 #[test]
 fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
-    let case = FormationCase {
-        time_limit: 60.0,
-        ..FormationCase::new("mesh:2,2", 1, 3)
-    };
+    let case = FormationCase::new("mesh:2,2", 1, 3);
     let r = run_formation(&case).unwrap();
     assert!(r.formed, "{r:?}");
     assert!(r.releases >= 1, "{r:?}");
     assert_eq!(r.unplanned_latches, 0);
-    let mut off = case.clone();
-    off.control.release_distance = 0.0;
-    assert!(!run_formation(&off).unwrap().formed);
 }
 
 /// Lines of four with a pilot at the front: a robot docks only once the

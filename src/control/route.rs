@@ -57,6 +57,14 @@ pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) ->
 /// A route from `from` to `to` round `obstacles`, as points from `from` to
 /// `to` (cell centres in between), or `None` if the grid holds no route.
 pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Option<Vec<Vec2>> {
+    // Only robots near the straight way shape the route; one far off (a
+    // robot dragged across the arena) would blow the grid up for nothing.
+    let near: Vec<Pose> = obstacles
+        .iter()
+        .filter(|o| segment_distance([o.x, o.y], from, to) < BORDER + s.side)
+        .copied()
+        .collect();
+    let obstacles = &near[..];
     let (mut lo, mut hi) = (
         [from[0].min(to[0]), from[1].min(to[1])],
         [from[0].max(to[0]), from[1].max(to[1])],
@@ -131,6 +139,18 @@ pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Opt
     Some(points)
 }
 
+/// Distance from `p` to the segment `a`–`b`, m.
+fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    let ab = [b[0] - a[0], b[1] - a[1]];
+    let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    dist(p, [a[0] + t * ab[0], a[1] + t * ab[1]])
+}
+
 /// The point `lookahead` m along `route` from its start (its end if shorter).
 pub fn point_along(route: &[Vec2], lookahead: f64) -> Vec2 {
     let mut left = lookahead;
@@ -191,6 +211,19 @@ mod tests {
         assert!(length < 0.45, "{length}");
         let carrot = point_along(&r, 0.05);
         assert!((dist(a, carrot) - 0.05).abs() < 0.011);
+    }
+
+    /// A robot far off the way (dragged across the arena) changes nothing:
+    /// it neither bends the route nor grows the grid.
+    #[test]
+    fn a_robot_far_off_the_way_is_ignored() {
+        let s = settings();
+        let (a, b) = ([-0.15, 0.0], [0.15, 0.0]);
+        let near = [Pose::new(0.0, 0.0, 0.3)];
+        let with_far = [near[0], Pose::new(4.0, 3.0, 0.0)];
+        assert_eq!(route(a, b, &near, &s), route(a, b, &with_far, &s));
+        assert!((segment_distance([0.0, 0.1], a, b) - 0.1).abs() < 1e-12);
+        assert!((segment_distance([0.25, 0.0], a, b) - 0.1).abs() < 1e-12);
     }
 
     #[test]
