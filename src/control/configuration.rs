@@ -28,6 +28,14 @@
 //!   `staging_distance` back along the goal's x axis per staging level, and
 //!   only then does the column form behind it; the column later joins by
 //!   driving straight ahead.
+//! - **Nose-to-tail parents wait.** Only the head of a staged column is
+//!   pre-positioned; a parent that joins nose to tail waits to be docked,
+//!   or it would close the way into the empty slots between it and the
+//!   root (lines grow from the root outwards).
+//! - **Clear ways.** Far-field movers are routed round robots in their
+//!   straight way (`control::route`), idle robots leave docking corridors
+//!   (`control::make_way`), and unplanned couplings seen in the poses are
+//!   pulled apart (`control::release`).
 //! - **Connection bias** pulls each connected robot towards the pose its
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
