@@ -168,7 +168,10 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
     let [driven, other] = out.report.released[0];
     assert_ne!(driven, other);
     let u = out.commands[driven];
-    assert!(u[0].abs() > 0.03 && u[1].abs() < 1e-6, "a straight pull: {u:?}");
+    assert!(
+        u[0].abs() > 0.03 && u[1].abs() < 1e-6,
+        "a straight pull: {u:?}"
+    );
     assert_eq!(c.releases, 1);
 
     let mut off = controller(ControlParams {

@@ -42,9 +42,9 @@
 
 use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
 use super::avoid::{guard, path_clear, AvoidSettings};
+use super::make_way::{way_out, Corridor};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
-use super::make_way::{way_out, Corridor};
 use super::release::{as_in_goal, engaged, Release};
 use super::route::{point_along, route, segment_clear, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
@@ -666,10 +666,25 @@ impl ConfigurationController {
         }
         self.detour_far_field(&mut target, &mut heading_for, &comp_size, &comp, poses);
         if prm.make_way_margin > 0.0 {
-            self.make_way(&pairs, poses, &comp_size, &comp, &mut target, &mut heading_for);
+            self.make_way(
+                &pairs,
+                poses,
+                &comp_size,
+                &comp,
+                &mut target,
+                &mut heading_for,
+            );
         }
         let released = if prm.release_distance > 0.0 {
-            self.release_unplanned(now_s, &pairs, poses, &comp, &leader, &mut target, &mut heading_for)
+            self.release_unplanned(
+                now_s,
+                &pairs,
+                poses,
+                &comp,
+                &leader,
+                &mut target,
+                &mut heading_for,
+            )
         } else {
             Vec::new()
         };
@@ -1019,7 +1034,13 @@ impl ConfigurationController {
                     continue;
                 }
                 self.release[l] = Some(Release::new(
-                    &poses[l], me, &poses[me], other, &poses[other], target[l][0], now,
+                    &poses[l],
+                    me,
+                    &poses[me],
+                    other,
+                    &poses[other],
+                    target[l][0],
+                    now,
                 ));
                 self.releases += 1;
                 started.push([me, other]);
@@ -1076,7 +1097,9 @@ impl ConfigurationController {
         let side = self.plan.body.side;
         let n = poses.len();
         for r in 0..n {
-            let Some(h) = heading_for[r].as_mut() else { continue };
+            let Some(h) = heading_for[r].as_mut() else {
+                continue;
+            };
             if !h.far || comp_size[comp[r]] != 1 {
                 continue;
             }

@@ -29,7 +29,13 @@ impl Corridor {
     /// The corridor into `target` from `side` over `length` m.
     pub fn new(target: &Pose, side: f64, length: f64) -> Self {
         let poses = (0..=STEPS)
-            .map(|k| target.compose(&Pose::new(side * length * k as f64 / STEPS as f64, 0.0, 0.0)))
+            .map(|k| {
+                target.compose(&Pose::new(
+                    side * length * k as f64 / STEPS as f64,
+                    0.0,
+                    0.0,
+                ))
+            })
             .collect();
         Corridor { poses }
     }
@@ -47,7 +53,12 @@ impl Corridor {
 /// forward, −1 backward) of the shorter straight drive out of all of them,
 /// and its length (m); `None` when it is in none, or no straight drive up to
 /// 0.3 m gets it out.
-pub fn way_out(body_side: f64, p: &Pose, corridors: &[Corridor], margin: f64) -> Option<(f64, f64)> {
+pub fn way_out(
+    body_side: f64,
+    p: &Pose,
+    corridors: &[Corridor],
+    margin: f64,
+) -> Option<(f64, f64)> {
     let blocked = |q: &Pose| corridors.iter().any(|c| c.blocked_by(body_side, q, margin));
     if !blocked(p) {
         return None;

@@ -692,8 +692,15 @@ mod tests {
         w.set_command(0, BACKWARD);
         run(&mut w, 0.3);
         assert!(w.latched(0, 1));
-        assert!(w.robots[1].pose.theta.abs() < 1e-9, "the braked robot kept its heading");
-        assert!(w.robots[0].pose.theta.abs() < 1e-9, "{:?}", w.robots[0].pose);
+        assert!(
+            w.robots[1].pose.theta.abs() < 1e-9,
+            "the braked robot kept its heading"
+        );
+        assert!(
+            w.robots[0].pose.theta.abs() < 1e-9,
+            "{:?}",
+            w.robots[0].pose
+        );
     }
 
     #[test]
