@@ -219,15 +219,7 @@ impl FeasibilityRegion {
         let mut best = [0.0, 0.0];
         let mut best_d = f64::INFINITY;
         for k in 0..poly.len() {
-            let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
-            let ab = [b[0] - a[0], b[1] - a[1]];
-            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-            let s = if len2 > 0.0 {
-                (((t[0] - a[0]) * ab[0] + (t[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let q = [a[0] + s * ab[0], a[1] + s * ab[1]];
+            let q = crate::geometry::closest_on_segment(t, poly[k], poly[(k + 1) % poly.len()]);
             let d = (q[0] - t[0]).powi(2) + (q[1] - t[1]).powi(2);
             if d < best_d {
                 best_d = d;

@@ -11,7 +11,7 @@
 //! still gets a route out). The robot then steers at a point one look-ahead
 //! along that route.
 
-use crate::geometry::{dist, Pose, Vec2};
+use crate::geometry::{closest_on_segment, dist, Pose, Vec2};
 use pathfinding::directed::astar::astar;
 
 /// Settings of the router.
@@ -141,14 +141,7 @@ pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Opt
 
 /// Distance from `p` to the segment `a`–`b`, m.
 fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
-    let ab = [b[0] - a[0], b[1] - a[1]];
-    let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    dist(p, [a[0] + t * ab[0], a[1] + t * ab[1]])
+    dist(p, closest_on_segment(p, a, b))
 }
 
 /// The point `lookahead` m along `route` from its start (its end if shorter).
