@@ -940,6 +940,19 @@ impl ConfigurationController {
     ) {
         let prm = self.params;
         let side = self.plan.body.side;
+        // Idle lone non-pilots; most ticks there are none, and then no
+        // corridor is built.
+        let idle: Vec<usize> = (0..poses.len())
+            .filter(|&r| {
+                !self.busy[r]
+                    && !self.placed[r]
+                    && comp_size[comp[r]] == 1
+                    && self.robots[r].kind == RobotKind::NonPilot
+            })
+            .collect();
+        if idle.is_empty() {
+            return;
+        }
         let corridors: Vec<Corridor> = (0..pairs.len())
             .filter(|&k| self.phase[k] == PairPhase::Executing)
             .map(|k| {
@@ -956,14 +969,7 @@ impl ConfigurationController {
         if corridors.is_empty() {
             return;
         }
-        for r in 0..poses.len() {
-            if self.busy[r]
-                || self.placed[r]
-                || comp_size[comp[r]] != 1
-                || self.robots[r].kind != RobotKind::NonPilot
-            {
-                continue;
-            }
+        for r in idle {
             let Some((dir, d)) = way_out(side, &poses[r], &corridors, prm.make_way_margin) else {
                 continue;
             };
