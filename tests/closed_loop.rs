@@ -181,3 +181,53 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
     off.tick(0.0, &start).unwrap();
     assert!(off.tick(0.4, &start).unwrap().report.released.is_empty());
 }
+
+/// Two movers of different pairs touch side by side, unplanned, both driven:
+/// only one of them pulls out and the other holds still meanwhile (when both
+/// pulled out, their coupled pair moved as one and never came apart).
+#[test]
+fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
+    let body = RobotBody::default();
+    let goal = Goal::parse("mesh:2,2", &body).unwrap();
+    // robots 1 and 3 touch nose to face, turned by 90° (knobs engage so, no
+    // goal slots relate so); the plan runs a pair for each of them at once:
+    // 1 docks to the root, 3 places itself as the other column's head
+    let one = Pose::new(6.0 * 0.05, -4.0 * 0.05, 0.3);
+    let three = one.compose(&Pose::new(0.05, 0.0, std::f64::consts::FRAC_PI_2));
+    let start = vec![
+        Pose::new(0.0, 0.0, 0.0),
+        one,
+        Pose::new(0.3, -0.3, 2.0),
+        three,
+    ];
+    let mut kinds = [RobotKind::NonPilot; 4];
+    kinds[0] = RobotKind::Pilot;
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&kinds),
+        &start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap();
+    let first = c.tick(0.0, &start).unwrap();
+    assert!(
+        first.commands[1] != [0.0, 0.0] && first.commands[3] != [0.0, 0.0],
+        "both driven: {:?} {:?}",
+        first.commands,
+        c.plan().pairs
+    );
+    let out = c.tick(0.4, &start).unwrap();
+    assert_eq!(out.report.released.len(), 1, "{:?}", out.report);
+    let [driven, other] = out.report.released[0];
+    assert_eq!([driven.min(other), driven.max(other)], [1, 3]);
+    assert!(out.commands[driven][0].abs() > 0.03, "{:?}", out.commands);
+    assert_eq!(out.commands[other], [0.0, 0.0], "the other side holds");
+    // while the release lasts, no second one starts and the other still holds
+    let again = c.tick(0.5, &start).unwrap();
+    assert!(again.report.released.is_empty(), "{:?}", again.report);
+    assert_eq!(again.commands[other], [0.0, 0.0]);
+    assert!(again.commands[driven][0].abs() > 0.03);
+    assert_eq!(c.releases, 1);
+}

@@ -995,10 +995,11 @@ impl ConfigurationController {
     }
 
     /// Step 4b (`control::release`): finds unplanned couplings that have
-    /// lasted `release_after`, starts a release for the leader of each
-    /// driven side, and replaces the target of every releasing leader by
-    /// its straight pull-out; a finished release restarts the leader's
-    /// docking approaches. Returns the releases started.
+    /// lasted `release_after`, starts a release for the leader of one
+    /// driven side (the other side holds still while it lasts), and
+    /// replaces the target of every releasing leader by its straight
+    /// pull-out; a finished release restarts the leader's docking
+    /// approaches. Returns the releases started.
     #[allow(clippy::too_many_arguments)]
     fn release_unplanned(
         &mut self,
@@ -1030,13 +1031,22 @@ impl ConfigurationController {
         }
         self.touching = touching;
         let mut started = Vec::new();
+        let releasing = |release: &[Option<Release>], c: usize| {
+            (0..n).any(|l| comp[l] == c && release[l].is_some())
+        };
         for (&[a, b], &since) in &self.touching {
             if now - since < prm.release_after {
                 continue;
             }
+            // One side pulls out, the other holds still: two driven sides
+            // that both pulled out moved their coupled pair as one and never
+            // came apart (mesh:3,3/1 seed 9 drove off the arena that way).
+            if releasing(&self.release, comp[a]) || releasing(&self.release, comp[b]) {
+                continue;
+            }
             for (me, other) in [(a, b), (b, a)] {
                 let l = leader[comp[me]];
-                if l == usize::MAX || self.release[l].is_some() || target[l] == [0.0, 0.0] {
+                if l == usize::MAX || target[l] == [0.0, 0.0] {
                     continue;
                 }
                 self.release[l] = Some(Release::new(
@@ -1050,6 +1060,7 @@ impl ConfigurationController {
                 ));
                 self.releases += 1;
                 started.push([me, other]);
+                break;
             }
         }
         for l in 0..n {
@@ -1061,6 +1072,15 @@ impl ConfigurationController {
             }
             target[l] = r.command(prm.release_speed.max(1.2 * self.min_speed(l)));
             heading_for[l] = None;
+            // The other side holds still (braked) while this one pulls out.
+            let held = match leader[comp[r.other]] {
+                usize::MAX => r.other, // idle, perhaps making way
+                h => h,
+            };
+            if self.release[held].is_none() {
+                target[held] = [0.0, 0.0];
+                heading_for[held] = None;
+            }
         }
         started
     }
