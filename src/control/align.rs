@@ -163,7 +163,14 @@ impl Approach {
     /// would not do: blocked by the face, a tilted body's centre sits further
     /// out, which the path law answers with more tilt.)
     pub fn set_neighbour_side(&mut self, side: f64) {
-        self.neighbour_side = side.signum();
+        // not `signum`: it gives +1 for 0, which pressed every robot left
+        self.neighbour_side = if side > 0.0 {
+            1.0
+        } else if side < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
     }
 
     /// Chooses the side the approach comes from (−1 behind, +1 in front);
@@ -417,5 +424,23 @@ mod tests {
             assert!(p.distance(&target) < 2e-3, "{start:?} -> {p:?}");
             assert!(wrap_half(p.theta).abs() < 0.05, "{start:?} -> {p:?}");
         }
+    }
+
+    #[test]
+    fn side_press_only_towards_a_neighbour() {
+        let g = ControlParams {
+            side_press: 0.05,
+            ..approach_gains()
+        };
+        let target = Pose::new(0.0, 0.0, 0.0);
+        let robot = Pose::new(-0.01, 0.0, 0.0); // on the axis, inserting
+        let omega = |side: f64| {
+            let mut a = Approach::new(-1.0);
+            a.set_neighbour_side(side);
+            a.command(&robot, &target, false, 0.0, &g)[1]
+        };
+        assert_eq!(omega(0.0), 0.0, "no neighbour: no press");
+        assert!(omega(1.0) > 0.0 && omega(-1.0) < 0.0);
+        assert_eq!(omega(0.3), omega(1.0));
     }
 }
