@@ -129,7 +129,13 @@ mod tests {
         let n = engaged(&b, &a, &Pose::new(0.05, 0.0, 0.0), 0.005).unwrap();
         assert!((n[0] - 1.0).abs() < 1e-9 && n[1].abs() < 1e-9);
         // turned by 90°: still engaged (knobs on every face)
-        assert!(engaged(&b, &a, &Pose::new(0.0, 0.05, 1.5708), 0.005).is_some());
+        assert!(engaged(
+            &b,
+            &a,
+            &Pose::new(0.0, 0.05, std::f64::consts::FRAC_PI_2),
+            0.005
+        )
+        .is_some());
         // 1 cm apart, turned 20°, or corner to corner: not engaged
         assert!(engaged(&b, &a, &Pose::new(0.06, 0.0, 0.0), 0.005).is_none());
         assert!(engaged(&b, &a, &Pose::new(0.05, 0.0, 0.35), 0.005).is_none());
