@@ -352,6 +352,26 @@ impl ConfigurationController {
         (done, self.phase.len())
     }
 
+    /// Pilots other than the root that are not yet coupled to the root's
+    /// assembly. The pilot rule keeps each still until it is coupled with a
+    /// non-pilot, and an assembly built round it can only translate, so the
+    /// goal forms only if they already stand where the goal puts them
+    /// (`docs/architecture.md`, "Known limit: two pilots").
+    pub fn stranded_pilots(&self) -> Vec<usize> {
+        let n = self.robots.len();
+        let mut comp: Vec<usize> = (0..n).collect();
+        for (k, p) in self.plan.pairs.iter().enumerate() {
+            if self.phase[k] == PairPhase::Connected {
+                let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
+                comp[ra] = rb;
+            }
+        }
+        let root = find(&mut comp, self.plan.root);
+        (0..n)
+            .filter(|&r| self.robots[r].kind == RobotKind::Pilot && find(&mut comp, r) != root)
+            .collect()
+    }
+
     /// Whether every goal pair is connected.
     pub fn formed(&self) -> bool {
         self.phase.iter().all(|p| *p == PairPhase::Connected)

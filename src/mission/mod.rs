@@ -70,7 +70,8 @@ pub struct StageResult {
 pub struct MissionEvent {
     /// Station time, s.
     pub t: f64,
-    /// `stage-started`, `stage-done`, `stage-failed`, `mission-done`.
+    /// `stage-started`, `stage-warning`, `stage-done`, `stage-failed`,
+    /// `mission-done`.
     pub kind: &'static str,
     /// Human-readable detail (names the stage).
     pub detail: String,
@@ -149,6 +150,8 @@ pub struct Mission {
     first_formed_at: Option<f64>,
     /// The last tick's commands (held through a frame missing a pose).
     last_commands: Vec<[f64; 2]>,
+    /// Warnings of the stage being started, for its `stage-warning` events.
+    warnings: Vec<String>,
 }
 
 /// The empty report of a tick without the controller.
@@ -209,6 +212,7 @@ impl Mission {
             resume: false,
             ctl: None,
             coupled: false,
+            warnings: Vec::new(),
             results,
             status: StageStatus::Running,
             first_formed_at: None,
@@ -335,6 +339,20 @@ impl Mission {
                     params,
                 )
                 .map_err(|e| e.to_string())?;
+                let stranded = ctl.stranded_pilots();
+                if !stranded.is_empty() {
+                    let names: Vec<&str> = stranded
+                        .iter()
+                        .map(|&r| self.specs[r].name.as_str())
+                        .collect();
+                    self.warnings.push(format!(
+                        "{}: pilot(s) {} are not the root and may not move until coupled \
+                         with a non-pilot (pilot rule), so this stage finishes only if \
+                         they already stand where the goal puts them",
+                        self.stage_label(),
+                        names.join(", ")
+                    ));
+                }
                 self.ctl = Some(ctl);
                 self.coupled = true;
                 Active::Form
@@ -397,6 +415,9 @@ impl Mission {
                 Ok(a) => {
                     self.active = Some(a);
                     events.push(self.event(t, "stage-started", self.stage_label()));
+                    for w in std::mem::take(&mut self.warnings) {
+                        events.push(self.event(t, "stage-warning", w));
+                    }
                 }
                 Err(reason) => {
                     self.fail(t, reason, &mut events);
@@ -629,6 +650,49 @@ mod tests {
     /// A coupled line of two at x = 0 facing +x.
     fn coupled() -> Vec<Pose> {
         vec![Pose::new(0.0, 0.0, 0.0), Pose::new(-0.05, 0.0, 0.0)]
+    }
+
+    /// A second pilot, not the root, may never move to its slot: the form
+    /// stage says so when it starts (and not with one pilot).
+    #[test]
+    fn a_form_stage_warns_of_a_pilot_that_cannot_reach_its_slot() {
+        let warnings = |kinds: &[RobotKind], poses: &[Pose]| {
+            let cfg: MissionConfig = toml::from_str("[[stage]]\nkind = \"form\"\n").unwrap();
+            let mut m = Mission::new(
+                cfg,
+                GoalSettings {
+                    shape: "line:3".into(),
+                    pins: PilotPins::default(),
+                    heading: GoalHeading::Fixed(0.0),
+                    body: RobotBody::new(0.05),
+                },
+                RobotSpec::roster(kinds),
+                ControlParams::default(),
+            );
+            let out = m.tick(0.0, poses, &[true; 3], false).unwrap();
+            out.events
+                .into_iter()
+                .filter(|e| e.kind == "stage-warning")
+                .map(|e| e.detail)
+                .collect::<Vec<_>>()
+        };
+        let apart = [
+            Pose::new(0.0, 0.0, 0.0),
+            Pose::new(0.2, 0.1, 1.0),
+            Pose::new(-0.2, -0.1, 2.0),
+        ];
+        let (p, np) = (RobotKind::Pilot, RobotKind::NonPilot);
+        assert!(warnings(&[p, np, np], &apart).is_empty());
+        let two = warnings(&[p, np, p], &apart);
+        assert_eq!(two.len(), 1, "{two:?}");
+        assert!(two[0].contains("pilot rule"), "{two:?}");
+        // already standing in a line, coupled: nothing to warn about
+        let line = [
+            Pose::new(0.0, 0.0, 0.0),
+            Pose::new(-0.05, 0.0, 0.0),
+            Pose::new(-0.1, 0.0, 0.0),
+        ];
+        assert!(warnings(&[p, np, p], &line).is_empty());
     }
 
     #[test]

@@ -265,7 +265,11 @@ impl Pipeline {
             .map_or(self.stats.qp_fallbacks, |c| c.fallbacks);
         self.safety.commands_sent(t);
         for e in &out.events {
-            tracing::info!("{}", e.detail);
+            if e.kind == "stage-warning" {
+                tracing::warn!("{}", e.detail);
+            } else {
+                tracing::info!("{}", e.detail);
+            }
         }
         step.tick = Some(TickStep {
             commands,
