@@ -32,8 +32,9 @@
 //!    modulo 90° within `latch_angle`, the bodies do not overlap by more
 //!    than `latch_overlap`, they touch face to face over at least half a
 //!    side (the knobs sit on the faces: corners cannot engage them), and
-//!    they are being pushed together across that face at `press_speed` or
-//!    more (knobs engage when pushed in, not when sliding past a face).
+//!    they are being pushed together across that face (either body's) at
+//!    `press_speed` or more (knobs engage when pushed in, not when sliding
+//!    past a face).
 //!    When two assemblies latch, every other pair across them that then
 //!    sits as knobs engage latches with it: one press pushes whole faces
 //!    together.
@@ -532,9 +533,26 @@ impl World {
                 let Some(normal) = self.engage_normal(a, b) else {
                     continue;
                 };
-                // Knobs engage when pushed in, not when sliding past a face.
-                let closing = -((velocity[b][0] - velocity[a][0]) * normal[0]
-                    + (velocity[b][1] - velocity[a][1]) * normal[1]);
+                // Knobs engage when pushed in, not when sliding past a face:
+                // into either body's face (a body turned slightly towards
+                // the other drives into the other's face, not into its own;
+                // measured against `a`'s face alone, the result hung on the
+                // robots' numbering).
+                let rel_v = [
+                    velocity[b][0] - velocity[a][0],
+                    velocity[b][1] - velocity[a][1],
+                ];
+                let other = face_normal(
+                    p.body_side,
+                    &self.robots[b].pose,
+                    &self.robots[a].pose,
+                    p.latch_distance,
+                )
+                .map_or(normal, |m| [-m[0], -m[1]]);
+                let closing = [normal, other]
+                    .iter()
+                    .map(|n| -(rel_v[0] * n[0] + rel_v[1] * n[1]))
+                    .fold(f64::NEG_INFINITY, f64::max);
                 if closing < p.press_speed {
                     continue;
                 }
@@ -701,6 +719,34 @@ mod tests {
             "{:?}",
             w.robots[0].pose
         );
+    }
+
+    /// A robot turned slightly towards a braked neighbour drives along it:
+    /// it pushes into the neighbour's face (not into its own), and latches
+    /// whichever of the two comes first in the world's numbering (the press
+    /// used to be measured against the lower-numbered robot's face alone).
+    #[test]
+    fn a_turned_robot_pressing_sideways_latches_whatever_the_numbering() {
+        let still = Pose::new(0.0, 0.0, 0.0);
+        // its leading corner 1 mm clear of the face, turned 0.04 rad into it
+        let mover = Pose::new(-0.045, 0.052, -0.04);
+        for mover_first in [false, true] {
+            let (m, mut w) = if mover_first {
+                (0, pair(mover, still))
+            } else {
+                (1, pair(still, mover))
+            };
+            w.set_command(m, FORWARD);
+            let mut latched_at = None;
+            for k in 0..600 {
+                w.step(0.001);
+                if w.latched(0, 1) {
+                    latched_at = Some(k);
+                    break;
+                }
+            }
+            assert!(latched_at.is_some(), "mover numbered {m}: no latch");
+        }
     }
 
     #[test]
