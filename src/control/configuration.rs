@@ -420,6 +420,11 @@ impl ConfigurationController {
     /// (the paper's θ_bias for side-by-side pairs), instead of sliding along
     /// the other column's face.
     pub fn staged_target(&self, robot: usize, poses: &[Pose]) -> Pose {
+        self.staged_target_tilted(robot, poses, self.params.staging_tilt)
+    }
+
+    /// `staged_target` with the column turned by `staging_tilt` rad.
+    fn staged_target_tilted(&self, robot: usize, poses: &[Pose], staging_tilt: f64) -> Pose {
         let plan = &self.plan;
         let root = plan.root;
         let g_root = plan.slot_poses[plan.robot_slot[root]];
@@ -429,7 +434,7 @@ impl ConfigurationController {
             g
         } else {
             let head = plan.slot_poses[plan.robot_slot[plan.stage_anchor[robot]]];
-            let tilt = plan.stage_side[robot] * self.params.staging_tilt;
+            let tilt = plan.stage_side[robot] * staging_tilt;
             let back = depth * self.params.staging_distance;
             // the head's staged pose: back along the tilted heading, tilted
             let head_staged =
@@ -561,11 +566,17 @@ impl ConfigurationController {
             if !self.placed[parent] {
                 // Lateral and heading errors stay with the column for good;
                 // an error along the axis is taken up when it drives in.
-                let e = self.staged_target(parent, poses).relative(&poses[parent]);
-                if e.y.abs() < prm.place_distance
-                    && e.x.abs() < 4.0 * prm.place_distance
-                    && wrap_angle(e.theta).abs() < prm.place_heading
-                {
+                // The tilt is only the way in: a head whose knobs latched on
+                // the way, turning it straight, is placed as well.
+                let placed_at = |tilt: f64| {
+                    let e = self
+                        .staged_target_tilted(parent, poses, tilt)
+                        .relative(&poses[parent]);
+                    e.y.abs() < prm.place_distance
+                        && e.x.abs() < 4.0 * prm.place_distance
+                        && wrap_angle(e.theta).abs() < prm.place_heading
+                };
+                if placed_at(prm.staging_tilt) || placed_at(0.0) {
                     self.placed[parent] = true;
                     stopped[parent] = true;
                 }

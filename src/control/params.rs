@@ -54,7 +54,10 @@ pub struct ControlParams {
     /// pre-positioned.
     pub staging_distance: f64,
     /// A staged column is turned by this much (rad) towards the column it
-    /// will join, so that it presses in sideways at the end of its drive.
+    /// will join, so that it presses in sideways at the end of its drive
+    /// (with `staging_distance` 0: the column's head, placing itself beside
+    /// the other column, presses its knobs in). A head that latched on the
+    /// way, and so stands straight, counts as placed too.
     pub staging_tilt: f64,
     /// A robot docking into a pose that touches another robot side on aims
     /// its heading this much (rad) towards that robot over its last few
@@ -132,7 +135,7 @@ impl Default for ControlParams {
             settle_ticks: 100,
             settle_distance: 0.0005,
             staging_distance: 0.0,
-            staging_tilt: 0.03,
+            staging_tilt: 0.04,
             side_press: 0.0,
             avoid_margin: 0.0,
             avoid_horizon: 0.3,
