@@ -231,3 +231,50 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
     assert!(again.commands[driven][0].abs() > 0.03);
     assert_eq!(c.releases, 1);
 }
+
+/// A column head standing straight in its slot beside the root's assembly
+/// (as latched knobs leave it) is placed: it stops and its column's next
+/// robot starts docking, although its placement pose is tilted by
+/// `staging_tilt`.
+#[test]
+fn a_column_head_standing_straight_in_its_slot_is_placed() {
+    let body = RobotBody::default();
+    let goal = Goal::parse("mesh:2,2", &body).unwrap();
+    // mesh:2,2 slots: (0, 0), (−L, 0) | (L/2, L), (−L/2, L); the head is
+    // 3.5 mm short of its slot along its axis: placed (4 mm), not coupled
+    // (3 mm)
+    let start = vec![
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.05, 0.0, 0.0),
+        Pose::new(0.025 - 0.0035, 0.05, 0.0),
+        Pose::new(-0.3, 0.3, 1.0),
+    ];
+    let mut kinds = [RobotKind::NonPilot; 4];
+    kinds[0] = RobotKind::Pilot;
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&kinds),
+        &start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap();
+    assert!(ControlParams::default().staging_tilt > 0.02);
+    let head_pair = c
+        .plan()
+        .pairs
+        .iter()
+        .position(|p| p.robots == [2, 3])
+        .expect("robot 2 heads the column robot 3 docks to");
+    c.tick(0.0, &start).unwrap(); // starts the column's pair
+    let out = c.tick(0.01, &start).unwrap();
+    assert_eq!(
+        out.commands[2],
+        [0.0, 0.0],
+        "the head stays: {:?}",
+        out.report
+    );
+    assert_ne!(out.commands[3], [0.0, 0.0], "its column's next robot docks");
+    assert_eq!(c.phases()[head_pair], PairPhase::Executing);
+}
