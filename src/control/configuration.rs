@@ -247,6 +247,21 @@ fn find(parent: &mut [usize], x: usize) -> usize {
     r
 }
 
+/// Per robot of `n`: a label shared by the robots of one assembly, the
+/// union of the goal pairs `phase` holds connected.
+fn assemblies(n: usize, pairs: &[GoalPair], phase: &[PairPhase]) -> Vec<usize> {
+    let mut comp: Vec<usize> = (0..n).collect();
+    for (p, _) in pairs
+        .iter()
+        .zip(phase)
+        .filter(|(_, ph)| **ph == PairPhase::Connected)
+    {
+        let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
+        comp[ra] = rb;
+    }
+    (0..n).map(|r| find(&mut comp, r)).collect()
+}
+
 impl ConfigurationController {
     /// A controller for `plan`, with `robots[k]` the robot the plan calls k.
     /// Pairs already coupled in `poses` start as connected.
@@ -358,17 +373,10 @@ impl ConfigurationController {
     /// goal forms only if they already stand where the goal puts them
     /// (`docs/architecture.md`, "Known limit: two pilots").
     pub fn stranded_pilots(&self) -> Vec<usize> {
-        let n = self.robots.len();
-        let mut comp: Vec<usize> = (0..n).collect();
-        for (k, p) in self.plan.pairs.iter().enumerate() {
-            if self.phase[k] == PairPhase::Connected {
-                let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
-                comp[ra] = rb;
-            }
-        }
-        let root = find(&mut comp, self.plan.root);
-        (0..n)
-            .filter(|&r| self.robots[r].kind == RobotKind::Pilot && find(&mut comp, r) != root)
+        let comp = assemblies(self.robots.len(), &self.plan.pairs, &self.phase);
+        let root = comp[self.plan.root];
+        (0..comp.len())
+            .filter(|&r| self.robots[r].kind == RobotKind::Pilot && comp[r] != root)
             .collect()
     }
 
@@ -541,17 +549,7 @@ impl ConfigurationController {
         let prm = self.params;
 
         // Assemblies under the connected pairs; placement spreads through them.
-        let components = |phase: &[PairPhase]| {
-            let mut comp: Vec<usize> = (0..n).collect();
-            for (k, p) in pairs.iter().enumerate() {
-                if phase[k] == PairPhase::Connected {
-                    let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
-                    comp[ra] = rb;
-                }
-            }
-            (0..n).map(|r| find(&mut comp, r)).collect::<Vec<usize>>()
-        };
-        let mut comp = components(&self.phase);
+        let mut comp = assemblies(n, &pairs, &self.phase);
         self.placed[self.plan.root] = true;
         self.spread_placement(&comp);
 
@@ -591,7 +589,7 @@ impl ConfigurationController {
             }
         }
         if !completed.is_empty() {
-            comp = components(&self.phase);
+            comp = assemblies(n, &pairs, &self.phase);
             self.spread_placement(&comp);
         }
 
@@ -824,16 +822,7 @@ impl ConfigurationController {
     ) -> TickOutput {
         let n = self.robots.len();
         let prm = self.params;
-        let comp = {
-            let mut comp: Vec<usize> = (0..n).collect();
-            for (k, p) in pairs.iter().enumerate() {
-                if self.phase[k] == PairPhase::Connected {
-                    let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
-                    comp[ra] = rb;
-                }
-            }
-            (0..n).map(|r| find(&mut comp, r)).collect::<Vec<usize>>()
-        };
+        let comp = assemblies(n, &pairs, &self.phase);
         // Alg. 3 line 11: connection bias on robots with connected pairs.
         let mut bias = vec![[0.0f64; 2]; n];
         let mut has_bias = vec![false; n];
