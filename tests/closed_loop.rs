@@ -15,18 +15,29 @@ struct Run {
     max_violations: usize,
 }
 
-fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
+/// The controller for goal `spec` (default body, heading 0) over robots of
+/// `kinds` at `start`.
+fn controller(
+    spec: &str,
+    kinds: &[RobotKind],
+    start: &[Pose],
+    params: ControlParams,
+) -> ConfigurationController {
     let body = RobotBody::default();
     let goal = Goal::parse(spec, &body).unwrap();
-    let mut c = ConfigurationController::for_goal(
+    ConfigurationController::for_goal(
         &goal,
         RobotSpec::roster(kinds),
-        &start,
+        start,
         &body,
         GoalHeading::Fixed(0.0),
-        ControlParams::default(),
+        params,
     )
-    .unwrap();
+    .unwrap()
+}
+
+fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
+    let mut c = controller(spec, kinds, &start, ControlParams::default());
     let mut poses = start;
     let mut t = 0.0;
     let mut formed_at = None;
@@ -146,21 +157,9 @@ fn mesh_2x2_with_a_pilot_forms_and_the_pilot_waits_until_coupled() {
 /// (`control::release`), and with releasing off nothing of the kind happens.
 #[test]
 fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
-    let body = RobotBody::default();
-    let goal = Goal::parse("line:2", &body).unwrap();
     let start = vec![Pose::new(0.0, 0.0, 0.0), Pose::new(0.0, 0.05, 0.0)];
-    let controller = |params: ControlParams| {
-        ConfigurationController::for_goal(
-            &goal,
-            RobotSpec::roster(&[RobotKind::NonPilot; 2]),
-            &start,
-            &body,
-            GoalHeading::Fixed(0.0),
-            params,
-        )
-        .unwrap()
-    };
-    let mut c = controller(ControlParams::default());
+    let kinds = [RobotKind::NonPilot; 2];
+    let mut c = controller("line:2", &kinds, &start, ControlParams::default());
     let first = c.tick(0.0, &start).unwrap();
     assert!(first.report.released.is_empty(), "not before release_after");
     let out = c.tick(0.4, &start).unwrap();
@@ -174,10 +173,11 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
     );
     assert_eq!(c.releases, 1);
 
-    let mut off = controller(ControlParams {
+    let off_params = ControlParams {
         release_distance: 0.0,
         ..ControlParams::default()
-    });
+    };
+    let mut off = controller("line:2", &kinds, &start, off_params);
     off.tick(0.0, &start).unwrap();
     assert!(off.tick(0.4, &start).unwrap().report.released.is_empty());
 }
@@ -187,8 +187,6 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
 /// pulled out, their coupled pair moved as one and never came apart).
 #[test]
 fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
-    let body = RobotBody::default();
-    let goal = Goal::parse("mesh:2,2", &body).unwrap();
     // robots 1 and 3 touch nose to face, turned by 90° (knobs engage so, no
     // goal slots relate so); the plan runs a pair for each of them at once:
     // 1 docks to the root, 3 places itself as the other column's head
@@ -202,15 +200,7 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
     ];
     let mut kinds = [RobotKind::NonPilot; 4];
     kinds[0] = RobotKind::Pilot;
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(&kinds),
-        &start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        ControlParams::default(),
-    )
-    .unwrap();
+    let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
     let first = c.tick(0.0, &start).unwrap();
     assert!(
         first.commands[1] != [0.0, 0.0] && first.commands[3] != [0.0, 0.0],
@@ -238,8 +228,6 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
 /// `staging_tilt`.
 #[test]
 fn a_column_head_standing_straight_in_its_slot_is_placed() {
-    let body = RobotBody::default();
-    let goal = Goal::parse("mesh:2,2", &body).unwrap();
     // mesh:2,2 slots: (0, 0), (−L, 0) | (L/2, L), (−L/2, L); the head is
     // 3.5 mm short of its slot along its axis: placed (4 mm), not coupled
     // (3 mm)
@@ -251,15 +239,7 @@ fn a_column_head_standing_straight_in_its_slot_is_placed() {
     ];
     let mut kinds = [RobotKind::NonPilot; 4];
     kinds[0] = RobotKind::Pilot;
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(&kinds),
-        &start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        ControlParams::default(),
-    )
-    .unwrap();
+    let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
     assert!(ControlParams::default().staging_tilt > 0.02);
     let head_pair = c
         .plan()
