@@ -258,3 +258,51 @@ fn a_column_head_standing_straight_in_its_slot_is_placed() {
     assert_ne!(out.commands[3], [0.0, 0.0], "its column's next robot docks");
     assert_eq!(c.phases()[head_pair], PairPhase::Executing);
 }
+
+/// A column head that backs into its slot beside the root's assembly turns
+/// its placement pose the other way from one that drives in: travelling
+/// tail first, its tail must lead the press into the neighbour's side.
+#[test]
+fn a_head_backing_into_its_slot_leads_with_its_tail_into_the_neighbour() {
+    // mesh:2,2 slots: (0, 0), (−L, 0) | (L/2, L), (−L/2, L). The head (2)
+    // starts 8 cm in front of its slot on its axis, so it backs in; the
+    // root (0) is on its right (−y).
+    let start = vec![
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.052, 0.0, 0.0),
+        Pose::new(0.025 + 0.08, 0.05, 0.0),
+        Pose::new(-0.3, 0.3, 1.0),
+    ];
+    let mut kinds = [RobotKind::NonPilot; 4];
+    kinds[0] = RobotKind::Pilot;
+    let tilt = ControlParams::default().staging_tilt;
+    assert!(tilt > 0.02);
+    let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
+    let mut poses = start;
+    let mut backed = false;
+    let mut placed_at = None;
+    for k in 0..1000 {
+        let out = c.tick(k as f64 * DT, &poses).unwrap();
+        backed |= out.commands[2][0] < 0.0;
+        if backed && out.commands[2] == [0.0, 0.0] {
+            placed_at = Some(poses[2]);
+            break;
+        }
+        poses = poses
+            .iter()
+            .zip(&out.commands)
+            .map(|(p, u)| p.unicycle_step(*u, DT))
+            .collect();
+    }
+    let head = placed_at.expect("the head backed in and stopped in place");
+    // backing up it moves along −(cos θ, sin θ): towards −y for θ > 0
+    assert!(
+        (head.theta - tilt).abs() < 0.015,
+        "turned {:.3} rad, not {tilt} towards its tail-first press",
+        head.theta
+    );
+    assert!(
+        (head.y - 0.05).abs() < 0.002 && (head.x - 0.025).abs() < 0.004,
+        "{head:?}"
+    );
+}

@@ -27,16 +27,36 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
     }
 }
 
-/// Seed 3's mover couples to the wrong robot on the way in; the controller
+/// Seed 1's mover couples to the wrong robot on the way in; the controller
 /// sees it in the poses, pulls out (`control::release`) and the mesh still
 /// forms, every goal pair latched and nothing else.
 #[test]
 fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
-    let case = FormationCase::new("mesh:2,2", 1, 3);
+    let case = FormationCase::new("mesh:2,2", 1, 1);
     let r = run_formation(&case).unwrap();
     assert!(r.formed, "{r:?}");
     assert!(r.releases >= 1, "{r:?}");
     assert_eq!(r.unplanned_latches, 0);
+}
+
+/// Without a pilot, the column's second robot docks nose to tail into the
+/// notch between its head and the root's column. Steering onto the axis
+/// itself, its corner caught the neighbour's face and it ended pushing on
+/// the head's tail 3 mm off and 8° askew (seed 2, traced); it now steers
+/// `neighbour_clearance` clear of that face and its knobs take up the
+/// offset. Both seeds fail to form in 120 s with the clearance 0.
+#[test]
+fn a_robot_docking_beside_a_neighbour_keeps_clear_of_its_face() {
+    for seed in [2, 23] {
+        let case = FormationCase {
+            time_limit: 30.0,
+            ..FormationCase::new("mesh:2,2", 0, seed)
+        };
+        assert!(case.control.neighbour_clearance > 0.0);
+        let r = run_formation(&case).unwrap();
+        assert!(r.formed, "seed {seed}: {r:?}");
+        assert_eq!(r.hard_collisions, 0, "seed {seed}");
+    }
 }
 
 /// Lines of four with a pilot at the front: a robot docks only once the

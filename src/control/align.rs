@@ -137,8 +137,14 @@ pub struct Approach {
     /// robot the target touches on its left, −1 on its right, 0 none or both
     /// (see [`Approach::set_neighbour_side`]).
     pub neighbour_side: f64,
+    /// Where across its axis (target frame, m) the insert phase steers to:
+    /// 0 on the axis (see [`Approach::set_lateral_aim`]).
+    pub lateral_aim: f64,
     on_axis: bool,
+    /// Insert ticks since the robot last came `settle_distance` closer.
     settle: u32,
+    /// The closest (along the axis, m) the insert has come to the target.
+    best_along: f64,
 }
 
 impl Approach {
@@ -150,8 +156,10 @@ impl Approach {
             retries: 0,
             aim: [0.0, 0.0],
             neighbour_side: 0.0,
+            lateral_aim: 0.0,
             on_axis: false,
             settle: 0,
+            best_along: f64::INFINITY,
         }
     }
 
@@ -171,6 +179,12 @@ impl Approach {
         } else {
             0.0
         };
+    }
+
+    /// Makes the insert phase steer onto a line `y` m across the target's
+    /// axis (target frame, +y left) instead of onto the axis itself.
+    pub fn set_lateral_aim(&mut self, y: f64) {
+        self.lateral_aim = y;
     }
 
     /// Chooses the side the approach comes from (−1 behind, +1 in front);
@@ -216,15 +230,21 @@ impl Approach {
         if self.phase == ApproachPhase::Predock && in_corridor && self.on_axis {
             self.phase = ApproachPhase::Insert;
             self.settle = 0;
+            self.best_along = along;
         }
         if self.phase == ApproachPhase::Insert && can_steer {
             let lost = along < -4.0 * g.settle_distance
                 || e.y.abs() > 2.0 * width
                 || heading_err.abs() > 2.0 * g.corridor_heading;
-            if e.x.abs() < g.settle_distance {
-                self.settle += 1;
-            } else {
+            // Sitting at the target without the pair completing, or pushing
+            // against a body short of it (nose on a tail at an angle the
+            // knobs cannot take), both stop the progress: either way the
+            // robot backs out and comes in again.
+            if along < self.best_along - g.settle_distance {
+                self.best_along = along;
                 self.settle = 0;
+            } else {
+                self.settle += 1;
             }
             if lost || self.settle > g.settle_ticks {
                 self.phase = ApproachPhase::Predock;
@@ -275,7 +295,8 @@ impl Approach {
                 } else {
                     0.0
                 };
-                let omega = -v * e.y / (l * l) - 2.0 * v.abs() * (heading_err - press) / l;
+                let e_y = e.y - self.lateral_aim;
+                let omega = -v * e_y / (l * l) - 2.0 * v.abs() * (heading_err - press) / l;
                 [v, omega]
             }
         }
@@ -442,5 +463,45 @@ mod tests {
         assert_eq!(omega(0.0), 0.0, "no neighbour: no press");
         assert!(omega(1.0) > 0.0 && omega(-1.0) < 0.0);
         assert_eq!(omega(0.3), omega(1.0));
+    }
+
+    /// An insert held short of its target (its nose on a tail at an angle
+    /// the knobs cannot take) makes no progress: after `settle_ticks` it
+    /// backs out and tries again, as it does sitting at the target.
+    #[test]
+    fn a_blocked_insert_backs_out_and_retries() {
+        let g = approach_gains();
+        let target = Pose::new(0.0, 0.0, 0.0);
+        let blocked = Pose::new(-0.003, 0.003, -0.13); // 3 mm short, 7.5°
+        let mut a = Approach::new(-1.0);
+        // at the pre-dock pose: onto the axis, then inserting
+        let predock = Pose::new(-g.predock_distance, 0.0, 0.0);
+        a.command(&predock, &target, true, 0.04, &g);
+        a.command(&predock, &target, true, 0.04, &g);
+        assert_eq!(a.phase, ApproachPhase::Insert, "{a:?}");
+        // arriving there is progress; then settle_ticks + 1 without any
+        for _ in 0..g.settle_ticks + 2 {
+            a.command(&blocked, &target, true, 0.04, &g);
+        }
+        assert_eq!(a.phase, ApproachPhase::Predock, "{a:?}");
+        assert_eq!(a.retries, 1);
+    }
+
+    /// The lateral aim moves the line the insert steers onto.
+    #[test]
+    fn the_insert_steers_onto_its_lateral_aim() {
+        let g = approach_gains();
+        let target = Pose::new(0.0, 0.0, 0.0);
+        let robot = Pose::new(-0.01, 0.0, 0.0); // on the axis, inserting
+        let omega = |aim: f64| {
+            let mut a = Approach::new(-1.0);
+            a.set_lateral_aim(aim);
+            a.command(&robot, &target, false, 0.0, &g)[1]
+        };
+        assert_eq!(omega(0.0), 0.0);
+        assert!(
+            omega(0.002) > 0.0 && omega(-0.002) < 0.0,
+            "turns towards the aim"
+        );
     }
 }

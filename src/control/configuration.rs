@@ -422,13 +422,15 @@ impl ConfigurationController {
     /// Staged target pose of `robot`: its slot relative to the root's current
     /// pose, moved back along the goal x axis by its staging level.
     ///
-    /// The column is also turned by `staging_tilt` towards the column it
-    /// will join, about its head robot's slot, so that driving straight
-    /// ahead it closes the last millimetres sideways and presses its knobs in
-    /// (the paper's θ_bias for side-by-side pairs), instead of sliding along
-    /// the other column's face.
-    pub fn staged_target(&self, robot: usize, poses: &[Pose]) -> Pose {
-        self.staged_target_tilted(robot, poses, self.params.staging_tilt)
+    /// The column is also turned by `staging_tilt` about its head robot's
+    /// slot, so that travelling into place it closes the last millimetres
+    /// sideways and presses its knobs in (the paper's θ_bias for
+    /// side-by-side pairs), instead of sliding along the other column's
+    /// face. `side` is the side its approach comes from (−1 behind: it
+    /// drives forward, so it turns towards the column it will join; +1 in
+    /// front: it backs in, so it turns away, and its tail leads the press).
+    fn staged_target(&self, robot: usize, poses: &[Pose], side: f64) -> Pose {
+        self.staged_target_tilted(robot, poses, -side.signum() * self.params.staging_tilt)
     }
 
     /// `staged_target` with the column turned by `staging_tilt` rad.
@@ -574,7 +576,8 @@ impl ConfigurationController {
                         && e.x.abs() < 4.0 * prm.place_distance
                         && wrap_angle(e.theta).abs() < prm.place_heading
                 };
-                if placed_at(prm.staging_tilt) || placed_at(0.0) {
+                let travel = -self.pre_approach[k].side.signum();
+                if placed_at(travel * prm.staging_tilt) || placed_at(0.0) {
                     self.placed[parent] = true;
                     stopped[parent] = true;
                 }
@@ -629,7 +632,7 @@ impl ConfigurationController {
             let goal = poses[parent].compose(&pairs[k].relative);
             let side = self.approach_side(&goal, child, poses, -parent_seen_from_target.x.signum());
             self.approach[k] = Approach::new(side);
-            let staged = self.staged_target(parent, poses);
+            let staged = self.staged_target_tilted(parent, poses, 0.0);
             self.pre_approach[k] = Approach::new(self.approach_side(&staged, parent, poses, -1.0));
             self.busy[parent] = true;
             self.busy[child] = true;
@@ -666,17 +669,26 @@ impl ConfigurationController {
                     0.0
                 };
                 self.approach[k].set_neighbour_side(side);
+                // nose to tail: keep clear of the side neighbour's face
+                let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
+                let aim = if nose_to_tail {
+                    -side * prm.neighbour_clearance
+                } else {
+                    0.0
+                };
+                self.approach[k].set_lateral_aim(aim);
                 target[child] =
                     self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
                 heading_for[child] = Some(Heading::of(goal, &self.approach[k]));
             } else {
                 // The parent first drives to its staging pose; the child waits.
-                let tp = self.staged_target(parent, poses);
                 let min_speed = self.min_speed(parent);
                 if self.pre_approach[k].far_field() {
-                    let side = self.approach_side(&tp, parent, poses, -1.0);
+                    let straight = self.staged_target_tilted(parent, poses, 0.0);
+                    let side = self.approach_side(&straight, parent, poses, -1.0);
                     self.pre_approach[k].set_side(side);
                 }
+                let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
                 // No side press here: a placement must end in its pose.
                 self.pre_approach[k].set_neighbour_side(0.0);
                 target[parent] =
@@ -981,7 +993,7 @@ impl ConfigurationController {
                     let goal = poses[parent].compose(&pairs[k].relative);
                     Corridor::new(&goal, self.approach[k].side, prm.predock_distance)
                 } else {
-                    let tp = self.staged_target(parent, poses);
+                    let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
                     Corridor::new(&tp, self.pre_approach[k].side, prm.predock_distance)
                 }
             })

@@ -65,6 +65,11 @@ pub struct ControlParams {
     /// Off (0) by default: in the simulator it did not raise the formation
     /// rate (`docs/performance.md`).
     pub side_press: f64,
+    /// A robot docking nose to tail into a pose that touches another robot
+    /// side on steers onto a line this far (m) off the target's axis, away
+    /// from that robot, so that its corner does not catch the neighbour's
+    /// face on the way in; its knobs take the offset as they latch.
+    pub neighbour_clearance: f64,
     /// Clearance (m) a moving robot keeps to robots it is not docking with;
     /// 0 switches the guard off (see `control::avoid`). Off by default:
     /// in the simulator it cut hard collisions and helped lines form but
@@ -137,6 +142,7 @@ impl Default for ControlParams {
             staging_distance: 0.0,
             staging_tilt: 0.04,
             side_press: 0.0,
+            neighbour_clearance: 0.002,
             avoid_margin: 0.0,
             avoid_horizon: 0.3,
             make_way_margin: 0.01,
@@ -202,6 +208,7 @@ impl ControlParams {
             ("staging_tilt", self.staging_tilt),
             ("avoid_margin", self.avoid_margin),
             ("side_press", self.side_press),
+            ("neighbour_clearance", self.neighbour_clearance),
             ("release_distance", self.release_distance),
             ("make_way_margin", self.make_way_margin),
         ];
