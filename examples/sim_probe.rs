@@ -35,6 +35,9 @@ fn main() {
             let mut case = FormationCase::new(&g, p, seed);
             overrides::apply(&mut case);
             let r = run_formation(&case).unwrap();
+            if std::env::var("PS_VERBOSE").is_ok() {
+                println!("{g} pilots={p} seed {seed}: {r:?}");
+            }
             if r.formed {
                 ok += 1;
                 times.push(r.time_to_formed.unwrap());

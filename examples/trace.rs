@@ -1,6 +1,7 @@
 //! Debug trace of one physics formation run: latches, collisions, pair phases.
 //! Usage: `trace GOAL PILOTS SEED`; `PS_TRACE_PAIR=k` also prints goal pair
-//! k's geometry in the world every 0.1 s while it executes.
+//! k's geometry in the world every 0.1 s while it executes; `PS_TRACE_ROBOTS=a,b`
+//! prints robots a and b's relative pose every 0.1 s.
 use puzzleswarm::control::{ConfigurationController, PairPhase};
 use puzzleswarm::drive::{wheel_commands, PwmWeights};
 use puzzleswarm::geometry::{penetration_depth, RobotBody};
@@ -136,6 +137,29 @@ fn main() {
                     p.relative.x,
                     p.relative.y,
                     puzzleswarm::geometry::face_normal(body.side, &world.robots[x].pose, &world.robots[y].pose, 0.004).is_some()
+                );
+            }
+        }
+        // PS_TRACE_ROBOTS=a,b: robots a and b's relative pose every 0.1 s
+        // (every PS_TRACE_EVERY frames of 10 ms)
+        let every: u64 = std::env::var("PS_TRACE_EVERY")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10);
+        if let Ok(v) = std::env::var("PS_TRACE_ROBOTS") {
+            let ab: Vec<usize> = v.split(',').filter_map(|x| x.parse().ok()).collect();
+            if ab.len() == 2 && (frame.delivery_time * 100.0).round() as u64 % every == 0 {
+                let (x, y) = (ab[0], ab[1]);
+                let have = world.robots[x].pose.relative(&world.robots[y].pose);
+                println!(
+                    "{:7.2}   {x}->{y}: contact {:.2} mm, rel ({:.4}, {:.4}, {:.2}°) cmd {:?} {:?}",
+                    world.time,
+                    world.contact_distance(x, y) * 1e3,
+                    have.x,
+                    have.y,
+                    have.theta.to_degrees(),
+                    out.commands[x],
+                    out.commands[y],
                 );
             }
         }

@@ -1,6 +1,6 @@
 //! Debugging aids shared by `sim_probe` and `trace`: gains and world
 //! constants overridden from the environment (`PS_STAGING`, `PS_TILT`,
-//! `PS_MARGIN`, `PS_PRESS`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
+//! `PS_MARGIN`, `PS_PRESS`, `PS_CLEARANCE`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
 //! `PS_BRAKE`, `PS_RELEASE`, `PS_MAKE_WAY`).
 
 use puzzleswarm::sim::FormationCase;
@@ -28,6 +28,9 @@ pub fn apply(case: &mut FormationCase) {
     }
     if let Some(v) = get("PS_MARGIN") {
         case.control.avoid_margin = v;
+    }
+    if let Some(v) = get("PS_CLEARANCE") {
+        case.control.neighbour_clearance = v;
     }
     if let Some(v) = get("PS_PRESS") {
         case.control.side_press = v;
