@@ -76,6 +76,21 @@ fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
     }
 }
 
+/// Routed round two idle robots, seed 12's docking robot got a new route
+/// every tick, and two ways round of nearly equal cost took turns with the
+/// mocap noise: it drove forward and back on the spot from 6 s to the time
+/// limit. It now keeps to a route for a second (`ROUTE_HOLD`).
+#[test]
+fn a_robot_routed_round_others_keeps_to_its_route() {
+    let case = FormationCase {
+        time_limit: 60.0,
+        ..FormationCase::new("line:6", 1, 12)
+    };
+    let r = run_formation(&case).unwrap();
+    assert!(r.formed, "{r:?}");
+    assert_eq!(r.hard_collisions, 0);
+}
+
 /// Two pilots (line:2): the router once panicked on a pilot's start-up
 /// speed, which is above its speed cap. A pilot may not move before it is
 /// coupled with a non-pilot, so these runs only have to run.

@@ -46,7 +46,7 @@ use super::make_way::{way_out, Corridor};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use super::release::{as_in_goal, engaged, Release};
-use super::route::{point_along, route, segment_clear, RouteSettings};
+use super::route::{carrot_on, point_along, route, segment_clear, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
 use crate::robot::{RobotKind, RobotSpec};
@@ -180,6 +180,8 @@ pub struct ConfigurationController {
     /// Per robot: the side (+1 left, −1 right) the clearance guard last
     /// turned to, so a robot keeps going round an obstacle the same way.
     turn_pref: Vec<f64>,
+    /// Per robot: the route it is following round other robots, if any.
+    routes: Vec<Option<KeptRoute>>,
     /// Total QP fallbacks since the start.
     pub fallbacks: u64,
     /// Total pop-outs (connected pairs found broken) since the start.
@@ -196,6 +198,23 @@ const ROUTE_LOOKAHEAD: f64 = 0.05;
 const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
 const ROUTE_SPEED: f64 = 0.08;
+/// A robot follows the route it was given for this long (s) before the
+/// router is asked again ...
+const ROUTE_HOLD: f64 = 1.0;
+/// ... unless its aim moves by more than this (m) or it strays this far
+/// from the route.
+const ROUTE_STRAY: f64 = 0.01;
+
+/// A route round other robots a robot keeps to for a while. Planned afresh
+/// every tick, two ways round an obstacle of nearly equal cost took turns
+/// with every millimetre of mocap noise, and the robot drove forward and
+/// back on the spot for good (line:6 with a pilot, seed 12).
+#[derive(Debug, Clone, PartialEq)]
+struct KeptRoute {
+    path: Vec<[f64; 2]>,
+    aim: [f64; 2],
+    since: f64,
+}
 
 /// Where a moving robot is going this tick, for the clearance guard.
 #[derive(Debug, Clone, Copy)]
@@ -294,6 +313,7 @@ impl ConfigurationController {
             release: vec![None; n],
             touching: Default::default(),
             turn_pref: vec![1.0; n],
+            routes: vec![None; n],
             fallbacks: 0,
             pop_outs: 0,
             releases: 0,
@@ -705,7 +725,14 @@ impl ConfigurationController {
                 target[r] = region.fit_curvature(target[r], region.v_max);
             }
         }
-        self.detour_far_field(&mut target, &mut heading_for, &comp_size, &comp, poses);
+        self.detour_far_field(
+            now_s,
+            &mut target,
+            &mut heading_for,
+            &comp_size,
+            &comp,
+            poses,
+        );
         if prm.make_way_margin > 0.0 {
             self.make_way(
                 &pairs,
@@ -1144,7 +1171,8 @@ impl ConfigurationController {
     /// through the very robot it docks to. Its heading's aim becomes the
     /// route's carrot, for the guard.
     fn detour_far_field(
-        &self,
+        &mut self,
+        now_s: f64,
         target: &mut [[f64; 2]],
         heading_for: &mut [Option<Heading>],
         comp_size: &[usize],
@@ -1156,13 +1184,15 @@ impl ConfigurationController {
         let n = poses.len();
         for r in 0..n {
             let Some(h) = heading_for[r].as_mut() else {
+                self.routes[r] = None;
                 continue;
             };
             if !h.far || comp_size[comp[r]] != 1 {
+                self.routes[r] = None;
                 continue;
             }
             let others: Vec<Pose> = (0..n).filter(|&j| j != r).map(|j| poses[j]).collect();
-            let Some(carrot) = self.detour(poses[r], h.aim, &others) else {
+            let Some(carrot) = self.detour(r, now_s, poses[r], h.aim, &others) else {
                 continue;
             };
             h.aim = carrot;
@@ -1271,7 +1301,14 @@ impl ConfigurationController {
 
     /// If the straight way from `robot` at `pose` to `aim` passes too close
     /// to another robot, the point one look-ahead along a route round them.
-    fn detour(&self, pose: Pose, aim: [f64; 2], obstacles: &[Pose]) -> Option<[f64; 2]> {
+    fn detour(
+        &mut self,
+        robot: usize,
+        now_s: f64,
+        pose: Pose,
+        aim: [f64; 2],
+        obstacles: &[Pose],
+    ) -> Option<[f64; 2]> {
         let side = self.plan.body.side;
         let s = RouteSettings {
             side,
@@ -1280,10 +1317,26 @@ impl ConfigurationController {
             cell: ROUTE_CELL,
         };
         if segment_clear(pose.position(), aim, obstacles, &s) {
+            self.routes[robot] = None;
             return None;
         }
-        let path = route(pose.position(), aim, obstacles, &s)?;
-        Some(point_along(&path, ROUTE_LOOKAHEAD))
+        if let Some(kept) = &self.routes[robot] {
+            let fresh = now_s - kept.since < ROUTE_HOLD && dist(kept.aim, aim) < ROUTE_STRAY;
+            if let Some(carrot) = fresh
+                .then(|| carrot_on(&kept.path, pose.position(), ROUTE_LOOKAHEAD, ROUTE_STRAY))
+                .flatten()
+            {
+                return Some(carrot);
+            }
+        }
+        let path = route(pose.position(), aim, obstacles, &s);
+        let carrot = path.as_ref().map(|p| point_along(p, ROUTE_LOOKAHEAD));
+        self.routes[robot] = path.map(|path| KeptRoute {
+            path,
+            aim,
+            since: now_s,
+        });
+        carrot
     }
 
     fn spread_placement(&mut self, comp: &[usize]) {

@@ -161,6 +161,23 @@ pub fn point_along(route: &[Vec2], lookahead: f64) -> Vec2 {
     route.last().copied().unwrap_or([0.0, 0.0])
 }
 
+/// The point `lookahead` m along `route` beyond the point of it nearest to
+/// `from`, or `None` if `from` is more than `stray` m off the route.
+pub fn carrot_on(route: &[Vec2], from: Vec2, lookahead: f64, stray: f64) -> Option<Vec2> {
+    let (k, foot) = route
+        .windows(2)
+        .enumerate()
+        .map(|(k, w)| (k, closest_on_segment(from, w[0], w[1])))
+        .min_by(|a, b| dist(from, a.1).total_cmp(&dist(from, b.1)))?;
+    if dist(from, foot) > stray {
+        return None;
+    }
+    let mut rest = Vec::with_capacity(route.len() - k);
+    rest.push(foot);
+    rest.extend_from_slice(&route[k + 1..]);
+    Some(point_along(&rest, lookahead))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -224,5 +241,25 @@ mod tests {
         let s = settings();
         let obstacles = [Pose::new(0.0, 0.3, 0.0)];
         assert!(segment_clear([-0.15, 0.0], [0.15, 0.0], &obstacles, &s));
+    }
+
+    /// A kept route is followed from the robot's nearest point on it, and
+    /// given up once the robot is off it.
+    #[test]
+    fn the_carrot_runs_ahead_of_the_nearest_point_of_the_route() {
+        let path = [[0.0, 0.0], [0.1, 0.0], [0.1, 0.1]];
+        let c = carrot_on(&path, [0.05, 0.004], 0.03, 0.01).unwrap();
+        assert!(dist(c, [0.08, 0.0]) < 1e-12, "{c:?}");
+        let round_the_corner = carrot_on(&path, [0.09, 0.0], 0.03, 0.01).unwrap();
+        assert!(
+            dist(round_the_corner, [0.1, 0.02]) < 1e-12,
+            "{round_the_corner:?}"
+        );
+        assert_eq!(carrot_on(&path, [0.05, 0.02], 0.03, 0.01), None, "strayed");
+        assert_eq!(
+            carrot_on(&path[..1], [0.0, 0.0], 0.03, 0.01),
+            None,
+            "no segment"
+        );
     }
 }
