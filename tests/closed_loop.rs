@@ -189,18 +189,22 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
 fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
     // robots 1 and 3 touch nose to face, turned by 90° (knobs engage so, no
     // goal slots relate so); the plan runs a pair for each of them at once:
-    // 1 docks to the root, 3 places itself as the other column's head
+    // 1 docks to the root (2), 3 places itself beside the root as the
+    // other column's head
     let one = Pose::new(6.0 * 0.05, -4.0 * 0.05, 0.3);
     let three = one.compose(&Pose::new(0.05, 0.0, std::f64::consts::FRAC_PI_2));
     let start = vec![
         Pose::new(0.0, 0.0, 0.0),
         one,
-        Pose::new(0.3, -0.3, 2.0),
+        Pose::new(0.3, -0.4, 2.0),
         three,
     ];
-    let mut kinds = [RobotKind::NonPilot; 4];
-    kinds[0] = RobotKind::Pilot;
+    let kinds = [RobotKind::NonPilot; 4];
     let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
+    // (with a pilot as the root, the head's partner is the root's column
+    // mate, which the head now waits for: only one robot would be driven)
+    let roles: Vec<[usize; 2]> = c.plan().pairs.iter().map(|p| p.robots).collect();
+    assert_eq!(roles, [[2, 1], [3, 0], [2, 3]]);
     let first = c.tick(0.0, &start).unwrap();
     assert!(
         first.commands[1] != [0.0, 0.0] && first.commands[3] != [0.0, 0.0],

@@ -76,6 +76,23 @@ fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
     }
 }
 
+/// mesh:3,3 without a pilot, seed 0: the second column's head placed itself
+/// beside a partner that was still docking to the root, so its knobs found
+/// nothing to latch to; its column then grew behind it and, three robots
+/// long and rigid, could not steer in sideways. A head now places itself
+/// only once its partner is in place.
+#[test]
+fn a_column_head_waits_for_the_partner_it_joins_beside() {
+    let case = FormationCase {
+        time_limit: 60.0,
+        ..FormationCase::new("mesh:3,3", 0, 0)
+    };
+    let r = run_formation(&case).unwrap();
+    assert!(r.formed, "{r:?}");
+    assert_eq!(r.pairs_total, 5);
+    assert_eq!(r.hard_collisions, 0);
+}
+
 /// Routed round two idle robots, seed 12's docking robot got a new route
 /// every tick, and two ways round of nearly equal cost took turns with the
 /// mocap noise: it drove forward and back on the spot from 6 s to the time

@@ -639,11 +639,20 @@ impl ConfigurationController {
             if comp_busy[comp[parent]] || comp_busy[comp[child]] {
                 continue;
             }
-            if !self.placed[parent] && !self.joins_side_on(&pairs, parent) {
-                // Pre-positioned on its slot, a parent that later joins
-                // nose to tail would close the way into the slots between
-                // it and the structure: it waits to be docked itself.
-                continue;
+            if !self.placed[parent] {
+                match self.side_on_partner(&pairs, parent) {
+                    // Pre-positioned on its slot, a parent that later joins
+                    // nose to tail would close the way into the slots
+                    // between it and the structure: it waits to be docked
+                    // itself.
+                    None => continue,
+                    // A column head places itself only beside a partner in
+                    // place: placed before it, its knobs find nothing to
+                    // latch to, and once its column has grown behind it the
+                    // column cannot steer in sideways.
+                    Some(partner) if !self.placed[partner] => continue,
+                    Some(_) => {}
+                }
             }
             self.phase[k] = PairPhase::Executing;
             // Come in from the side of the target away from the parent
@@ -1043,14 +1052,16 @@ impl ConfigurationController {
         }
     }
 
-    /// Whether `robot` joins the structure through a cross pair (side on,
-    /// the head of a staged column), not nose to tail.
-    fn joins_side_on(&self, pairs: &[GoalPair], robot: usize) -> bool {
+    /// The robot `robot` joins the structure beside, if it joins through a
+    /// cross pair (side on, the head of a staged column) rather than nose
+    /// to tail.
+    fn side_on_partner(&self, pairs: &[GoalPair], robot: usize) -> Option<usize> {
         let depth = &self.plan.stage_depth;
         pairs
             .iter()
             .find(|p| p.robots[1] == robot)
-            .is_some_and(|p| depth[robot] > depth[p.robots[0]])
+            .filter(|p| depth[robot] > depth[p.robots[0]])
+            .map(|p| p.robots[0])
     }
 
     /// Step 4b (`control::release`): finds unplanned couplings that have
