@@ -44,10 +44,13 @@ pub struct ControlParams {
     pub corridor_slope: f64,
     /// ... for robots within this heading error of the target (rad).
     pub corridor_heading: f64,
-    /// Docking: ticks a robot may sit at its target without the pair
-    /// completing before it backs out and tries again.
+    /// Docking: ticks an inserting robot may go without coming
+    /// `settle_distance` closer to its target (sitting at it without the
+    /// pair completing, or held short of it by a body) before it backs out
+    /// and tries again.
     pub settle_ticks: u32,
-    /// Docking: along-axis distance that counts as "at the target" (m).
+    /// Docking: along-axis distance that counts as "at the target" (m), and
+    /// the progress that restarts the `settle_ticks` count.
     pub settle_distance: f64,
     /// How far (m) behind its slot, per staging level, a robot of a column
     /// that will later join the root's assembly side by side is
