@@ -588,16 +588,15 @@ impl ConfigurationController {
                 // an error along the axis is taken up when it drives in.
                 // The tilt is only the way in: a head whose knobs latched on
                 // the way, turning it straight, is placed as well.
-                let placed_at = |tilt: f64| {
-                    let e = self
-                        .staged_target_tilted(parent, poses, tilt)
-                        .relative(&poses[parent]);
+                let placed_at = |target: Pose| {
+                    let e = target.relative(&poses[parent]);
                     e.y.abs() < prm.place_distance
                         && e.x.abs() < 4.0 * prm.place_distance
                         && wrap_angle(e.theta).abs() < prm.place_heading
                 };
-                let travel = -self.pre_approach[k].side.signum();
-                if placed_at(travel * prm.staging_tilt) || placed_at(0.0) {
+                let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
+                let straight = self.staged_target_tilted(parent, poses, 0.0);
+                if placed_at(tilted) || placed_at(straight) {
                     self.placed[parent] = true;
                     stopped[parent] = true;
                 }
