@@ -6,22 +6,29 @@
 //! tests guard the whole pipeline against regressions rather than measure
 //! the success rate.
 
-use puzzleswarm::sim::{run_formation, FormationCase};
+use puzzleswarm::sim::{run_formation, FormationCase, RunOutcome};
+
+/// Runs `goal` with `pilots` pilots from seed `seed`'s starts for at most
+/// `time_limit` s and asserts the world formed it without a hard collision.
+fn forms_cleanly(goal: &str, pilots: usize, seed: u64, time_limit: f64) -> RunOutcome {
+    let case = FormationCase {
+        time_limit,
+        ..FormationCase::new(goal, pilots, seed)
+    };
+    let r = run_formation(&case).unwrap();
+    assert!(r.formed, "{goal}/{pilots} seed {seed}: {r:?}");
+    assert_eq!(r.hard_collisions, 0, "{goal}/{pilots} seed {seed}: {r:?}");
+    r
+}
 
 #[test]
 fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
     for seed in [11, 21] {
-        let case = FormationCase {
-            time_limit: 60.0,
-            ..FormationCase::new("mesh:2,2", 1, seed)
-        };
-        let r = run_formation(&case).unwrap();
-        assert!(r.formed, "seed {seed}: {r:?}");
+        let r = forms_cleanly("mesh:2,2", 1, seed, 60.0);
         assert_eq!(
             r.pairs_total, 3,
             "the world latched every one of the three goal pairs"
         );
-        assert_eq!(r.hard_collisions, 0, "seed {seed}");
         assert_eq!(r.unplanned_latches, 0, "seed {seed}");
         assert_eq!(r.qp_fallbacks, 0);
     }
@@ -47,15 +54,14 @@ fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
 /// offset. Both seeds fail to form in 120 s with the clearance 0.
 #[test]
 fn a_robot_docking_beside_a_neighbour_keeps_clear_of_its_face() {
+    assert!(
+        FormationCase::new("mesh:2,2", 0, 0)
+            .control
+            .neighbour_clearance
+            > 0.0
+    );
     for seed in [2, 23] {
-        let case = FormationCase {
-            time_limit: 30.0,
-            ..FormationCase::new("mesh:2,2", 0, seed)
-        };
-        assert!(case.control.neighbour_clearance > 0.0);
-        let r = run_formation(&case).unwrap();
-        assert!(r.formed, "seed {seed}: {r:?}");
-        assert_eq!(r.hard_collisions, 0, "seed {seed}");
+        forms_cleanly("mesh:2,2", 0, seed, 30.0);
     }
 }
 
@@ -66,13 +72,7 @@ fn a_robot_docking_beside_a_neighbour_keeps_clear_of_its_face() {
 #[test]
 fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
     for seed in [0, 3, 5] {
-        let case = FormationCase {
-            time_limit: 60.0,
-            ..FormationCase::new("line:4", 1, seed)
-        };
-        let r = run_formation(&case).unwrap();
-        assert!(r.formed, "seed {seed}: {r:?}");
-        assert_eq!(r.hard_collisions, 0, "seed {seed}");
+        forms_cleanly("line:4", 1, seed, 60.0);
     }
 }
 
@@ -83,14 +83,8 @@ fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
 /// only once its partner is in place.
 #[test]
 fn a_column_head_waits_for_the_partner_it_joins_beside() {
-    let case = FormationCase {
-        time_limit: 60.0,
-        ..FormationCase::new("mesh:3,3", 0, 0)
-    };
-    let r = run_formation(&case).unwrap();
-    assert!(r.formed, "{r:?}");
+    let r = forms_cleanly("mesh:3,3", 0, 0, 60.0);
     assert_eq!(r.pairs_total, 5);
-    assert_eq!(r.hard_collisions, 0);
 }
 
 /// Routed round two idle robots, seed 12's docking robot got a new route
@@ -99,13 +93,7 @@ fn a_column_head_waits_for_the_partner_it_joins_beside() {
 /// limit. It now keeps to a route for a second (`ROUTE_HOLD`).
 #[test]
 fn a_robot_routed_round_others_keeps_to_its_route() {
-    let case = FormationCase {
-        time_limit: 60.0,
-        ..FormationCase::new("line:6", 1, 12)
-    };
-    let r = run_formation(&case).unwrap();
-    assert!(r.formed, "{r:?}");
-    assert_eq!(r.hard_collisions, 0);
+    forms_cleanly("line:6", 1, 12, 60.0);
 }
 
 /// Two pilots (line:2): the router once panicked on a pilot's start-up
