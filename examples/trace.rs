@@ -1,7 +1,8 @@
 //! Debug trace of one physics formation run: latches, collisions, pair phases.
 //! Usage: `trace GOAL PILOTS SEED`; `PS_TRACE_PAIR=k` also prints goal pair
 //! k's geometry in the world every 0.1 s while it executes; `PS_TRACE_ROBOTS=a,b`
-//! prints robots a and b's relative pose every 0.1 s.
+//! prints robots a and b's relative pose every 0.1 s (`PS_TRACE_EVERY=n`: every
+//! n frames of 10 ms).
 use puzzleswarm::control::{ConfigurationController, PairPhase};
 use puzzleswarm::drive::{wheel_commands, PwmWeights};
 use puzzleswarm::geometry::{penetration_depth, RobotBody};
@@ -58,6 +59,21 @@ fn main() {
     let mut hard = 0;
     let mut phases: Vec<PairPhase> = ctl.phases().to_vec();
     let mut next_dump = 0.0;
+    // PS_TRACE_PAIR=k: pair k's geometry in the world every 0.1 s while it
+    // executes; PS_TRACE_ROBOTS=a,b: robots a and b's relative pose every
+    // PS_TRACE_EVERY frames of 10 ms (default 10)
+    let trace_pair: Option<usize> = std::env::var("PS_TRACE_PAIR")
+        .ok()
+        .and_then(|v| v.parse().ok());
+    let trace_robots: Option<(usize, usize)> =
+        std::env::var("PS_TRACE_ROBOTS").ok().and_then(|v| {
+            let ab: Vec<usize> = v.split(',').filter_map(|x| x.parse().ok()).collect();
+            (ab.len() == 2).then(|| (ab[0], ab[1]))
+        });
+    let every: u64 = std::env::var("PS_TRACE_EVERY")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10);
     while world.time < 60.0 {
         world.step(0.001);
         let now: Vec<[usize; 2]> = world.latches.iter().map(|l| l.robots).collect();
@@ -116,48 +132,33 @@ fn main() {
             println!("{:7.2} RELEASE {:?}", world.time, r);
         }
         phases = out.report.pairs.iter().map(|p| p.phase).collect();
-        // PS_TRACE_PAIR=k: pair k's geometry in the world every 0.1 s while it executes
-        if let Some(k) = std::env::var("PS_TRACE_PAIR")
-            .ok()
-            .and_then(|v| v.parse::<usize>().ok())
-        {
+        let frame_no = (frame.delivery_time * 100.0).round() as u64;
+        if let Some(k) = trace_pair {
             let p = &plan.pairs[k];
-            if phases.get(k) == Some(&PairPhase::Executing)
-                && (frame.delivery_time * 100.0).round() as u64 % 10 == 0
-            {
+            if phases.get(k) == Some(&PairPhase::Executing) && frame_no % 10 == 0 {
                 let [x, y] = p.robots;
-                let have = world.robots[x].pose.relative(&world.robots[y].pose);
                 println!(
-                    "{:7.2}   pair {k}: contact {:.2} mm, rel ({:.4}, {:.4}, {:.2}°) want ({:.3}, {:.3}), face {:?}",
+                    "{:7.2}   pair {k}: {} want ({:.3}, {:.3}), face {:?}",
                     world.time,
-                    world.contact_distance(x, y) * 1e3,
-                    have.x,
-                    have.y,
-                    have.theta.to_degrees(),
+                    relative(&world, x, y),
                     p.relative.x,
                     p.relative.y,
-                    puzzleswarm::geometry::face_normal(body.side, &world.robots[x].pose, &world.robots[y].pose, 0.004).is_some()
+                    puzzleswarm::geometry::face_normal(
+                        body.side,
+                        &world.robots[x].pose,
+                        &world.robots[y].pose,
+                        0.004
+                    )
+                    .is_some()
                 );
             }
         }
-        // PS_TRACE_ROBOTS=a,b: robots a and b's relative pose every 0.1 s
-        // (every PS_TRACE_EVERY frames of 10 ms)
-        let every: u64 = std::env::var("PS_TRACE_EVERY")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(10);
-        if let Ok(v) = std::env::var("PS_TRACE_ROBOTS") {
-            let ab: Vec<usize> = v.split(',').filter_map(|x| x.parse().ok()).collect();
-            if ab.len() == 2 && (frame.delivery_time * 100.0).round() as u64 % every == 0 {
-                let (x, y) = (ab[0], ab[1]);
-                let have = world.robots[x].pose.relative(&world.robots[y].pose);
+        if let Some((x, y)) = trace_robots {
+            if frame_no % every == 0 {
                 println!(
-                    "{:7.2}   {x}->{y}: contact {:.2} mm, rel ({:.4}, {:.4}, {:.2}°) cmd {:?} {:?}",
+                    "{:7.2}   {x}->{y}: {} cmd {:?} {:?}",
                     world.time,
-                    world.contact_distance(x, y) * 1e3,
-                    have.x,
-                    have.y,
-                    have.theta.to_degrees(),
+                    relative(&world, x, y),
                     out.commands[x],
                     out.commands[y],
                 );
@@ -192,4 +193,16 @@ fn main() {
             break;
         }
     }
+}
+
+/// Robots `x` and `y`'s contact distance and `y`'s pose in `x`'s frame.
+fn relative(world: &World, x: usize, y: usize) -> String {
+    let have = world.robots[x].pose.relative(&world.robots[y].pose);
+    format!(
+        "contact {:.2} mm, rel ({:.4}, {:.4}, {:.2}°)",
+        world.contact_distance(x, y) * 1e3,
+        have.x,
+        have.y,
+        have.theta.to_degrees()
+    )
 }
