@@ -28,6 +28,7 @@ fn main() {
         let mut coll = 0;
         let mut pops = 0;
         let mut fails = vec![];
+        let mut collided = vec![];
         let list: Vec<u64> = std::env::var("PS_SEEDS")
             .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
             .unwrap_or((0..seeds).collect());
@@ -46,10 +47,11 @@ fn main() {
             }
             if r.hard_collisions > 0 {
                 coll += 1;
+                collided.push(seed);
             }
             pops += r.pop_outs;
         }
         times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        println!("{g:<10} pilots={p} formed {ok}/{seeds} median {:.1}s runs-with-hard-collisions {coll} pops {pops} wall {:.1}s fails {:?}", times.get(times.len()/2).copied().unwrap_or(f64::NAN), t0.elapsed().as_secs_f64(), &fails[..fails.len().min(6)]);
+        println!("{g:<10} pilots={p} formed {ok}/{seeds} median {:.1}s runs-with-hard-collisions {coll} pops {pops} wall {:.1}s fails {:?} collided {:?}", times.get(times.len()/2).copied().unwrap_or(f64::NAN), t0.elapsed().as_secs_f64(), &fails[..fails.len().min(8)], &collided[..collided.len().min(8)]);
     }
 }

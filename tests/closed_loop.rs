@@ -200,7 +200,12 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
         three,
     ];
     let kinds = [RobotKind::NonPilot; 4];
-    let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
+    // giving way would stop one of them before the release has to choose
+    let params = ControlParams {
+        give_way_margin: 0.0,
+        ..ControlParams::default()
+    };
+    let mut c = controller("mesh:2,2", &kinds, &start, params);
     // (with a pilot as the root, the head's partner is the root's column
     // mate, which the head now waits for: only one robot would be driven)
     let roles: Vec<[usize; 2]> = c.plan().pairs.iter().map(|p| p.robots).collect();

@@ -99,6 +99,16 @@ fn a_robot_routed_round_others_keeps_to_its_route() {
 /// Two pilots (line:2): the router once panicked on a pilot's start-up
 /// speed, which is above its speed cap. A pilot may not move before it is
 /// coupled with a non-pilot, so these runs only have to run.
+/// Two robots driving at once used to meet head on in these seeds (in
+/// seed 1 a column head placing itself drove into a robot docking to the
+/// root); now the one further from its target waits (`control::give_way`).
+#[test]
+fn of_two_robots_driving_at_once_one_gives_way() {
+    for seed in [1, 20, 36] {
+        forms_cleanly("mesh:2,2", 0, seed, 60.0);
+    }
+}
+
 #[test]
 fn two_pilots_run_without_a_panic() {
     for seed in 0..6 {

@@ -1,7 +1,7 @@
 //! Debugging aids shared by `sim_probe` and `trace`: gains and world
 //! constants overridden from the environment (`PS_STAGING`, `PS_TILT`,
 //! `PS_MARGIN`, `PS_PRESS`, `PS_CLEARANCE`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
-//! `PS_BRAKE`, `PS_RELEASE`, `PS_MAKE_WAY`).
+//! `PS_BRAKE`, `PS_RELEASE`, `PS_MAKE_WAY`, `PS_GIVE_WAY`, `PS_GIVE_WAY_HORIZON`).
 
 use puzzleswarm::sim::FormationCase;
 
@@ -25,6 +25,12 @@ pub fn apply(case: &mut FormationCase) {
     }
     if let Some(v) = get("PS_MAKE_WAY") {
         case.control.make_way_margin = v;
+    }
+    if let Some(v) = get("PS_GIVE_WAY") {
+        case.control.give_way_margin = v;
+    }
+    if let Some(v) = get("PS_GIVE_WAY_HORIZON") {
+        case.control.give_way_horizon = v;
     }
     if let Some(v) = get("PS_MARGIN") {
         case.control.avoid_margin = v;

@@ -42,6 +42,7 @@
 
 use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
 use super::avoid::{guard, path_clear, AvoidSettings};
+use super::give_way::{who_waits, GiveWaySettings, Mover};
 use super::make_way::{way_out, Corridor};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
@@ -764,6 +765,9 @@ impl ConfigurationController {
         } else {
             Vec::new()
         };
+        if prm.give_way_margin > 0.0 {
+            self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
+        }
         if prm.avoid_margin > 0.0 {
             self.keep_clear(&mut target, &heading_for, &comp, poses);
         }
@@ -1217,6 +1221,40 @@ impl ConfigurationController {
                 pure_pursuit(&poses[r], carrot, dir, speed, prm.lookahead),
                 region.v_max,
             );
+        }
+    }
+
+    /// Step 4c (`control::give_way`): of two lone robots whose paths would
+    /// meet, the one further from its target stands still this tick.
+    fn give_way(
+        &self,
+        target: &mut [[f64; 2]],
+        heading_for: &[Option<Heading>],
+        comp_size: &[usize],
+        comp: &[usize],
+        poses: &[Pose],
+    ) {
+        let (robots, movers): (Vec<usize>, Vec<Mover>) = (0..poses.len())
+            .filter_map(|r| {
+                let h = heading_for[r]?;
+                let moving = comp_size[comp[r]] == 1 && target[r] != [0.0, 0.0];
+                moving.then(|| {
+                    let m = Mover {
+                        pose: poses[r],
+                        twist: target[r],
+                        to_go: poses[r].distance(&h.pose),
+                    };
+                    (r, m)
+                })
+            })
+            .unzip();
+        let settings = GiveWaySettings {
+            side: self.plan.body.side,
+            horizon: self.params.give_way_horizon,
+            margin: self.params.give_way_margin,
+        };
+        for m in who_waits(&movers, &settings) {
+            target[robots[m]] = [0.0, 0.0];
         }
     }
 

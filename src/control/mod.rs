@@ -5,6 +5,7 @@
 pub mod align;
 pub mod avoid;
 pub mod configuration;
+pub mod give_way;
 pub mod make_way;
 pub mod params;
 pub mod qp;

@@ -80,6 +80,13 @@ pub struct ControlParams {
     pub avoid_margin: f64,
     /// How far ahead (s) the guard predicts a moving robot's path.
     pub avoid_horizon: f64,
+    /// Two lone robots moving at once whose paths, predicted under their
+    /// commands for `give_way_horizon`, would bring them within this (m) of
+    /// each other: the one further from its target waits (see
+    /// `control::give_way`); 0 switches this off.
+    pub give_way_margin: f64,
+    /// How far ahead (s) `give_way_margin` predicts the paths.
+    pub give_way_horizon: f64,
     /// An idle lone robot that comes within this (m) of the corridor a
     /// robot docks along drives straight out of it (see
     /// `control::make_way`); 0 switches this off.
@@ -148,6 +155,8 @@ impl Default for ControlParams {
             neighbour_clearance: 0.002,
             avoid_margin: 0.0,
             avoid_horizon: 0.3,
+            give_way_margin: 0.01,
+            give_way_horizon: 0.6,
             make_way_margin: 0.01,
             release_distance: 0.005,
             release_after: 0.3,
@@ -188,6 +197,7 @@ impl ControlParams {
             ("settle_distance", self.settle_distance),
             ("place_heading", self.place_heading),
             ("avoid_horizon", self.avoid_horizon),
+            ("give_way_horizon", self.give_way_horizon),
             ("release_after", self.release_after),
             ("release_speed", self.release_speed),
             ("weight_v", self.weight_v),
@@ -214,6 +224,7 @@ impl ControlParams {
             ("neighbour_clearance", self.neighbour_clearance),
             ("release_distance", self.release_distance),
             ("make_way_margin", self.make_way_margin),
+            ("give_way_margin", self.give_way_margin),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
