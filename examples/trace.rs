@@ -45,8 +45,18 @@ fn main() {
         plan.root,
         plan.pairs.iter().map(|p| p.robots).collect::<Vec<_>>()
     );
+    let root_slot = plan.slot_poses[plan.robot_slot[plan.root]];
     for (k, s) in starts.iter().enumerate() {
-        println!("start {k} {:.3} {:.3} {:.2}", s.x, s.y, s.theta);
+        let slot = root_slot.relative(&plan.slot_poses[plan.robot_slot[k]]);
+        println!(
+            "start {k} {:.3} {:.3} {:.2}  slot from the root's ({:.3}, {:.3}, {:.0}°)",
+            s.x,
+            s.y,
+            s.theta,
+            slot.x,
+            slot.y,
+            slot.theta.to_degrees()
+        );
     }
     let mut world = World::new(case.world, sims);
     let mut mocap = Mocap::new(case.mocap, case.seed);

@@ -315,3 +315,41 @@ fn a_head_backing_into_its_slot_leads_with_its_tail_into_the_neighbour() {
         "{head:?}"
     );
 }
+
+/// A child standing by for its column head to place itself is not idle,
+/// but it is as much in the way: standing in the corridor the head comes
+/// in along, it drives out of it (`control::make_way`) rather than wait to
+/// be pushed and latched to (mesh:2,2 with a pilot, seed 27, traced).
+#[test]
+fn a_child_standing_by_in_a_corridor_makes_way() {
+    let l = 0.05;
+    let start = vec![
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-l, 0.0, 0.0),
+        Pose::new(-0.13, -0.06, std::f64::consts::FRAC_PI_2),
+        Pose::new(-0.3, -0.1, 0.0),
+    ];
+    let mut kinds = [RobotKind::NonPilot; 4];
+    kinds[0] = RobotKind::Pilot;
+    let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
+    let roles: Vec<[usize; 2]> = c.plan().pairs.iter().map(|p| p.robots).collect();
+    // 1 is docked to the root already; 3 heads the other column beside 1
+    // and 2 docks to it once it is in place
+    assert_eq!(roles, [[3, 2], [0, 1], [1, 3]], "{:?}", c.plan());
+    let mut out = c.tick(0.0, &start).unwrap();
+    for k in 1..5 {
+        out = c.tick(0.01 * k as f64, &start).unwrap();
+    }
+    assert_eq!(c.phases()[1], PairPhase::Connected);
+    assert_eq!(
+        c.phases()[0],
+        PairPhase::Executing,
+        "the head places itself"
+    );
+    assert!(out.commands[3] != [0.0, 0.0]);
+    assert!(
+        out.commands[2][0].abs() > 0.03,
+        "the child in the head's way drives out: {:?}",
+        out.commands
+    );
+}

@@ -34,12 +34,12 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
     }
 }
 
-/// Seed 1's mover couples to the wrong robot on the way in; the controller
+/// Seed 13's mover couples to the wrong robot on the way in; the controller
 /// sees it in the poses, pulls out (`control::release`) and the mesh still
 /// forms, every goal pair latched and nothing else.
 #[test]
 fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
-    let case = FormationCase::new("mesh:2,2", 1, 1);
+    let case = FormationCase::new("mesh:2,2", 1, 13);
     let r = run_formation(&case).unwrap();
     assert!(r.formed, "{r:?}");
     assert!(r.releases >= 1, "{r:?}");
@@ -106,6 +106,19 @@ fn a_robot_routed_round_others_keeps_to_its_route() {
 fn of_two_robots_driving_at_once_one_gives_way() {
     for seed in [1, 20, 36] {
         forms_cleanly("mesh:2,2", 0, seed, 60.0);
+    }
+}
+
+/// With a pilot at the root (the front of its column), Alg. 1 used to join
+/// the other column at its front slot, half beside the root and half beside
+/// its column mate: placing itself from either end, that head slid past a
+/// neighbour face to face and latched to it half a body off (seed 13, over
+/// and over). The column's rear slot, beside the mate only, now heads it
+/// (`plan::heads`); these seeds did not form before.
+#[test]
+fn a_column_joins_at_its_end_slot_and_forms_with_a_pilot() {
+    for seed in [13, 18, 37] {
+        forms_cleanly("mesh:2,2", 1, seed, 60.0);
     }
 }
 

@@ -997,9 +997,9 @@ impl ConfigurationController {
         }
     }
 
-    /// Step 4a (`control::make_way`): every idle lone non-pilot that stands
-    /// in the corridor of an executing pair's mover drives straight out of
-    /// it.
+    /// Step 4a (`control::make_way`): every idle lone non-pilot (or child
+    /// standing by for its parent) that stands in the corridor of an
+    /// executing pair's mover drives straight out of it.
     fn make_way(
         &self,
         pairs: &[GoalPair],
@@ -1011,11 +1011,12 @@ impl ConfigurationController {
     ) {
         let prm = self.params;
         let side = self.plan.body.side;
-        // Idle lone non-pilots; most ticks there are none, and then no
-        // corridor is built.
+        // Idle lone non-pilots, and children standing by until their parent
+        // is placed; most ticks there are none, and then no corridor is
+        // built.
         let idle: Vec<usize> = (0..poses.len())
             .filter(|&r| {
-                !self.busy[r]
+                (!self.busy[r] || heading_for[r].is_none())
                     && !self.placed[r]
                     && comp_size[comp[r]] == 1
                     && self.robots[r].kind == RobotKind::NonPilot

@@ -8,6 +8,7 @@
 
 pub mod assign;
 pub mod goal;
+pub mod heads;
 pub mod pairs;
 
 pub use goal::{Goal, GoalSlot, PilotPins};
@@ -214,7 +215,7 @@ pub fn make_plan(
 
     // Alg. 1 on the goal; sort by goal distance (stable: ties keep tree order).
     let tree = pairs::find_exist_pairs(body, &slot_poses);
-    let mut edges: Vec<([usize; 2], [usize; 2], f64)> = tree
+    let mut edges: Vec<heads::TreeEdge> = tree
         .iter()
         .map(|p| {
             (
@@ -227,6 +228,7 @@ pub fn make_plan(
     edges.sort_by(|a, b| a.2.partial_cmp(&b.2).unwrap());
     let tol = 1e-6 * body.side.max(1e-3);
     let shortest = edges.first().map_or(0.0, |e| e.2);
+    heads::prefer_end_heads(&slot_poses, body, &mut edges, root_slot, shortest, tol);
 
     // Orient the tree away from the root: BFS over slots.
     let mut adjacency = vec![Vec::new(); n];
