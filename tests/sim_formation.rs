@@ -80,10 +80,12 @@ fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
 /// beside a partner that was still docking to the root, so its knobs found
 /// nothing to latch to; its column then grew behind it and, three robots
 /// long and rigid, could not steer in sideways. A head now places itself
-/// only once its partner is in place.
+/// only once its partner is in place. (Since the pre-dock pose moved clear
+/// of neighbours this seed needs 84 s and 22 releases: within the bench's
+/// 120 s, not the 60 s it used to.)
 #[test]
 fn a_column_head_waits_for_the_partner_it_joins_beside() {
-    let r = forms_cleanly("mesh:3,3", 0, 0, 60.0);
+    let r = forms_cleanly("mesh:3,3", 0, 0, 120.0);
     assert_eq!(r.pairs_total, 5);
 }
 
@@ -119,6 +121,19 @@ fn of_two_robots_driving_at_once_one_gives_way() {
 fn a_column_joins_at_its_end_slot_and_forms_with_a_pilot() {
     for seed in [13, 18, 37] {
         forms_cleanly("mesh:2,2", 1, seed, 60.0);
+    }
+}
+
+/// The inner slots of a mesh column lie beside two robots of the next
+/// column, and their pre-dock pose `predock_distance` out still stood
+/// beside one of them: the robot turned onto the axis while sliding along
+/// its face and latched to it (mesh:3,3 with a pilot, seed 0, traced). The
+/// pre-dock pose now lies clear of every robot; these seeds did not form
+/// before.
+#[test]
+fn a_robot_docking_into_an_inner_slot_lines_up_before_it_passes_neighbours() {
+    for seed in [0, 4] {
+        forms_cleanly("mesh:3,3", 1, seed, 120.0);
     }
 }
 

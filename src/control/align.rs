@@ -140,6 +140,9 @@ pub struct Approach {
     /// Where across its axis (target frame, m) the insert phase steers to:
     /// 0 on the axis (see [`Approach::set_lateral_aim`]).
     pub lateral_aim: f64,
+    /// How far out along the axis the pre-dock pose lies, m; 0 takes
+    /// `predock_distance` (see [`Approach::set_predock`]).
+    pub predock: f64,
     on_axis: bool,
     /// Insert ticks since the robot last came `settle_distance` closer.
     settle: u32,
@@ -157,6 +160,7 @@ impl Approach {
             aim: [0.0, 0.0],
             neighbour_side: 0.0,
             lateral_aim: 0.0,
+            predock: 0.0,
             on_axis: false,
             settle: 0,
             best_along: f64::INFINITY,
@@ -185,6 +189,24 @@ impl Approach {
     /// axis (target frame, +y left) instead of onto the axis itself.
     pub fn set_lateral_aim(&mut self, y: f64) {
         self.lateral_aim = y;
+    }
+
+    /// Puts the pre-dock pose `d` m out along the target's axis instead of
+    /// `predock_distance` (0: back to `predock_distance`); only while the
+    /// robot is still in the far field.
+    pub fn set_predock(&mut self, d: f64) {
+        if self.far_field() {
+            self.predock = d;
+        }
+    }
+
+    /// How far out along the target's axis the pre-dock pose lies, m.
+    pub fn predock_distance(&self, g: &ControlParams) -> f64 {
+        if self.predock > 0.0 {
+            self.predock
+        } else {
+            g.predock_distance
+        }
     }
 
     /// Chooses the side the approach comes from (−1 behind, +1 in front);
@@ -253,16 +275,17 @@ impl Approach {
                 self.on_axis = false;
             }
         }
+        let predock_distance = self.predock_distance(g);
         match self.phase {
             ApproachPhase::Predock => {
-                let predock = target.transform_point([self.side * g.predock_distance, 0.0]);
+                let predock = target.transform_point([self.side * predock_distance, 0.0]);
                 let to_predock = dist(robot.position(), predock);
                 if !self.on_axis && to_predock <= g.lookahead {
                     self.on_axis = true; // near the pre-dock point: follow the axis
                 } else if self.on_axis {
-                    let too_close = along < 0.5 * g.predock_distance && !in_corridor;
+                    let too_close = along < 0.5 * predock_distance && !in_corridor;
                     let lost = e.y.abs() > 2.0 * g.lookahead
-                        || along > g.predock_distance + 2.0 * g.lookahead;
+                        || along > predock_distance + 2.0 * g.lookahead;
                     if too_close || lost {
                         self.on_axis = false; // back out to the pre-dock pose
                     }
@@ -272,7 +295,7 @@ impl Approach {
                 if !self.on_axis {
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
-                    let pose = target.compose(&Pose::new(self.side * g.predock_distance, 0.0, 0.0));
+                    let pose = target.compose(&Pose::new(self.side * predock_distance, 0.0, 0.0));
                     align_to_pose(robot, &pose, &AlignGains::from(g))
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the

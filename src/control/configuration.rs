@@ -199,6 +199,8 @@ const ROUTE_LOOKAHEAD: f64 = 0.05;
 const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
 const ROUTE_SPEED: f64 = 0.08;
+/// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
+const PREDOCK_CLEARANCE: f64 = 0.005;
 /// A robot follows the route it was given for this long (s) before the
 /// router is asked again ...
 const ROUTE_HOLD: f64 = 1.0;
@@ -524,6 +526,34 @@ impl ConfigurationController {
         }
     }
 
+    /// How far out on `side` of `target` (m) the pre-dock pose must lie
+    /// for `robot`'s body there to stand `PREDOCK_CLEARANCE` clear of every
+    /// other robot: `predock_distance`, or further out when the target's
+    /// axis runs beside robots (an inner slot of a mesh column), so that
+    /// the robot is on the axis, with its heading, before it passes them;
+    /// at most twice `predock_distance`.
+    fn clear_predock(&self, target: &Pose, side: f64, robot: usize, poses: &[Pose]) -> f64 {
+        let base = self.params.predock_distance;
+        let l = self.plan.body.side;
+        let near = 2.0 * l + 2.0 * base;
+        let others: Vec<&Pose> = poses
+            .iter()
+            .enumerate()
+            .filter(|&(j, q)| j != robot && q.distance(target) < near)
+            .map(|(_, q)| q)
+            .collect();
+        let steps = 20;
+        (0..=steps)
+            .map(|k| base * (1.0 + k as f64 / steps as f64))
+            .find(|&t| {
+                let p = target.compose(&Pose::new(side * t, 0.0, 0.0));
+                others
+                    .iter()
+                    .all(|q| separation(l, &p, q) >= PREDOCK_CLEARANCE)
+            })
+            .unwrap_or(base)
+    }
+
     /// The slowest `robot` really drives, m/s: 10 % above its start-up PWM.
     fn min_speed(&self, robot: usize) -> f64 {
         let c = &self.robots[robot].calibration;
@@ -691,6 +721,8 @@ impl ConfigurationController {
                     let default = -p.relative.inverse().x.signum();
                     let side = self.approach_side(&goal, child, poses, default);
                     self.approach[k].set_side(side);
+                    let predock = self.clear_predock(&goal, side, child, poses);
+                    self.approach[k].set_predock(predock);
                 }
                 let side = if can_steer {
                     self.neighbour_side(&goal, child, &comp, poses)
@@ -716,6 +748,8 @@ impl ConfigurationController {
                     let straight = self.staged_target_tilted(parent, poses, 0.0);
                     let side = self.approach_side(&straight, parent, poses, -1.0);
                     self.pre_approach[k].set_side(side);
+                    let predock = self.clear_predock(&straight, side, parent, poses);
+                    self.pre_approach[k].set_predock(predock);
                 }
                 let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
                 // No side press here: a placement must end in its pose.
@@ -1031,10 +1065,12 @@ impl ConfigurationController {
                 let [parent, _] = pairs[k].robots;
                 if self.placed[parent] {
                     let goal = poses[parent].compose(&pairs[k].relative);
-                    Corridor::new(&goal, self.approach[k].side, prm.predock_distance)
+                    let a = &self.approach[k];
+                    Corridor::new(&goal, a.side, a.predock_distance(&prm))
                 } else {
-                    let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
-                    Corridor::new(&tp, self.pre_approach[k].side, prm.predock_distance)
+                    let a = &self.pre_approach[k];
+                    let tp = self.staged_target(parent, poses, a.side);
+                    Corridor::new(&tp, a.side, a.predock_distance(&prm))
                 }
             })
             .collect();
