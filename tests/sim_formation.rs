@@ -137,6 +137,19 @@ fn a_robot_docking_into_an_inner_slot_lines_up_before_it_passes_neighbours() {
     }
 }
 
+/// In these line:8 seeds a robot docking to the root's tail never moved:
+/// a robot standing behind the root made coming in from behind cost about
+/// as much as coming in through the root itself, the two sides took turns
+/// with the mocap noise, and so did its route. A corridor through the
+/// partner is now ruled out, and a side is kept unless the other is
+/// clearly better (`SIDE_MARGIN`).
+#[test]
+fn a_docking_robot_keeps_to_one_side_of_its_target() {
+    for seed in [17, 43] {
+        forms_cleanly("line:8", 0, seed, 120.0);
+    }
+}
+
 #[test]
 fn two_pilots_run_without_a_panic() {
     for seed in 0..6 {

@@ -59,13 +59,20 @@ impl From<&ControlParams> for AlignGains {
 pub fn theta_bias(robot: &Pose, target: &Pose, gains: &AlignGains) -> f64 {
     let dx = target.x - robot.x;
     let dy = target.y - robot.y;
+    let forward = wrap_angle(dy.atan2(dx) - robot.theta).abs() <= std::f64::consts::FRAC_PI_2;
+    theta_bias_driving(robot, target, gains, forward)
+}
+
+/// [`theta_bias`] for a robot driving forward (`forward`) or backing up.
+fn theta_bias_driving(robot: &Pose, target: &Pose, gains: &AlignGains, forward: bool) -> f64 {
+    let dx = target.x - robot.x;
+    let dy = target.y - robot.y;
     if dx.hypot(dy) < 1e-12 {
         return 0.0;
     }
     let gamma = dy.atan2(dx);
     // Backing up, the robot's effective heading and the one it must arrive
     // with both turn by π; the direction towards the target does not.
-    let forward = wrap_angle(gamma - robot.theta).abs() <= std::f64::consts::FRAC_PI_2;
     let phi = if forward {
         target.theta
     } else {
@@ -73,6 +80,46 @@ pub fn theta_bias(robot: &Pose, target: &Pose, gains: &AlignGains) -> f64 {
     };
     let beta = wrap_angle(phi - gamma);
     (gains.k_beta / gains.k_alpha) * beta
+}
+
+/// Half-width (rad) of the band round ±π/2 in which [`align_keeping_way`]
+/// keeps the way (forward or backing up) a robot last drove.
+const WAY_BAND: f64 = 0.2;
+
+/// [`align_to_pose`] with hysteresis on the way of travel. Eq. 2's wrap
+/// picks forward or backing up by whether the target lies within ±π/2 of
+/// the heading; a target near ±π/2 flipped it with every bit of mocap
+/// noise, ω flipped sign with it and v stayed near 0, and the robot rocked
+/// on the spot for good (line:8 without a pilot, seed 12). `way` (+1
+/// forward, −1 backing up) is the way it last drove, and changes only once
+/// the target is `WAY_BAND` past ±π/2.
+pub fn align_keeping_way(
+    robot: &Pose,
+    target: &Pose,
+    gains: &AlignGains,
+    way: &mut f64,
+) -> [f64; 2] {
+    let dx = target.x - robot.x;
+    let dy = target.y - robot.y;
+    if dx.hypot(dy) < 1e-9 {
+        return align_to_pose(robot, target, gains);
+    }
+    let a = wrap_angle(dy.atan2(dx) - robot.theta);
+    let half = std::f64::consts::FRAC_PI_2;
+    if a.abs() < half - WAY_BAND {
+        *way = 1.0;
+    } else if a.abs() > half + WAY_BAND {
+        *way = -1.0;
+    }
+    let forward = *way > 0.0;
+    let heading_err = if forward {
+        a
+    } else {
+        wrap_angle(a - std::f64::consts::PI)
+    };
+    let dtheta = heading_err + theta_bias_driving(robot, target, gains, forward);
+    let u = jacobian_pinv(robot.theta, [dx, dy, dtheta]);
+    [gains.k_rho * u[0], gains.k_alpha * u[1]]
 }
 
 /// Paper Eq. 2 with gains and θ_bias: the (v, ω) that drives `robot` towards
@@ -143,6 +190,8 @@ pub struct Approach {
     /// How far out along the axis the pre-dock pose lies, m; 0 takes
     /// `predock_distance` (see [`Approach::set_predock`]).
     pub predock: f64,
+    /// The way the far field last drove: +1 forward, −1 backing up.
+    way: f64,
     on_axis: bool,
     /// Insert ticks since the robot last came `settle_distance` closer.
     settle: u32,
@@ -161,6 +210,7 @@ impl Approach {
             neighbour_side: 0.0,
             lateral_aim: 0.0,
             predock: 0.0,
+            way: 1.0,
             on_axis: false,
             settle: 0,
             best_along: f64::INFINITY,
@@ -296,7 +346,7 @@ impl Approach {
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
                     let pose = target.compose(&Pose::new(self.side * predock_distance, 0.0, 0.0));
-                    align_to_pose(robot, &pose, &AlignGains::from(g))
+                    align_keeping_way(robot, &pose, &AlignGains::from(g), &mut self.way)
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the
                     // target, driving the way the robot must finally face.
@@ -373,6 +423,33 @@ mod tests {
             k_alpha: 3.0,
             k_beta: -1.0,
         }
+    }
+
+    /// A target near ±π/2 off the heading, jittering across it: Eq. 2's
+    /// wrap flips between driving and backing up, and ω flips sign with it;
+    /// keeping the way, the robot turns one way throughout, and it does
+    /// switch once the target is well behind it.
+    #[test]
+    fn a_target_abeam_does_not_flip_the_way_of_travel() {
+        let target = Pose::new(0.0, 0.1, 0.0);
+        let jitter = [0.01, -0.01, 0.02, -0.02, 0.005];
+        let robots: Vec<Pose> = jitter.iter().map(|&j| Pose::new(0.0, 0.0, j)).collect();
+        let plain: Vec<f64> = robots
+            .iter()
+            .map(|r| align_to_pose(r, &target, &gains())[1].signum())
+            .collect();
+        assert!(plain.contains(&1.0) && plain.contains(&-1.0), "{plain:?}");
+        let mut way = 1.0;
+        let kept: Vec<f64> = robots
+            .iter()
+            .map(|r| align_keeping_way(r, &target, &gains(), &mut way)[1].signum())
+            .collect();
+        assert!(kept.iter().all(|&w| w == kept[0]), "{kept:?}");
+        assert_eq!(way, 1.0);
+        // well behind (π/2 + 0.3 rad off the heading): it backs up
+        let u = align_keeping_way(&Pose::new(0.0, 0.0, -0.3), &target, &gains(), &mut way);
+        assert_eq!(way, -1.0);
+        assert!(u[0] < 0.0, "{u:?}");
     }
 
     #[test]

@@ -199,6 +199,11 @@ const ROUTE_LOOKAHEAD: f64 = 0.05;
 const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
 const ROUTE_SPEED: f64 = 0.08;
+/// An approach changes sides only for a corridor cheaper by more than this
+/// (`approach_side`'s cost: steps along a face); with mocap noise, two
+/// nearly equal sides took turns every tick, and so did the robot's route
+/// (line:8 without a pilot, seed 12).
+const SIDE_MARGIN: f64 = 2.0;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
 /// A robot follows the route it was given for this long (s) before the
@@ -478,12 +483,21 @@ impl ConfigurationController {
     }
 
     /// The side (−1 behind, +1 in front, along the target's axis) from which
-    /// `robot` comes into `target`: the one whose corridor (the pre-dock
+    /// `robot` comes into `target` (to couple with `partner`, whose body a
+    /// corridor may not pass through): the one whose corridor (the pre-dock
     /// distance straight into the target) runs along or through other
-    /// robots' bodies least, `default` on a tie. Sliding along a face passes
+    /// robots' bodies least by more than `SIDE_MARGIN`, else `default` (the
+    /// side taken so far, once there is one). Sliding along a face passes
     /// connection points that match at the wrong offset, and a body in the
     /// corridor blocks it.
-    fn approach_side(&self, target: &Pose, robot: usize, poses: &[Pose], default: f64) -> f64 {
+    fn approach_side(
+        &self,
+        target: &Pose,
+        robot: usize,
+        partner: Option<usize>,
+        poses: &[Pose],
+        default: f64,
+    ) -> f64 {
         let side = self.plan.body.side;
         let steps = 20;
         // Bodies whose centres are further than this from a point are more
@@ -491,24 +505,25 @@ impl ConfigurationController {
         // changes no cost and keeps this O(neighbours), not O(N).
         let near = side * std::f64::consts::SQRT_2 + 0.002;
         let reach = self.params.predock_distance + near;
-        let candidates: Vec<&Pose> = poses
+        let candidates: Vec<(usize, &Pose)> = poses
             .iter()
             .enumerate()
             .filter(|(j, q)| *j != robot && q.distance(target) <= reach)
-            .map(|(_, q)| q)
             .collect();
         let cost = |s: f64| -> f64 {
             let mut c = 0.0;
             for k in 1..=steps {
                 let t = self.params.predock_distance * k as f64 / steps as f64;
                 let p = target.compose(&Pose::new(s * t, 0.0, 0.0));
-                for q in &candidates {
+                for &(j, q) in &candidates {
                     if p.distance(q) > near {
                         continue;
                     }
                     let d = separation(side, &p, q);
-                    if d < -0.002 {
-                        c += 10.0; // through a body
+                    if d < -0.002 && Some(j) == partner {
+                        c += 1000.0; // through the partner: no way in
+                    } else if d < -0.002 {
+                        c += 10.0; // through a body (it may make way)
                     } else if d < 0.002 {
                         c += 1.0; // along a face
                     }
@@ -517,9 +532,9 @@ impl ConfigurationController {
             c
         };
         let (back, front) = (cost(-1.0), cost(1.0));
-        if back < front {
+        if back + SIDE_MARGIN < front {
             -1.0
-        } else if front < back {
+        } else if front + SIDE_MARGIN < back {
             1.0
         } else {
             default
@@ -689,10 +704,12 @@ impl ConfigurationController {
             // unless the other side's corridor is clearer.
             let parent_seen_from_target = pairs[k].relative.inverse();
             let goal = poses[parent].compose(&pairs[k].relative);
-            let side = self.approach_side(&goal, child, poses, -parent_seen_from_target.x.signum());
+            let default = -parent_seen_from_target.x.signum();
+            let side = self.approach_side(&goal, child, Some(parent), poses, default);
             self.approach[k] = Approach::new(side);
             let staged = self.staged_target_tilted(parent, poses, 0.0);
-            self.pre_approach[k] = Approach::new(self.approach_side(&staged, parent, poses, -1.0));
+            let side = self.approach_side(&staged, parent, None, poses, -1.0);
+            self.pre_approach[k] = Approach::new(side);
             self.busy[parent] = true;
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;
@@ -718,8 +735,8 @@ impl ConfigurationController {
                 let can_steer = comp_size[comp[child]] == 1;
                 let min_speed = self.min_speed(child);
                 if self.approach[k].far_field() {
-                    let default = -p.relative.inverse().x.signum();
-                    let side = self.approach_side(&goal, child, poses, default);
+                    let kept = self.approach[k].side;
+                    let side = self.approach_side(&goal, child, Some(parent), poses, kept);
                     self.approach[k].set_side(side);
                     let predock = self.clear_predock(&goal, side, child, poses);
                     self.approach[k].set_predock(predock);
@@ -746,7 +763,8 @@ impl ConfigurationController {
                 let min_speed = self.min_speed(parent);
                 if self.pre_approach[k].far_field() {
                     let straight = self.staged_target_tilted(parent, poses, 0.0);
-                    let side = self.approach_side(&straight, parent, poses, -1.0);
+                    let kept = self.pre_approach[k].side;
+                    let side = self.approach_side(&straight, parent, None, poses, kept);
                     self.pre_approach[k].set_side(side);
                     let predock = self.clear_predock(&straight, side, parent, poses);
                     self.pre_approach[k].set_predock(predock);
