@@ -36,7 +36,7 @@ pub enum DemoError {
     Port(std::io::Error),
 }
 
-/// The demo's default seed: one whose starts form (in about 15 s). Many
+/// The demo's default seed: one whose starts form (in about 22 s). A few
 /// seeds do not form yet (`docs/performance.md`); `--seed` picks others.
 pub const DEFAULT_SEED: u64 = 6;
 
