@@ -1419,7 +1419,21 @@ impl ConfigurationController {
                 + self.params.avoid_margin.max(ROUTE_MARGIN),
             cell: ROUTE_CELL,
         };
-        if segment_clear(pose.position(), aim, obstacles, &s) {
+        // A robot on a route leaves it for the straight way only once that
+        // is clear by a further margin: at one threshold, a straight way
+        // grazing a body was clear one tick and blocked the next, the robot
+        // switched between Eq. 2 and the route each time, and it rocked on
+        // the spot (line:6 without a pilot, seed 25).
+        let strict = RouteSettings {
+            clearance: s.clearance + ROUTE_MARGIN,
+            ..s
+        };
+        let check = if self.routes[robot].is_some() {
+            &strict
+        } else {
+            &s
+        };
+        if segment_clear(pose.position(), aim, obstacles, check) {
             self.routes[robot] = None;
             return None;
         }
