@@ -541,6 +541,22 @@ impl ConfigurationController {
         }
     }
 
+    /// The way into `target` for an approach still in its far field: the
+    /// side it comes from (`approach_side`, keeping `kept` unless the other
+    /// is clearly better) and how far out its pre-dock pose lies
+    /// (`clear_predock`).
+    fn way_in(
+        &self,
+        target: &Pose,
+        robot: usize,
+        partner: Option<usize>,
+        poses: &[Pose],
+        kept: f64,
+    ) -> (f64, f64) {
+        let side = self.approach_side(target, robot, partner, poses, kept);
+        (side, self.clear_predock(target, side, robot, poses))
+    }
+
     /// How far out on `side` of `target` (m) the pre-dock pose must lie
     /// for `robot`'s body there to stand `PREDOCK_CLEARANCE` clear of every
     /// other robot: `predock_distance`, or further out when the target's
@@ -736,9 +752,8 @@ impl ConfigurationController {
                 let min_speed = self.min_speed(child);
                 if self.approach[k].far_field() {
                     let kept = self.approach[k].side;
-                    let side = self.approach_side(&goal, child, Some(parent), poses, kept);
+                    let (side, predock) = self.way_in(&goal, child, Some(parent), poses, kept);
                     self.approach[k].set_side(side);
-                    let predock = self.clear_predock(&goal, side, child, poses);
                     self.approach[k].set_predock(predock);
                 }
                 let side = if can_steer {
@@ -764,9 +779,8 @@ impl ConfigurationController {
                 if self.pre_approach[k].far_field() {
                     let straight = self.staged_target_tilted(parent, poses, 0.0);
                     let kept = self.pre_approach[k].side;
-                    let side = self.approach_side(&straight, parent, None, poses, kept);
+                    let (side, predock) = self.way_in(&straight, parent, None, poses, kept);
                     self.pre_approach[k].set_side(side);
-                    let predock = self.clear_predock(&straight, side, parent, poses);
                     self.pre_approach[k].set_predock(predock);
                 }
                 let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
