@@ -52,6 +52,6 @@ fn main() {
             pops += r.pop_outs;
         }
         times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        println!("{g:<10} pilots={p} formed {ok}/{seeds} median {:.1}s runs-with-hard-collisions {coll} pops {pops} wall {:.1}s fails {:?} collided {:?}", times.get(times.len()/2).copied().unwrap_or(f64::NAN), t0.elapsed().as_secs_f64(), &fails[..fails.len().min(8)], &collided[..collided.len().min(8)]);
+        println!("{g:<10} pilots={p} formed {ok}/{seeds} median {:.1}s runs-with-hard-collisions {coll} pops {pops} wall {:.1}s fails {:?} collided {:?}", times.get(times.len()/2).copied().unwrap_or(f64::NAN), t0.elapsed().as_secs_f64(), fails, collided);
     }
 }

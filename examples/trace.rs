@@ -84,7 +84,7 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(10);
-    while world.time < 60.0 {
+    while world.time < case.time_limit {
         world.step(0.001);
         let now: Vec<[usize; 2]> = world.latches.iter().map(|l| l.robots).collect();
         for l in &now {
