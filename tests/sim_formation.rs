@@ -188,3 +188,16 @@ fn the_simulation_is_deterministic() {
     assert_eq!(a, b);
     assert!(a.ticks > 100);
 }
+
+/// In these line:8 seeds a routed robot whose route turned abeam (a turn on
+/// the spot, which the feasibility region does not allow) took the way of
+/// each tick's command: its Eq. 2 asked to turn on the spot, the command's
+/// sign flipped with the noise, and the robot went forward one tick and
+/// back the next for the rest of the run. The way is now chosen when the
+/// route is made and kept along it.
+#[test]
+fn a_routed_robot_keeps_its_way_round_a_turn_on_the_spot() {
+    for seed in [12, 26, 28] {
+        forms_cleanly("line:8", 0, seed, 120.0);
+    }
+}

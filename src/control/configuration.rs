@@ -222,6 +222,8 @@ struct KeptRoute {
     path: Vec<[f64; 2]>,
     aim: [f64; 2],
     since: f64,
+    /// The way the robot drives along it: +1 forward, −1 backing up.
+    way: f64,
 }
 
 /// Where a moving robot is going this tick, for the clearance guard.
@@ -1280,7 +1282,26 @@ impl ConfigurationController {
             };
             h.aim = carrot;
             let local = poses[r].inverse().transform_point(carrot);
-            let dir = if local[0] < -0.5 * side { -1.0 } else { 1.0 };
+            // A carrot abeam (a turn on the spot, which the region does not
+            // allow) is taken the way the approach drove when the route was
+            // made, and that way is kept: taken by the sign of each tick's
+            // command, a robot whose Eq. 2 asked to turn on the spot went
+            // forward one tick and back the next, and rocked there for good
+            // (line:8 without a pilot, seeds 12, 26 and 28).
+            let kept = self.routes[r].as_ref().map_or(1.0, |k| k.way);
+            let fresh = self.routes[r].as_ref().is_none_or(|k| k.since == now_s);
+            let dir = if local[0] < -0.5 * side {
+                -1.0
+            } else if local[0] > 0.5 * side {
+                1.0
+            } else if fresh && target[r][0] != 0.0 {
+                target[r][0].signum()
+            } else {
+                kept
+            };
+            if let Some(k) = self.routes[r].as_mut() {
+                k.way = dir;
+            }
             // a pilot's start-up speed is above the route's cap
             let slowest = 1.2 * self.min_speed(r);
             let speed = (prm.k_rho * dist(poses[r].position(), carrot))
@@ -1462,10 +1483,12 @@ impl ConfigurationController {
         }
         let path = route(pose.position(), aim, obstacles, &s);
         let carrot = path.as_ref().map(|p| point_along(p, ROUTE_LOOKAHEAD));
+        let way = self.routes[robot].as_ref().map_or(1.0, |k| k.way);
         self.routes[robot] = path.map(|path| KeptRoute {
             path,
             aim,
             since: now_s,
+            way,
         });
         carrot
     }
