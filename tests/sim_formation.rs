@@ -201,3 +201,15 @@ fn a_routed_robot_keeps_its_way_round_a_turn_on_the_spot() {
         forms_cleanly("line:8", 0, seed, 120.0);
     }
 }
+
+/// In these mesh:3,3 seeds a column head placed itself beside its partner
+/// without latching, and the robot docking to it nose to tail pushed it
+/// centimetres off its place: as light as the docker, it went where it was
+/// pushed. The column it then headed stood too far out to join. A head
+/// pushed off its place now places itself again while its child waits.
+#[test]
+fn a_column_head_pushed_off_its_place_places_itself_again() {
+    for seed in [22, 42, 47] {
+        forms_cleanly("mesh:3,3", 1, seed, 120.0);
+    }
+}

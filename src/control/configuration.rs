@@ -213,6 +213,10 @@ const ROUTE_HOLD: f64 = 1.0;
 /// from the route.
 const ROUTE_STRAY: f64 = 0.01;
 
+/// A head placed by itself that has come this many placing tolerances
+/// (`place_distance`, `place_heading`) off its place places itself again.
+const DISPLACED: f64 = 3.0;
+
 /// A route round other robots a robot keeps to for a while. Planned afresh
 /// every tick, two ways round an obstacle of nearly equal cost took turns
 /// with every millimetre of mocap noise, and the robot drove forward and
@@ -647,23 +651,37 @@ impl ConfigurationController {
                 continue;
             }
             let [parent, child] = pairs[k].robots;
-            if !self.placed[parent] {
-                // Lateral and heading errors stay with the column for good;
-                // an error along the axis is taken up when it drives in.
-                // The tilt is only the way in: a head whose knobs latched on
-                // the way, turning it straight, is placed as well.
-                let placed_at = |target: Pose| {
-                    let e = target.relative(&poses[parent]);
-                    e.y.abs() < prm.place_distance
-                        && e.x.abs() < 4.0 * prm.place_distance
-                        && wrap_angle(e.theta).abs() < prm.place_heading
-                };
-                let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
-                let straight = self.staged_target_tilted(parent, poses, 0.0);
-                if placed_at(tilted) || placed_at(straight) {
-                    self.placed[parent] = true;
-                    stopped[parent] = true;
-                }
+            // Lateral and heading errors stay with the column for good;
+            // an error along the axis is taken up when it drives in.
+            // The tilt is only the way in: a head whose knobs latched on
+            // the way, turning it straight, is placed as well.
+            let placed_within = |target: Pose, f: f64| {
+                let e = target.relative(&poses[parent]);
+                e.y.abs() < f * prm.place_distance
+                    && e.x.abs() < f * 4.0 * prm.place_distance
+                    && wrap_angle(e.theta).abs() < f * prm.place_heading
+            };
+            let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
+            let straight = self.staged_target_tilted(parent, poses, 0.0);
+            let placed_by_itself = self.placed[parent]
+                && (0..n).all(|j| j == parent || comp[j] != comp[parent])
+                && self.side_on_partner(&pairs, parent).is_some();
+            if placed_by_itself
+                && !placed_within(tilted, DISPLACED)
+                && !placed_within(straight, DISPLACED)
+            {
+                // A head not latched to anything is as light as the robot
+                // docking to it, which pushed it off its place (mesh:3,3
+                // with a pilot, seed 20: 2 cm, and the column it then
+                // headed could not join); it places itself again, and its
+                // child waits.
+                self.placed[parent] = false;
+                self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+            }
+            if !self.placed[parent] && (placed_within(tilted, 1.0) || placed_within(straight, 1.0))
+            {
+                self.placed[parent] = true;
+                stopped[parent] = true;
             }
             if self.placed[parent] && self.pair_coupled(&pairs[k], poses) {
                 self.phase[k] = PairPhase::Connected;
