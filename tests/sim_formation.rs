@@ -213,3 +213,15 @@ fn a_column_head_pushed_off_its_place_places_itself_again() {
         forms_cleanly("mesh:3,3", 1, seed, 120.0);
     }
 }
+
+/// In these mesh:3,3 seeds a column head backed in along the root's
+/// column, latched to the root half a body off, was released, and came
+/// back the same way until the time limit. A side whose approach ended in
+/// an unplanned coupling now costs more (`FAILED_SIDE`), so the next try
+/// comes from the other side.
+#[test]
+fn an_approach_that_ended_in_an_unplanned_coupling_tries_the_other_side() {
+    for seed in [18, 48] {
+        forms_cleanly("mesh:3,3", 0, seed, 120.0);
+    }
+}

@@ -178,6 +178,9 @@ pub struct Approach {
     pub side: f64,
     /// Times the approach gave up inserting and went back to pre-dock.
     pub retries: u32,
+    /// Approaches from behind and from in front that ended in an unplanned
+    /// coupling and were released (the controller counts them).
+    pub failed: [u32; 2],
     /// The point the last command steered towards (pre-dock point, pursuit
     /// carrot or the target itself), world frame, m.
     pub aim: [f64; 2],
@@ -207,6 +210,7 @@ impl Approach {
             phase: ApproachPhase::Predock,
             side: if side > 0.0 { 1.0 } else { -1.0 },
             retries: 0,
+            failed: [0, 0],
             aim: [0.0, 0.0],
             neighbour_side: 0.0,
             lateral_aim: 0.0,

@@ -204,6 +204,12 @@ const ROUTE_SPEED: f64 = 0.08;
 /// nearly equal sides took turns every tick, and so did the robot's route
 /// (line:8 without a pilot, seed 12).
 const SIDE_MARGIN: f64 = 2.0;
+/// Cost (as `approach_side` counts steps along a face) added to a side for
+/// each approach from it that ended in an unplanned coupling: the same way
+/// in, tried again, ended the same way (mesh:3,3 without a pilot, seeds 18
+/// and 48: a column head backed in along the root's column, latched to the
+/// root half a body off, was released and came back the same way for good).
+const FAILED_SIDE: f64 = 10.0;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
 /// A robot follows the route it was given for this long (s) before the
@@ -495,7 +501,8 @@ impl ConfigurationController {
     /// robots' bodies least by more than `SIDE_MARGIN`, else `default` (the
     /// side taken so far, once there is one). Sliding along a face passes
     /// connection points that match at the wrong offset, and a body in the
-    /// corridor blocks it.
+    /// corridor blocks it. Each approach from a side that ended in an
+    /// unplanned coupling (`failed`: behind, in front) adds `FAILED_SIDE`.
     fn approach_side(
         &self,
         target: &Pose,
@@ -503,6 +510,7 @@ impl ConfigurationController {
         partner: Option<usize>,
         poses: &[Pose],
         default: f64,
+        failed: [u32; 2],
     ) -> f64 {
         let side = self.plan.body.side;
         let steps = 20;
@@ -537,7 +545,10 @@ impl ConfigurationController {
             }
             c
         };
-        let (back, front) = (cost(-1.0), cost(1.0));
+        let (back, front) = (
+            cost(-1.0) + FAILED_SIDE * failed[0] as f64,
+            cost(1.0) + FAILED_SIDE * failed[1] as f64,
+        );
         if back + SIDE_MARGIN < front {
             -1.0
         } else if front + SIDE_MARGIN < back {
@@ -557,9 +568,9 @@ impl ConfigurationController {
         robot: usize,
         partner: Option<usize>,
         poses: &[Pose],
-        kept: f64,
+        a: &Approach,
     ) -> (f64, f64) {
-        let side = self.approach_side(target, robot, partner, poses, kept);
+        let side = self.approach_side(target, robot, partner, poses, a.side, a.failed);
         (side, self.clear_predock(target, side, robot, poses))
     }
 
@@ -741,10 +752,10 @@ impl ConfigurationController {
             let parent_seen_from_target = pairs[k].relative.inverse();
             let goal = poses[parent].compose(&pairs[k].relative);
             let default = -parent_seen_from_target.x.signum();
-            let side = self.approach_side(&goal, child, Some(parent), poses, default);
+            let side = self.approach_side(&goal, child, Some(parent), poses, default, [0, 0]);
             self.approach[k] = Approach::new(side);
             let staged = self.staged_target_tilted(parent, poses, 0.0);
-            let side = self.approach_side(&staged, parent, None, poses, -1.0);
+            let side = self.approach_side(&staged, parent, None, poses, -1.0, [0, 0]);
             self.pre_approach[k] = Approach::new(side);
             self.busy[parent] = true;
             self.busy[child] = true;
@@ -771,8 +782,8 @@ impl ConfigurationController {
                 let can_steer = comp_size[comp[child]] == 1;
                 let min_speed = self.min_speed(child);
                 if self.approach[k].far_field() {
-                    let kept = self.approach[k].side;
-                    let (side, predock) = self.way_in(&goal, child, Some(parent), poses, kept);
+                    let a = self.approach[k];
+                    let (side, predock) = self.way_in(&goal, child, Some(parent), poses, &a);
                     self.approach[k].set_side(side);
                     self.approach[k].set_predock(predock);
                 }
@@ -798,8 +809,8 @@ impl ConfigurationController {
                 let min_speed = self.min_speed(parent);
                 if self.pre_approach[k].far_field() {
                     let straight = self.staged_target_tilted(parent, poses, 0.0);
-                    let kept = self.pre_approach[k].side;
-                    let (side, predock) = self.way_in(&straight, parent, None, poses, kept);
+                    let a = self.pre_approach[k];
+                    let (side, predock) = self.way_in(&straight, parent, None, poses, &a);
                     self.pre_approach[k].set_side(side);
                     self.pre_approach[k].set_predock(predock);
                 }
@@ -1263,8 +1274,11 @@ impl ConfigurationController {
                 continue;
             };
             let retries = a.retries + 1;
+            let mut failed = a.failed;
+            failed[usize::from(a.side > 0.0)] += 1;
             *a = Approach::new(a.side);
             a.retries = retries;
+            a.failed = failed;
         }
     }
 
