@@ -278,6 +278,18 @@ pub fn separation(side: f64, a: &Pose, b: &Pose) -> f64 {
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
+/// Where a body of side `side` at `q` stands beside one at `b`, side on:
+/// aligned (mod 90°), one body side across and overlapping along `b`'s
+/// axis. `Some(1.0)` on `b`'s left (+y of its frame), `Some(-1.0)` on its
+/// right, `None` when it does not stand beside it.
+pub fn side_on(side: f64, b: &Pose, q: &Pose) -> Option<f64> {
+    let rel = b.relative(q);
+    let beside = (rel.y.abs() - side).abs() < 0.2 * side
+        && rel.x.abs() < 0.9 * side
+        && wrap_quarter(rel.theta).abs() < 0.2;
+    beside.then(|| if rel.y > 0.0 { 1.0 } else { -1.0 })
+}
+
 /// If two aligned (mod 90°) square bodies touch face to face over at least
 /// half a side, the unit normal of the touching face pointing from `a` to
 /// `b` (world frame). The knobs sit on the faces, so corner-to-corner

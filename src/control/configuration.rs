@@ -657,42 +657,49 @@ impl ConfigurationController {
         // 2. Completions (and pre-positioned parents reaching their pose).
         let mut completed = Vec::new();
         let mut stopped = vec![false; n];
+        let mut members = vec![0usize; n];
+        for &c in &comp {
+            members[c] += 1;
+        }
         for k in 0..pairs.len() {
             if self.phase[k] != PairPhase::Executing {
                 continue;
             }
             let [parent, child] = pairs[k].robots;
-            // Lateral and heading errors stay with the column for good;
-            // an error along the axis is taken up when it drives in.
-            // The tilt is only the way in: a head whose knobs latched on
-            // the way, turning it straight, is placed as well.
-            let placed_within = |target: Pose, f: f64| {
-                let e = target.relative(&poses[parent]);
-                e.y.abs() < f * prm.place_distance
-                    && e.x.abs() < f * 4.0 * prm.place_distance
-                    && wrap_angle(e.theta).abs() < f * prm.place_heading
-            };
-            let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
-            let straight = self.staged_target_tilted(parent, poses, 0.0);
             let placed_by_itself = self.placed[parent]
-                && (0..n).all(|j| j == parent || comp[j] != comp[parent])
+                && members[comp[parent]] == 1
                 && self.side_on_partner(&pairs, parent).is_some();
-            if placed_by_itself
-                && !placed_within(tilted, DISPLACED)
-                && !placed_within(straight, DISPLACED)
-            {
-                // A head not latched to anything is as light as the robot
-                // docking to it, which pushed it off its place (mesh:3,3
-                // with a pilot, seed 20: 2 cm, and the column it then
-                // headed could not join); it places itself again, and its
-                // child waits.
-                self.placed[parent] = false;
-                self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
-            }
-            if !self.placed[parent] && (placed_within(tilted, 1.0) || placed_within(straight, 1.0))
-            {
-                self.placed[parent] = true;
-                stopped[parent] = true;
+            if placed_by_itself || !self.placed[parent] {
+                // Lateral and heading errors stay with the column for good;
+                // an error along the axis is taken up when it drives in.
+                // The tilt is only the way in: a head whose knobs latched on
+                // the way, turning it straight, is placed as well.
+                let placed_within = |target: Pose, f: f64| {
+                    let e = target.relative(&poses[parent]);
+                    e.y.abs() < f * prm.place_distance
+                        && e.x.abs() < f * 4.0 * prm.place_distance
+                        && wrap_angle(e.theta).abs() < f * prm.place_heading
+                };
+                let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
+                let straight = self.staged_target_tilted(parent, poses, 0.0);
+                if placed_by_itself
+                    && !placed_within(tilted, DISPLACED)
+                    && !placed_within(straight, DISPLACED)
+                {
+                    // A head not latched to anything is as light as the
+                    // robot docking to it, which pushed it off its place
+                    // (mesh:3,3 with a pilot, seed 20: 2 cm, and the column
+                    // it then headed could not join); it places itself
+                    // again, and its child waits.
+                    self.placed[parent] = false;
+                    self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+                }
+                if !self.placed[parent]
+                    && (placed_within(tilted, 1.0) || placed_within(straight, 1.0))
+                {
+                    self.placed[parent] = true;
+                    stopped[parent] = true;
+                }
             }
             if self.placed[parent] && self.pair_coupled(&pairs[k], poses) {
                 self.phase[k] = PairPhase::Connected;
@@ -1450,16 +1457,10 @@ impl ConfigurationController {
             if comp[j] == comp[robot] {
                 continue;
             }
-            let rel = target.relative(p);
-            if (rel.y.abs() - l).abs() < 0.2 * l
-                && rel.x.abs() < 0.9 * l
-                && crate::geometry::wrap_quarter(rel.theta).abs() < 0.2
-            {
-                if rel.y > 0.0 {
-                    left = true;
-                } else {
-                    right = true;
-                }
+            match crate::geometry::side_on(l, target, p) {
+                Some(s) if s > 0.0 => left = true,
+                Some(_) => right = true,
+                None => {}
             }
         }
         match (left, right) {

@@ -15,19 +15,10 @@
 //! the tree stays a minimum spanning tree.
 
 use super::pairs::min_distance_pair;
-use crate::geometry::{wrap_quarter, Pose, RobotBody};
+use crate::geometry::{side_on, Pose, RobotBody};
 
 /// A tree edge: its two slots, their connection points and its length (m).
 pub type TreeEdge = ([usize; 2], [usize; 2], f64);
-
-/// Whether slot pose `q` stands beside `b` side on: aligned (mod 90°),
-/// one body side across and overlapping along `b`'s axis.
-fn beside(side: f64, b: &Pose, q: &Pose) -> bool {
-    let rel = b.relative(q);
-    (rel.y.abs() - side).abs() < 0.2 * side
-        && rel.x.abs() < 0.9 * side
-        && wrap_quarter(rel.theta).abs() < 0.2
-}
 
 /// The slots reachable from `start` over `edges` without edge `skip`.
 fn part(n: usize, edges: &[TreeEdge], skip: usize, start: usize) -> Vec<bool> {
@@ -71,7 +62,9 @@ pub fn prefer_end_heads(
         let root_side = part(n, edges, k, root_slot);
         let neighbours = |head: usize| {
             (0..n)
-                .filter(|&q| root_side[q] && beside(body.side, &slot_poses[head], &slot_poses[q]))
+                .filter(|&q| {
+                    root_side[q] && side_on(body.side, &slot_poses[head], &slot_poses[q]).is_some()
+                })
                 .count()
         };
         let [a, b] = edges[k].0;
