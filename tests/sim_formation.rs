@@ -225,3 +225,15 @@ fn an_approach_that_ended_in_an_unplanned_coupling_tries_the_other_side() {
         forms_cleanly("mesh:3,3", 0, seed, 120.0);
     }
 }
+
+/// In these mesh:3,3,3 seeds a column head slid in along the root's column,
+/// latched to it half a body off, was released, and came back the same way
+/// for the rest of the run: the other side's corridor ran through an idle
+/// robot, which cost more than ten steps per failed try. A failed try now
+/// outweighs an idle robot in the way (`FAILED_SIDE`), which makes way.
+#[test]
+fn a_failed_side_outweighs_an_idle_robot_in_the_other_corridor() {
+    for seed in [5, 36] {
+        forms_cleanly("mesh:3,3,3", 0, seed, 120.0);
+    }
+}

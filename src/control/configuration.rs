@@ -209,7 +209,11 @@ const SIDE_MARGIN: f64 = 2.0;
 /// in, tried again, ended the same way (mesh:3,3 without a pilot, seeds 18
 /// and 48: a column head backed in along the root's column, latched to the
 /// root half a body off, was released and came back the same way for good).
-const FAILED_SIDE: f64 = 10.0;
+/// It outweighs a corridor run through by one idle robot (about 150: ten a
+/// step), which makes way: at 10, a head slid along the root's column and
+/// latched half a body off twenty times over rather than come in past an
+/// idle robot from the other side (mesh:3,3,3 without a pilot, seed 5).
+const FAILED_SIDE: f64 = 200.0;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
 /// A robot follows the route it was given for this long (s) before the
