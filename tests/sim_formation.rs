@@ -237,3 +237,15 @@ fn a_failed_side_outweighs_an_idle_robot_in_the_other_corridor() {
         forms_cleanly("mesh:3,3,3", 0, seed, 120.0);
     }
 }
+
+/// In these mesh:3,3,3 seeds the middle column's front slot was docked
+/// last, between the root's column and the outer one: a pocket, entered
+/// along the root's face, where the robot latched half a body off and was
+/// released for good. A column now grows only beside finished parts of the
+/// columns nearer the root (`plan::inner_columns_first`).
+#[test]
+fn no_slot_is_left_as_a_pocket_between_two_columns() {
+    for seed in [2, 5] {
+        forms_cleanly("mesh:3,3,3", 1, seed, 120.0);
+    }
+}

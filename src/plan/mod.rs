@@ -13,7 +13,7 @@ pub mod pairs;
 
 pub use goal::{Goal, GoalSlot, PilotPins};
 
-use crate::geometry::{Pose, RobotBody, Vec2};
+use crate::geometry::{side_on, Pose, RobotBody, Vec2};
 use crate::robot::RobotKind;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -106,8 +106,10 @@ pub struct GoalPair {
     pub goal_distance: f64,
     /// Goal pose of the child in the parent's frame.
     pub relative: Pose,
-    /// Indices (into [`Plan::pairs`]) of the shorter pairs that must be
-    /// connected first ("convex first", paper Sec. III-C).
+    /// Indices (into [`Plan::pairs`]) of the pairs that must be connected
+    /// first: the shorter ones ("convex first", paper Sec. III-C) and those
+    /// that dock the inner-column slots its child's slot stands beside
+    /// (`inner_columns_first`).
     pub depends_on: Vec<usize>,
 }
 
@@ -317,6 +319,8 @@ pub fn make_plan(
             .collect();
     }
 
+    inner_columns_first(&mut goal_pairs, &slot_poses, &depth, body);
+
     let stage_depth = (0..n).map(|r| depth[robot_slot[r]]).collect();
     let stage_anchor = (0..n).map(|r| slot_robot[anchor[robot_slot[r]]]).collect();
     let stage_side = (0..n).map(|r| side[robot_slot[r]]).collect();
@@ -334,6 +338,41 @@ pub fn make_plan(
         stage_anchor,
         stage_side,
     })
+}
+
+/// Inner columns first (our addition to Alg. 2): a pair whose child's slot
+/// stands side on beside a slot of a column staged nearer the root (smaller
+/// `depth`, per slot) also depends on the pair that docks that slot. A slot
+/// docked last between two finished columns is a pocket: the robot comes
+/// in along one neighbour's face with the other's a body width away, its
+/// knobs meet the neighbours' at the wrong offset on the way, and it
+/// latched there and was released for good (mesh:3,3,3 with a pilot, seeds
+/// 2 and 5: the middle column's front slot between the root's column and
+/// the outer one). Depth only grows along these dependencies, so they make
+/// no cycle.
+fn inner_columns_first(
+    pairs: &mut [GoalPair],
+    slot_poses: &[Pose],
+    depth: &[usize],
+    body: &RobotBody,
+) {
+    let docking: Vec<Option<usize>> = (0..slot_poses.len())
+        .map(|s| pairs.iter().position(|p| p.slots[1] == s))
+        .collect();
+    for k in 0..pairs.len() {
+        let [parent, child] = pairs[k].slots;
+        for (s, pose) in slot_poses.iter().enumerate() {
+            if s == parent
+                || depth[s] >= depth[child]
+                || side_on(body.side, &slot_poses[child], pose).is_none()
+            {
+                continue;
+            }
+            if let Some(q) = docking[s].filter(|q| !pairs[k].depends_on.contains(q)) {
+                pairs[k].depends_on.push(q);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -436,6 +475,83 @@ mod tests {
                 let c = make_plan(&goal, &k, &poses, &body, "auto".parse().unwrap()).unwrap();
                 let d = make_plan(&goal, &k, &moved, &body, "auto".parse().unwrap()).unwrap();
                 assert_eq!(c.slot_robot, d.slot_robot);
+            }
+        }
+    }
+
+    /// No nose-to-tail slot is left to be docked last between two columns
+    /// (a pocket): of the side neighbours on its two sides, those on one side
+    /// are all docked after it (by dependency), unless that side has none.
+    #[test]
+    fn no_slot_is_docked_between_two_finished_columns() {
+        let body = RobotBody::default();
+        let mut rng = Pcg64::seed_from_u64(5);
+        for spec in ["mesh:3,3,3", "mesh:2,3,2", "mesh:4,4,4,4"] {
+            for pilots in [0, 1] {
+                let goal = Goal::parse(spec, &body).unwrap();
+                let n = goal.len();
+                let poses: Vec<Pose> = (0..n)
+                    .map(|_| {
+                        Pose::new(
+                            rng.random_range(-0.2..0.2),
+                            rng.random_range(-0.2..0.2),
+                            rng.random_range(-3.0..3.0),
+                        )
+                    })
+                    .collect();
+                let plan = make_plan(
+                    &goal,
+                    &kinds(n, pilots),
+                    &poses,
+                    &body,
+                    GoalHeading::default(),
+                )
+                .unwrap();
+                let pairs = &plan.pairs;
+                // after[k]: whether pair q depends on pair k, directly or not
+                let after = |k: usize, q: usize| {
+                    let mut stack = vec![q];
+                    let mut seen = vec![false; pairs.len()];
+                    while let Some(x) = stack.pop() {
+                        for &d in &pairs[x].depends_on {
+                            if d == k {
+                                return true;
+                            }
+                            if !seen[d] {
+                                seen[d] = true;
+                                stack.push(d);
+                            }
+                        }
+                    }
+                    false
+                };
+                let shortest = pairs[0].goal_distance;
+                for (k, p) in pairs.iter().enumerate() {
+                    if p.goal_distance > shortest + 1e-9 {
+                        continue; // a column head joins beside: placed, not docked
+                    }
+                    let child = p.slots[1];
+                    let mut open = [true, true]; // right, left: docked after it
+                    let mut any = [false, false];
+                    for s in 0..n {
+                        let Some(side) =
+                            side_on(body.side, &plan.slot_poses[child], &plan.slot_poses[s])
+                        else {
+                            continue;
+                        };
+                        let i = usize::from(side > 0.0);
+                        any[i] = true;
+                        let later = pairs
+                            .iter()
+                            .position(|q| q.slots[1] == s)
+                            .is_some_and(|q| after(k, q));
+                        open[i] &= later;
+                    }
+                    assert!(
+                        !(any[0] && any[1]) || open[0] || open[1],
+                        "{spec}/{pilots}: pair {k} docks slot {child} between two columns"
+                    );
+                }
             }
         }
     }
