@@ -152,7 +152,7 @@ impl Default for ControlParams {
             staging_distance: 0.0,
             staging_tilt: 0.04,
             side_press: 0.0,
-            neighbour_clearance: 0.002,
+            neighbour_clearance: 0.003,
             avoid_margin: 0.0,
             avoid_horizon: 0.3,
             give_way_margin: 0.01,
