@@ -1,6 +1,6 @@
 //! Debugging aids shared by `sim_probe` and `trace`: gains and world
 //! constants overridden from the environment (`PS_STAGING`, `PS_TILT`,
-//! `PS_MARGIN`, `PS_PRESS`, `PS_CLEARANCE`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
+//! `PS_MARGIN`, `PS_PRESS`, `PS_CLEARANCE`, `PS_SLOW`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
 //! `PS_BRAKE`, `PS_RELEASE`, `PS_MAKE_WAY`, `PS_GIVE_WAY`, `PS_GIVE_WAY_HORIZON`).
 
 use puzzleswarm::sim::FormationCase;
@@ -34,6 +34,9 @@ pub fn apply(case: &mut FormationCase) {
     }
     if let Some(v) = get("PS_MARGIN") {
         case.control.avoid_margin = v;
+    }
+    if let Some(v) = get("PS_SLOW") {
+        case.control.slow_distance = v;
     }
     if let Some(v) = get("PS_CLEARANCE") {
         case.control.neighbour_clearance = v;

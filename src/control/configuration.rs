@@ -41,7 +41,7 @@
 //!   against the goal's relative pose, which a rigid pair can follow).
 
 use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
-use super::avoid::{guard, path_clear, AvoidSettings};
+use super::avoid::{closing_on, guard, path_clear, AvoidSettings};
 use super::give_way::{who_waits, GiveWaySettings, Mover};
 use super::make_way::{way_out, Corridor};
 use super::params::ControlParams;
@@ -879,6 +879,9 @@ impl ConfigurationController {
         if prm.avoid_margin > 0.0 {
             self.keep_clear(&mut target, &heading_for, &comp, poses);
         }
+        if prm.slow_distance > 0.0 {
+            self.slow_near_others(&mut target, &leader, &comp, poses);
+        }
         for r in 0..n {
             let l = leader[comp[r]];
             if !self.busy[r] && l != usize::MAX {
@@ -1447,6 +1450,52 @@ impl ConfigurationController {
                 .any(|&m| !path_clear(&poses[m], target[r], &obstacles, &settings))
             {
                 target[r] = [0.0, 0.0];
+            }
+        }
+    }
+
+    /// Caps at `slow_speed` the speed of every robot or assembly that moves
+    /// by its own command (not one that mimics its busy partner) and is
+    /// within `slow_distance` of another robot and closing on it (our
+    /// addition). In the far field Eq. 2 drives at up to the feasibility
+    /// region's v_max, and a robot that backed at 0.1 m/s into one that had
+    /// just stopped in its way counted as a hard collision (mesh:3,3,3
+    /// without a pilot, seed 19). The turn rate scales with the speed, so
+    /// the path keeps its curvature.
+    fn slow_near_others(
+        &self,
+        target: &mut [[f64; 2]],
+        leader: &[usize],
+        comp: &[usize],
+        poses: &[Pose],
+    ) {
+        let prm = &self.params;
+        let n = poses.len();
+        for r in 0..n {
+            let [v, omega] = target[r];
+            let l = leader[comp[r]];
+            if v.abs() <= prm.slow_speed || (l != usize::MAX && l != r) {
+                continue;
+            }
+            let members: Vec<Pose> = (0..n)
+                .filter(|&m| comp[m] == comp[r])
+                .map(|m| poses[m])
+                .collect();
+            let others: Vec<Pose> = (0..n)
+                .filter(|&j| comp[j] != comp[r])
+                .map(|j| poses[j])
+                .collect();
+            let side = self.plan.body.side;
+            if closing_on(
+                side,
+                &members,
+                poses[r].theta,
+                v,
+                &others,
+                prm.slow_distance,
+            ) {
+                let k = prm.slow_speed / v.abs();
+                target[r] = [v * k, omega * k];
             }
         }
     }

@@ -87,6 +87,12 @@ pub struct ControlParams {
     pub give_way_margin: f64,
     /// How far ahead (s) `give_way_margin` predicts the paths.
     pub give_way_horizon: f64,
+    /// A moving robot or assembly whose body is within this (m) of another
+    /// robot and closing on it drives no faster than `slow_speed` (see
+    /// `control::avoid::closing_on`); 0 switches this off.
+    pub slow_distance: f64,
+    /// ... m/s.
+    pub slow_speed: f64,
     /// An idle lone robot that comes within this (m) of the corridor a
     /// robot docks along drives straight out of it (see
     /// `control::make_way`); 0 switches this off.
@@ -157,6 +163,8 @@ impl Default for ControlParams {
             avoid_horizon: 0.3,
             give_way_margin: 0.01,
             give_way_horizon: 0.6,
+            slow_distance: 0.03,
+            slow_speed: 0.075,
             make_way_margin: 0.01,
             release_distance: 0.005,
             release_after: 0.3,
@@ -198,6 +206,7 @@ impl ControlParams {
             ("place_heading", self.place_heading),
             ("avoid_horizon", self.avoid_horizon),
             ("give_way_horizon", self.give_way_horizon),
+            ("slow_speed", self.slow_speed),
             ("release_after", self.release_after),
             ("release_speed", self.release_speed),
             ("weight_v", self.weight_v),
@@ -225,6 +234,7 @@ impl ControlParams {
             ("release_distance", self.release_distance),
             ("make_way_margin", self.make_way_margin),
             ("give_way_margin", self.give_way_margin),
+            ("slow_distance", self.slow_distance),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
