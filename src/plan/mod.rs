@@ -108,8 +108,8 @@ pub struct GoalPair {
     pub relative: Pose,
     /// Indices (into [`Plan::pairs`]) of the pairs that must be connected
     /// first: the shorter ones ("convex first", paper Sec. III-C) and those
-    /// that dock the inner-column slots its child's slot stands beside
-    /// (`inner_columns_first`).
+    /// that dock the inner-column slots between two columns that its
+    /// child's slot stands beside (`inner_columns_first`).
     pub depends_on: Vec<usize>,
 }
 
@@ -342,27 +342,41 @@ pub fn make_plan(
 
 /// Inner columns first (our addition to Alg. 2): a pair whose child's slot
 /// stands side on beside a slot of a column staged nearer the root (smaller
-/// `depth`, per slot) also depends on the pair that docks that slot. A slot
-/// docked last between two finished columns is a pocket: the robot comes
-/// in along one neighbour's face with the other's a body width away, its
-/// knobs meet the neighbours' at the wrong offset on the way, and it
-/// latched there and was released for good (mesh:3,3,3 with a pilot, seeds
-/// 2 and 5: the middle column's front slot between the root's column and
-/// the outer one). Depth only grows along these dependencies, so they make
-/// no cycle.
+/// `depth`, per slot) that has side neighbours on both sides also depends
+/// on the pair that docks that slot. Docked last between two finished
+/// columns, such a slot is a pocket: the robot comes in along one
+/// neighbour's face with the other's a body width away, its knobs meet the
+/// neighbours' at the wrong offset on the way, and it latched there and was
+/// released for good (mesh:3,3,3 with a pilot, seeds 2 and 5: the middle
+/// column's front slot between the root's column and the outer one). A
+/// slot with neighbours on one side only is no pocket, and its neighbours
+/// go on growing with it. Depth only grows along these dependencies, so
+/// they make no cycle.
 fn inner_columns_first(
     pairs: &mut [GoalPair],
     slot_poses: &[Pose],
     depth: &[usize],
     body: &RobotBody,
 ) {
-    let docking: Vec<Option<usize>> = (0..slot_poses.len())
+    let n = slot_poses.len();
+    let docking: Vec<Option<usize>> = (0..n)
         .map(|s| pairs.iter().position(|p| p.slots[1] == s))
+        .collect();
+    let between: Vec<bool> = slot_poses
+        .iter()
+        .map(|p| {
+            let sides: Vec<f64> = slot_poses
+                .iter()
+                .filter_map(|q| side_on(body.side, p, q))
+                .collect();
+            sides.iter().any(|&x| x > 0.0) && sides.iter().any(|&x| x < 0.0)
+        })
         .collect();
     for k in 0..pairs.len() {
         let [parent, child] = pairs[k].slots;
         for (s, pose) in slot_poses.iter().enumerate() {
             if s == parent
+                || !between[s]
                 || depth[s] >= depth[child]
                 || side_on(body.side, &slot_poses[child], pose).is_none()
             {
