@@ -271,3 +271,12 @@ fn a_robot_closing_on_another_slows_down() {
         forms_cleanly("mesh:3,3,3", 0, seed, 120.0);
     }
 }
+
+/// In this mesh:3,3,3 seed a column's next robot latched, as in the goal,
+/// to its head before the head had placed itself: the pair could not
+/// complete while the head was not placed, and the two-robot column could
+/// not place itself. Such a premature coupling is now released too.
+#[test]
+fn a_robot_coupled_to_a_head_before_it_is_placed_is_released() {
+    forms_cleanly("mesh:3,3,3", 0, 38, 120.0);
+}

@@ -1202,13 +1202,26 @@ impl ConfigurationController {
         let n = poses.len();
         let body = self.plan.body;
         let slot = |r: usize| &self.plan.slot_poses[self.plan.robot_slot[r]];
+        // Robots driving to the pose they place themselves in: coupled, even
+        // as in the goal, to a robot not yet in place, they cannot steer
+        // into it, and the pair never completes while they are not placed
+        // (mesh:3,3,3 without a pilot, seed 38: a column head and its
+        // column's next robot, for the rest of the run).
+        let mut placing = vec![false; n];
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] == PairPhase::Executing && !self.placed[p.robots[0]] {
+                placing[p.robots[0]] = true;
+            }
+        }
+        let premature =
+            |a: usize, b: usize| (placing[a] && !self.placed[b]) || (placing[b] && !self.placed[a]);
         // Unplanned touches, and how long each has lasted.
         let mut touching = std::collections::BTreeMap::new();
         for a in 0..n {
             for b in a + 1..n {
                 if comp[a] == comp[b]
                     || engaged(&body, &poses[a], &poses[b], prm.release_distance).is_none()
-                    || as_in_goal(&poses[a], &poses[b], slot(a), slot(b))
+                    || (as_in_goal(&poses[a], &poses[b], slot(a), slot(b)) && !premature(a, b))
                 {
                     continue;
                 }
