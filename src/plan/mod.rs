@@ -396,6 +396,19 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_pcg::Pcg64;
 
+    /// `n` robot poses spread over a 0.4 m square, headings in (−3, 3) rad.
+    fn random_poses(rng: &mut Pcg64, n: usize) -> Vec<Pose> {
+        (0..n)
+            .map(|_| {
+                Pose::new(
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(-3.0..3.0),
+                )
+            })
+            .collect()
+    }
+
     fn kinds(n: usize, pilots: usize) -> Vec<RobotKind> {
         (0..n)
             .map(|k| {
@@ -457,15 +470,7 @@ mod tests {
             for _ in 0..10 {
                 let goal = Goal::parse(spec, &body).unwrap();
                 let n = goal.len();
-                let poses: Vec<Pose> = (0..n)
-                    .map(|_| {
-                        Pose::new(
-                            rng.random_range(-0.2..0.2),
-                            rng.random_range(-0.2..0.2),
-                            rng.random_range(-3.0..3.0),
-                        )
-                    })
-                    .collect();
+                let poses = random_poses(&mut rng, n);
                 let g = Pose::new(
                     rng.random_range(-2.0..2.0),
                     rng.random_range(-2.0..2.0),
@@ -504,15 +509,7 @@ mod tests {
             for pilots in [0, 1] {
                 let goal = Goal::parse(spec, &body).unwrap();
                 let n = goal.len();
-                let poses: Vec<Pose> = (0..n)
-                    .map(|_| {
-                        Pose::new(
-                            rng.random_range(-0.2..0.2),
-                            rng.random_range(-0.2..0.2),
-                            rng.random_range(-3.0..3.0),
-                        )
-                    })
-                    .collect();
+                let poses = random_poses(&mut rng, n);
                 let plan = make_plan(
                     &goal,
                     &kinds(n, pilots),
