@@ -1467,10 +1467,10 @@ impl ConfigurationController {
         }
     }
 
-    /// Caps at `slow_speed` the speed of every robot or assembly that moves
-    /// by its own command (not one that mimics its busy partner) and is
-    /// within `slow_distance` of another robot and closing on it (our
-    /// addition). In the far field Eq. 2 drives at up to the feasibility
+    /// Caps at `slow_speed` (or the robot's slowest real speed, if higher)
+    /// the speed of every robot or assembly that moves by its own command
+    /// (not one that mimics its busy partner) and is within `slow_distance`
+    /// of another robot and closing on it (our addition). In the far field Eq. 2 drives at up to the feasibility
     /// region's v_max, and a robot that backed at 0.1 m/s into one that had
     /// just stopped in its way counted as a hard collision (mesh:3,3,3
     /// without a pilot, seed 19). The turn rate scales with the speed, so
@@ -1487,7 +1487,10 @@ impl ConfigurationController {
         for r in 0..n {
             let [v, omega] = target[r];
             let l = leader[comp[r]];
-            if v.abs() <= prm.slow_speed || (l != usize::MAX && l != r) {
+            // never below what the robot really drives (a pilot starts at
+            // about 0.1 m/s): the wheel mapping would round it to a stop
+            let cap = prm.slow_speed.max(self.min_speed(r));
+            if v.abs() <= cap || (l != usize::MAX && l != r) {
                 continue;
             }
             let members: Vec<Pose> = (0..n)
@@ -1507,7 +1510,7 @@ impl ConfigurationController {
                 &others,
                 prm.slow_distance,
             ) {
-                let k = prm.slow_speed / v.abs();
+                let k = cap / v.abs();
                 target[r] = [v * k, omega * k];
             }
         }

@@ -91,7 +91,7 @@ pub struct ControlParams {
     /// robot and closing on it drives no faster than `slow_speed` (see
     /// `control::avoid::closing_on`); 0 switches this off.
     pub slow_distance: f64,
-    /// ... m/s.
+    /// ... m/s, but never below 1.1 × the robot's start-up speed (k_v·M_min).
     pub slow_speed: f64,
     /// An idle lone robot that comes within this (m) of the corridor a
     /// robot docks along drives straight out of it (see
