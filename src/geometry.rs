@@ -290,6 +290,24 @@ pub fn side_on(side: f64, b: &Pose, q: &Pose) -> Option<f64> {
     beside.then(|| if rel.y > 0.0 { 1.0 } else { -1.0 })
 }
 
+/// Whether any of `others` stands side on (`side_on`) on `b`'s left and
+/// whether any stands so on its right.
+pub fn sides_on<'a>(
+    side: f64,
+    b: &Pose,
+    others: impl IntoIterator<Item = &'a Pose>,
+) -> (bool, bool) {
+    let (mut left, mut right) = (false, false);
+    for q in others {
+        match side_on(side, b, q) {
+            Some(s) if s > 0.0 => left = true,
+            Some(_) => right = true,
+            None => {}
+        }
+    }
+    (left, right)
+}
+
 /// If two aligned (mod 90°) square bodies touch face to face over at least
 /// half a side, the unit normal of the touching face pointing from `a` to
 /// `b` (world frame). The knobs sit on the faces, so corner-to-corner

@@ -305,6 +305,15 @@ fn assemblies(n: usize, pairs: &[GoalPair], phase: &[PairPhase]) -> Vec<usize> {
     (0..n).map(|r| find(&mut comp, r)).collect()
 }
 
+/// Per assembly label of `assemblies`: how many robots it holds.
+fn assembly_sizes(comp: &[usize]) -> Vec<usize> {
+    let mut size = vec![0usize; comp.len()];
+    for &c in comp {
+        size[c] += 1;
+    }
+    size
+}
+
 impl ConfigurationController {
     /// A controller for `plan`, with `robots[k]` the robot the plan calls k.
     /// Pairs already coupled in `poses` start as connected.
@@ -661,10 +670,7 @@ impl ConfigurationController {
         // 2. Completions (and pre-positioned parents reaching their pose).
         let mut completed = Vec::new();
         let mut stopped = vec![false; n];
-        let mut members = vec![0usize; n];
-        for &c in &comp {
-            members[c] += 1;
-        }
+        let members = assembly_sizes(&comp);
         for k in 0..pairs.len() {
             if self.phase[k] != PairPhase::Executing {
                 continue;
@@ -776,10 +782,7 @@ impl ConfigurationController {
         }
 
         // 4. Target inputs û.
-        let mut comp_size = vec![0usize; n];
-        for r in 0..n {
-            comp_size[comp[r]] += 1;
-        }
+        let comp_size = assembly_sizes(&comp);
         let mut target = vec![[0.0f64; 2]; n];
         let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
         let mut heading_for: Vec<Option<Heading>> = vec![None; n];
@@ -1470,11 +1473,12 @@ impl ConfigurationController {
     /// Caps at `slow_speed` (or the robot's slowest real speed, if higher)
     /// the speed of every robot or assembly that moves by its own command
     /// (not one that mimics its busy partner) and is within `slow_distance`
-    /// of another robot and closing on it (our addition). In the far field Eq. 2 drives at up to the feasibility
-    /// region's v_max, and a robot that backed at 0.1 m/s into one that had
-    /// just stopped in its way counted as a hard collision (mesh:3,3,3
-    /// without a pilot, seed 19). The turn rate scales with the speed, so
-    /// the path keeps its curvature.
+    /// of another robot and closing on it (our addition). In the far field
+    /// Eq. 2 drives at up to the feasibility region's v_max, and a robot
+    /// that backed at 0.1 m/s into one that had just stopped in its way
+    /// counted as a hard collision (mesh:3,3,3 without a pilot, seed 19).
+    /// The turn rate scales with the speed, so the path keeps its
+    /// curvature.
     fn slow_near_others(
         &self,
         target: &mut [[f64; 2]],
@@ -1484,6 +1488,7 @@ impl ConfigurationController {
     ) {
         let prm = &self.params;
         let n = poses.len();
+        let side = self.plan.body.side;
         for r in 0..n {
             let [v, omega] = target[r];
             let l = leader[comp[r]];
@@ -1501,7 +1506,6 @@ impl ConfigurationController {
                 .filter(|&j| comp[j] != comp[r])
                 .map(|j| poses[j])
                 .collect();
-            let side = self.plan.body.side;
             if closing_on(
                 side,
                 &members,
@@ -1520,19 +1524,10 @@ impl ConfigurationController {
     /// robots of other assemblies than `robot`'s side on: +1 left, −1 right,
     /// 0 none or both.
     fn neighbour_side(&self, target: &Pose, robot: usize, comp: &[usize], poses: &[Pose]) -> f64 {
-        let l = self.plan.body.side;
-        let (mut left, mut right) = (false, false);
-        for (j, p) in poses.iter().enumerate() {
-            if comp[j] == comp[robot] {
-                continue;
-            }
-            match crate::geometry::side_on(l, target, p) {
-                Some(s) if s > 0.0 => left = true,
-                Some(_) => right = true,
-                None => {}
-            }
-        }
-        match (left, right) {
+        let others = (0..poses.len())
+            .filter(|&j| comp[j] != comp[robot])
+            .map(|j| &poses[j]);
+        match crate::geometry::sides_on(self.plan.body.side, target, others) {
             (true, false) => 1.0,
             (false, true) => -1.0,
             _ => 0.0,

@@ -13,7 +13,7 @@ pub mod pairs;
 
 pub use goal::{Goal, GoalSlot, PilotPins};
 
-use crate::geometry::{side_on, Pose, RobotBody, Vec2};
+use crate::geometry::{side_on, sides_on, Pose, RobotBody, Vec2};
 use crate::robot::RobotKind;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -364,13 +364,7 @@ fn inner_columns_first(
         .collect();
     let between: Vec<bool> = slot_poses
         .iter()
-        .map(|p| {
-            let sides: Vec<f64> = slot_poses
-                .iter()
-                .filter_map(|q| side_on(body.side, p, q))
-                .collect();
-            sides.iter().any(|&x| x > 0.0) && sides.iter().any(|&x| x < 0.0)
-        })
+        .map(|p| sides_on(body.side, p, slot_poses) == (true, true))
         .collect();
     for k in 0..pairs.len() {
         let [parent, child] = pairs[k].slots;
