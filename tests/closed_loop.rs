@@ -238,12 +238,11 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
 #[test]
 fn a_column_head_standing_straight_in_its_slot_is_placed() {
     // mesh:2,2 slots: (0, 0), (−L, 0) | (L/2, L), (−L/2, L); the head is
-    // 3.5 mm short of its slot along its axis: placed (4 mm), not coupled
-    // (3 mm)
+    // 1.5 mm short of its slot along its axis: placed (within 2 mm)
     let start = vec![
         Pose::new(0.0, 0.0, 0.0),
         Pose::new(-0.05, 0.0, 0.0),
-        Pose::new(0.025 - 0.0035, 0.05, 0.0),
+        Pose::new(0.025 - 0.0015, 0.05, 0.0),
         Pose::new(-0.3, 0.3, 1.0),
     ];
     let mut kinds = [RobotKind::NonPilot; 4];
@@ -258,10 +257,12 @@ fn a_column_head_standing_straight_in_its_slot_is_placed() {
         .expect("robot 2 heads the column robot 3 docks to");
     c.tick(0.0, &start).unwrap(); // starts the column's pair
     let out = c.tick(0.01, &start).unwrap();
-    assert_eq!(
+    // within 3 mm its pair with the root counts as coupled too, and Alg. 3
+    // holds it there: at most a creep, not its placing approach
+    assert!(
+        out.commands[2][0].abs() < 0.005 && out.commands[2][1].abs() < 0.05,
+        "the head stays: {:?} {:?}",
         out.commands[2],
-        [0.0, 0.0],
-        "the head stays: {:?}",
         out.report
     );
     assert_ne!(out.commands[3], [0.0, 0.0], "its column's next robot docks");

@@ -680,14 +680,20 @@ impl ConfigurationController {
                 && members[comp[parent]] == 1
                 && self.side_on_partner(&pairs, parent).is_some();
             if placed_by_itself || !self.placed[parent] {
-                // Lateral and heading errors stay with the column for good;
-                // an error along the axis is taken up when it drives in.
+                // Lateral and heading errors stay with the column for good.
+                // A staged column takes up an error along its axis when it
+                // drives in; a head placed at its slot never does, and 2.3
+                // mm short of a staggered partner it touched less than half
+                // a face, so its knobs never engaged while the controller
+                // counted the pair (mesh:3,3,3 with a pilot, seed 0).
                 // The tilt is only the way in: a head whose knobs latched on
                 // the way, turning it straight, is placed as well.
+                let staged = prm.staging_distance > 0.0 && self.plan.stage_depth[parent] > 0;
+                let axial = if staged { 4.0 } else { 2.0 } * prm.place_distance;
                 let placed_within = |target: Pose, f: f64| {
                     let e = target.relative(&poses[parent]);
                     e.y.abs() < f * prm.place_distance
-                        && e.x.abs() < f * 4.0 * prm.place_distance
+                        && e.x.abs() < f * axial
                         && wrap_angle(e.theta).abs() < f * prm.place_heading
                 };
                 let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);

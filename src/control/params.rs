@@ -110,7 +110,8 @@ pub struct ControlParams {
     /// apart.
     pub release_speed: f64,
     /// A pre-positioned robot counts as in place within this distance (m)
-    /// across its axis (four times this along it) ...
+    /// across its axis (along it: twice this at its slot, four times this
+    /// at a staging pose, where its column takes the error up later) ...
     pub place_distance: f64,
     /// ... and this heading error (rad).
     pub place_heading: f64,
