@@ -898,14 +898,7 @@ fn main() -> Result<()> {
                     bench::summarise_missions,
                     |row| {
                         if !json {
-                            let t = bench::render_mission_table(std::slice::from_ref(row));
-                            eprint!(
-                                "{}",
-                                t.lines()
-                                    .nth(1)
-                                    .map(|l| format!("{l}\n"))
-                                    .unwrap_or_default()
-                            );
+                            progress(&bench::render_mission_table(std::slice::from_ref(row)));
                         }
                     },
                 )?;
@@ -918,14 +911,7 @@ fn main() -> Result<()> {
             }
             let rows = bench::run_cases(&cases, seeds, threads, &configure, |row| {
                 if !json {
-                    eprint!(
-                        "{}",
-                        bench::render_table(std::slice::from_ref(row))
-                            .lines()
-                            .nth(1)
-                            .map(|l| format!("{l}\n"))
-                            .unwrap_or_default()
-                    );
+                    progress(&bench::render_table(std::slice::from_ref(row)));
                 }
             })?;
             if json {
@@ -1016,4 +1002,12 @@ fn calibrate(what: CalibrateCommand) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Progress of a long bench on stderr: a finished case's row (the data line
+/// of its one-row `table`), so that stdout holds only the final table.
+fn progress(table: &str) {
+    if let Some(line) = table.lines().nth(1) {
+        eprintln!("done: {line}");
+    }
 }

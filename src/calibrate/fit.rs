@@ -516,7 +516,7 @@ fn mark_outliers(steps: &mut [StepMeasure], m_min: i32, k_v: f64, k_omega: f64) 
 
 /// The least-area quadrilateral O, A, B, A′ (A = (a_v, a_ω) with a_ω > 0
 /// here) holding every point of `points` (|v|, |ω|) with |v| at least
-/// [`REGION_FLOOR`] of the fastest: (A, b_v), or `None` if nothing turned.
+/// a tenth (`REGION_FLOOR`) of the fastest: (A, b_v), or `None` if nothing turned.
 pub fn region_hull(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
     let v_top = points.iter().map(|p| p[0]).fold(0.0, f64::max);
     let pts: Vec<[f64; 2]> = points

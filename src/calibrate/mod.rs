@@ -5,7 +5,7 @@
 //! - [`sweep`]: the PWM steps a robot is driven through, and the pure state
 //!   machine that drives them (the station runs it as
 //!   `puzzleswarm calibrate sweep`, recording everything);
-//! - [`fit`]: from a sweep's recording to v and ω per step, the least-squares
+//! - [`fit`](mod@fit): from a sweep's recording to v and ω per step, the least-squares
 //!   gains, M_min, the region's A and B, and residuals;
 //! - [`picture`]: the fit drawn like the paper's Fig. 5 (SVG);
 //! - [`apply`]: the fitted values merged into a lab's TOML file, comments kept.
