@@ -291,3 +291,13 @@ fn a_column_head_places_itself_close_enough_along_its_axis_to_latch() {
     let r = forms_cleanly("mesh:3,3,3", 1, 0, 120.0);
     assert_eq!(r.pairs_connected, r.pairs_total, "{r:?}");
 }
+
+/// In this mesh:3,3,3 seed an idle robot making way backed through a free
+/// slot into the structure, latched to three robots there and blocked the
+/// slot for good (no one releases a coupling that neither side drives). A
+/// robot making way now turns round rather than push into a structure it
+/// touches, and keeps to the other way.
+#[test]
+fn a_robot_making_way_does_not_push_into_the_structure() {
+    forms_cleanly("mesh:3,3,3", 0, 43, 120.0);
+}

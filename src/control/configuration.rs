@@ -43,7 +43,7 @@
 use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
 use super::avoid::{closing_on, guard, path_clear, AvoidSettings};
 use super::give_way::{who_waits, GiveWaySettings, Mover};
-use super::make_way::{way_out, Corridor};
+use super::make_way::{choose_way, ways_out, Corridor, TOUCH};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use super::release::{as_in_goal, engaged, Release};
@@ -175,6 +175,8 @@ pub struct ConfigurationController {
     /// Per robot leading an assembly: its release from an unplanned
     /// coupling, while it lasts.
     release: Vec<Option<Release>>,
+    /// Per robot: the way (±1) it drives out of corridors while making way.
+    make_way_dir: Vec<Option<f64>>,
     /// Robot pairs that sit as engaged knobs hold them, unplanned, and
     /// since when (s).
     touching: std::collections::BTreeMap<[usize; 2], f64>,
@@ -344,6 +346,7 @@ impl ConfigurationController {
             pre_approach: vec![Approach::new(-1.0); pair_count],
             last_now: None,
             release: vec![None; n],
+            make_way_dir: vec![None; n],
             touching: Default::default(),
             turn_pref: vec![1.0; n],
             routes: vec![None; n],
@@ -1119,9 +1122,10 @@ impl ConfigurationController {
 
     /// Step 4a (`control::make_way`): every idle lone non-pilot (or child
     /// standing by for its parent) that stands in the corridor of an
-    /// executing pair's mover drives straight out of it.
+    /// executing pair's mover drives straight out of it, not into a
+    /// structure it touches (`make_way::choose_way`).
     fn make_way(
-        &self,
+        &mut self,
         pairs: &[GoalPair],
         poses: &[Pose],
         comp_size: &[usize],
@@ -1143,6 +1147,7 @@ impl ConfigurationController {
             })
             .collect();
         if idle.is_empty() {
+            self.make_way_dir.fill(None);
             return;
         }
         let corridors: Vec<Corridor> = (0..pairs.len())
@@ -1161,13 +1166,43 @@ impl ConfigurationController {
             })
             .collect();
         if corridors.is_empty() {
+            self.make_way_dir.fill(None);
             return;
         }
+        let mut kept = vec![None; poses.len()];
         for r in idle {
-            let Some((dir, d)) = way_out(side, &poses[r], &corridors, prm.make_way_margin) else {
+            let Some(exits) = ways_out(side, &poses[r], &corridors, prm.make_way_margin) else {
                 continue;
             };
-            target[r] = [dir * 1.2 * self.min_speed(r), 0.0];
+            let speed = 1.2 * self.min_speed(r);
+            // the structures it touches, which do not give when pushed (a
+            // lone robot does, even the braked root: in line:4 with a pilot,
+            // seed 27, a robot on the root's tail slid off it sideways,
+            // where turned round it backed down the corridor into the robot
+            // docking there)
+            let touching: Vec<Pose> = (0..poses.len())
+                .filter(|&j| {
+                    comp_size[comp[j]] > 1 && separation(side, &poses[r], &poses[j]) < TOUCH
+                })
+                .map(|j| poses[j])
+                .collect();
+            let pushing = |dir: f64| {
+                closing_on(
+                    side,
+                    &[poses[r]],
+                    poses[r].theta,
+                    dir * speed,
+                    &touching,
+                    TOUCH,
+                )
+            };
+            let Some((dir, d, keep)) = choose_way(exits, self.make_way_dir[r], pushing) else {
+                continue;
+            };
+            if keep {
+                kept[r] = Some(dir);
+            }
+            target[r] = [dir * speed, 0.0];
             let exit = poses[r].compose(&Pose::new(dir * d, 0.0, 0.0));
             heading_for[r] = Some(Heading {
                 pose: exit,
@@ -1176,6 +1211,7 @@ impl ConfigurationController {
                 far: false,
             });
         }
+        self.make_way_dir = kept;
     }
 
     /// The robot `robot` joins the structure beside, if it joins through a

@@ -7,7 +7,9 @@
 //! (and, face on, latches to it), and going round it is impossible when it
 //! sits on the axis. So an idle lone robot that stands in an active
 //! corridor drives straight out of it, forward or backward, whichever way
-//! is shorter, and stops once clear.
+//! is shorter, and stops once clear; but it does not push into a structure
+//! it already touches while the other way is open:
+//! it turns round and keeps to that way (`choose_way`).
 
 use crate::geometry::{separation, Pose};
 
@@ -17,6 +19,8 @@ const STEPS: usize = 24;
 const MAX_EXIT: f64 = 0.3;
 /// Steps of the exit search.
 const EXIT_STEPS: usize = 60;
+/// Bodies this close (m) touch: driving into one pushes it.
+pub const TOUCH: f64 = 0.002;
 
 /// The way a docking robot comes into `target`: body poses from the target
 /// out to `length` (m) on `side` (−1 behind, +1 in front) of it.
@@ -49,29 +53,56 @@ impl Corridor {
     }
 }
 
-/// For an idle robot at `p` in one of `corridors`: the direction (+1
-/// forward, −1 backward) of the shorter straight drive out of all of them,
-/// and its length (m); `None` when it is in none, or no straight drive up to
-/// 0.3 m gets it out.
-pub fn way_out(
+/// For an idle robot at `p` in one of `corridors`: the length (m) of the
+/// shortest straight drive out of all of them, forward and backward
+/// (`[forward, backward]`, `None` where no drive up to 0.3 m gets out);
+/// `None` when it is in none.
+pub fn ways_out(
     body_side: f64,
     p: &Pose,
     corridors: &[Corridor],
     margin: f64,
-) -> Option<(f64, f64)> {
+) -> Option<[Option<f64>; 2]> {
     let blocked = |q: &Pose| corridors.iter().any(|c| c.blocked_by(body_side, q, margin));
     if !blocked(p) {
         return None;
     }
-    for k in 1..=EXIT_STEPS {
-        let d = MAX_EXIT * k as f64 / EXIT_STEPS as f64;
-        for dir in [1.0, -1.0] {
-            if !blocked(&p.compose(&Pose::new(dir * d, 0.0, 0.0))) {
-                return Some((dir, d));
-            }
-        }
+    let exit = |dir: f64| {
+        (1..=EXIT_STEPS)
+            .map(|k| MAX_EXIT * k as f64 / EXIT_STEPS as f64)
+            .find(|&d| !blocked(&p.compose(&Pose::new(dir * d, 0.0, 0.0))))
+    };
+    Some([exit(1.0), exit(-1.0)])
+}
+
+/// The way (+1 forward, −1 backward) and length (m) an idle robot leaves
+/// its corridors by, given `exits` (`ways_out`): the shorter, unless it
+/// pushes into a structure it already touches, which does not give
+/// (`pushing`), while the other way is open
+/// and does not; a robot turned round that way keeps to it (`kept`) while
+/// it is open, or it would come straight back. A robot sent forward into a
+/// placed column head pressed on it for the rest of the run, and the
+/// robot docking there waited for it (mesh:3,3 with a pilot, seed 20).
+/// The third value says whether the way is a turned-round one to keep.
+pub fn choose_way(
+    exits: [Option<f64>; 2],
+    kept: Option<f64>,
+    pushing: impl Fn(f64) -> bool,
+) -> Option<(f64, f64, bool)> {
+    let open = |dir: f64| exits[usize::from(dir < 0.0)].map(|d| (dir, d));
+    if let Some((dir, d)) = kept.and_then(open) {
+        return Some((dir, d, true));
     }
-    None
+    let (dir, d) = match exits {
+        [Some(f), Some(b)] if b < f => (-1.0, b),
+        [Some(f), _] => (1.0, f),
+        [None, Some(b)] => (-1.0, b),
+        [None, None] => return None,
+    };
+    match open(-dir) {
+        Some((o, od)) if pushing(dir) && !pushing(-dir) => Some((o, od, true)),
+        _ => Some((dir, d, false)),
+    }
 }
 
 #[cfg(test)]
@@ -82,16 +113,50 @@ mod tests {
     fn a_robot_on_the_axis_leaves_by_the_shorter_way() {
         // corridor behind a target at the origin, 0.1 m long
         let c = [Corridor::new(&Pose::new(0.0, 0.0, 0.0), -1.0, 0.1)];
+        let shorter = |p: &Pose| choose_way(ways_out(0.05, p, &c, 0.01).unwrap(), None, |_| false);
         // across the corridor, facing +y, 2 cm left of the axis: forward out
         let p = Pose::new(-0.05, 0.02, std::f64::consts::FRAC_PI_2);
-        let (dir, d) = way_out(0.05, &p, &c, 0.01).unwrap();
+        let (dir, d, _) = shorter(&p).unwrap();
         assert_eq!(dir, 1.0);
         // its body clears the corridor by the margin once its centre is 6 cm off the axis
         assert!((d - 0.045).abs() < 1e-9, "{d}");
         // facing −y from the same spot: backward out
         let p = Pose::new(-0.05, 0.02, -std::f64::consts::FRAC_PI_2);
-        assert_eq!(way_out(0.05, &p, &c, 0.01).unwrap().0, -1.0);
+        assert_eq!(shorter(&p).unwrap().0, -1.0);
         // well clear: nothing to do
-        assert!(way_out(0.05, &Pose::new(-0.05, 0.2, 0.0), &c, 0.01).is_none());
+        assert!(ways_out(0.05, &Pose::new(-0.05, 0.2, 0.0), &c, 0.01).is_none());
+    }
+
+    /// A robot leaves the other way when the shorter one pushes into a
+    /// structure it touches, and keeps to that way.
+    #[test]
+    fn a_robot_turns_round_from_a_structure_it_pushes_into_and_keeps_to_it() {
+        let exits = [Some(0.05), Some(0.02)];
+        assert_eq!(
+            choose_way(exits, None, |_| false),
+            Some((-1.0, 0.02, false))
+        );
+        // backward pushes into a structure: forward, kept
+        assert_eq!(
+            choose_way(exits, None, |d| d < 0.0),
+            Some((1.0, 0.05, true))
+        );
+        assert_eq!(
+            choose_way(exits, Some(1.0), |_| false),
+            Some((1.0, 0.05, true))
+        );
+        // pushing both ways: the shorter
+        assert_eq!(choose_way(exits, None, |_| true), Some((-1.0, 0.02, false)));
+        // the other way is not open: pushes on
+        assert_eq!(
+            choose_way([Some(0.05), None], None, |d| d > 0.0),
+            Some((1.0, 0.05, false))
+        );
+        // the kept way closed: the shorter again
+        assert_eq!(
+            choose_way([None, Some(0.02)], Some(1.0), |_| false),
+            Some((-1.0, 0.02, false))
+        );
+        assert_eq!(choose_way([None, None], Some(1.0), |_| false), None);
     }
 }
