@@ -1,10 +1,10 @@
 //! The full loop in the physics world, in-process: controller, Eq. 10,
 //! PWM-level robots, geometric latching, mocap noise.
 //!
-//! Formation from random starts is not yet reliable for every case (see
-//! docs/performance.md, `bench formation`); these seeds form today, so the
-//! tests guard the whole pipeline against regressions rather than measure
-//! the success rate.
+//! The success rate is measured by `bench formation` (docs/performance.md),
+//! not here: these tests pin seeds, most of them ones that failed before a
+//! traced fix (each test's comment names the cause), so that a regression
+//! names the cause that came back.
 
 use puzzleswarm::sim::{run_formation, FormationCase, RunOutcome};
 
