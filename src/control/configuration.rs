@@ -175,7 +175,8 @@ pub struct ConfigurationController {
     /// Per robot leading an assembly: its release from an unplanned
     /// coupling, while it lasts.
     release: Vec<Option<Release>>,
-    /// Per robot: the way (±1) it drives out of corridors while making way.
+    /// Per robot making way: the way (±1) it turned round to, kept until
+    /// it is out of the corridors (`make_way::choose_way`).
     make_way_dir: Vec<Option<f64>>,
     /// Robot pairs that sit as engaged knobs hold them, unplanned, and
     /// since when (s).
@@ -1175,11 +1176,11 @@ impl ConfigurationController {
                 continue;
             };
             let speed = 1.2 * self.min_speed(r);
-            // the structures it touches, which do not give when pushed (a
-            // lone robot does, even the braked root: in line:4 with a pilot,
-            // seed 27, a robot on the root's tail slid off it sideways,
-            // where turned round it backed down the corridor into the robot
-            // docking there)
+            // the structures (assemblies) it touches, which do not give
+            // when pushed; lone robots are left out: turned round from the
+            // braked lone root, a robot on its tail backed down the whole
+            // corridor into the robot docking there (line:4 with a pilot,
+            // seed 27), where pushing on it, it slid off sideways
             let touching: Vec<Pose> = (0..poses.len())
                 .filter(|&j| {
                     comp_size[comp[j]] > 1 && separation(side, &poses[r], &poses[j]) < TOUCH

@@ -78,12 +78,12 @@ pub fn ways_out(
 /// The way (+1 forward, −1 backward) and length (m) an idle robot leaves
 /// its corridors by, given `exits` (`ways_out`): the shorter, unless it
 /// pushes into a structure it already touches, which does not give
-/// (`pushing`), while the other way is open
-/// and does not; a robot turned round that way keeps to it (`kept`) while
-/// it is open, or it would come straight back. A robot sent forward into a
-/// placed column head pressed on it for the rest of the run, and the
-/// robot docking there waited for it (mesh:3,3 with a pilot, seed 20).
-/// The third value says whether the way is a turned-round one to keep.
+/// (`pushing`), while the other way is open and does not; a robot turned
+/// round that way keeps to it (`kept`) while it is open, or it would come
+/// straight back. A robot sent forward into a placed column head pressed
+/// on it for the rest of the run, and the robot docking there waited for
+/// it (mesh:3,3 with a pilot, seed 20). The third value says whether the
+/// way is a turned-round one to keep.
 pub fn choose_way(
     exits: [Option<f64>; 2],
     kept: Option<f64>,
