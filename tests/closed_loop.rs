@@ -37,7 +37,15 @@ fn controller(
 }
 
 fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
-    let mut c = controller(spec, kinds, &start, ControlParams::default());
+    // Plain kinematics has no knobs: nothing latches on the way, and
+    // nothing takes up the last millimetres across the axis as the knobs
+    // do. Grazing a neighbour's face (`graze_speed`) relies on them for
+    // that: here it left mesh:2,2's last robot 4 mm off, retrying for good.
+    let params = ControlParams {
+        graze_speed: 0.0,
+        ..ControlParams::default()
+    };
+    let mut c = controller(spec, kinds, &start, params);
     let mut poses = start;
     let mut t = 0.0;
     let mut formed_at = None;

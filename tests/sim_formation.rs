@@ -34,12 +34,13 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
     }
 }
 
-/// Seed 13's mover couples to the wrong robot on the way in; the controller
-/// sees it in the poses, pulls out (`control::release`) and the mesh still
-/// forms, every goal pair latched and nothing else.
+/// Seed 3's mover (no pilot) couples to the wrong robot on the way in; the
+/// controller sees it in the poses, pulls out (`control::release`) and the
+/// mesh still forms, every goal pair latched and nothing else. (Seed 13 with
+/// a pilot did this until robots grazed a neighbour's face.)
 #[test]
 fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
-    let case = FormationCase::new("mesh:2,2", 1, 13);
+    let case = FormationCase::new("mesh:2,2", 0, 3);
     let r = run_formation(&case).unwrap();
     assert!(r.formed, "{r:?}");
     assert!(r.releases >= 1, "{r:?}");
@@ -300,4 +301,16 @@ fn a_column_head_places_itself_close_enough_along_its_axis_to_latch() {
 #[test]
 fn a_robot_making_way_does_not_push_into_the_structure() {
     forms_cleanly("mesh:3,3,3", 0, 43, 120.0);
+}
+
+/// In these mesh:3,3 seeds the second row's front robot backed in along
+/// the first row's face and, converging on its offset line beside that
+/// face, pressed its knobs in where they lined up half a body short of
+/// its slot, again and again. Within `graze_gap` of the face it now closes
+/// on it no faster than `graze_speed`, below the knobs' press speed.
+#[test]
+fn a_robot_docking_along_a_face_grazes_it_instead_of_pressing_in() {
+    for seed in [20, 21] {
+        forms_cleanly("mesh:3,3", 1, seed, 120.0);
+    }
 }

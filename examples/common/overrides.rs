@@ -1,7 +1,8 @@
 //! Debugging aids shared by `sim_probe` and `trace`: gains and world
 //! constants overridden from the environment (`PS_STAGING`, `PS_TILT`,
 //! `PS_MARGIN`, `PS_PRESS`, `PS_CLEARANCE`, `PS_SLOW`, `PS_SLIDE`, `PS_PRESS_SPEED`, `PS_PLACE_HEADING`, `PS_CONNECT`,
-//! `PS_BRAKE`, `PS_RELEASE`, `PS_MAKE_WAY`, `PS_GIVE_WAY`, `PS_GIVE_WAY_HORIZON`).
+//! `PS_BRAKE`, `PS_RELEASE`, `PS_MAKE_WAY`, `PS_GIVE_WAY`, `PS_GIVE_WAY_HORIZON`,
+//! `PS_GRAZE`, `PS_GRAZE_GAP`).
 
 use puzzleswarm::sim::FormationCase;
 
@@ -40,6 +41,12 @@ pub fn apply(case: &mut FormationCase) {
     }
     if let Some(v) = get("PS_CLEARANCE") {
         case.control.neighbour_clearance = v;
+    }
+    if let Some(v) = get("PS_GRAZE") {
+        case.control.graze_speed = v;
+    }
+    if let Some(v) = get("PS_GRAZE_GAP") {
+        case.control.graze_gap = v;
     }
     if let Some(v) = get("PS_PRESS") {
         case.control.side_press = v;

@@ -374,7 +374,18 @@ impl Approach {
                     0.0
                 };
                 let e_y = e.y - self.lateral_aim;
-                let omega = -v * e_y / (l * l) - 2.0 * v.abs() * (heading_err - press) / l;
+                let mut omega = -v * e_y / (l * l) - 2.0 * v.abs() * (heading_err - press) / l;
+                // Beside a neighbour's face, offset from the axis: close on
+                // the face no faster than `graze_speed` (a heading limit
+                // towards it), or the knobs press in where they line up.
+                let side = self.neighbour_side;
+                if side != 0.0 && self.lateral_aim != 0.0 && g.graze_speed > 0.0 {
+                    let towards = side * v.signum(); // heading sign that closes on it
+                    let limit = (g.graze_speed / v.abs().max(1e-9)).min(1.0).asin();
+                    if -side * e.y < g.graze_gap && towards * heading_err > limit {
+                        omega = -2.0 * v.abs() * (heading_err - towards * limit) / l;
+                    }
+                }
                 [v, omega]
             }
         }
@@ -608,5 +619,42 @@ mod tests {
             omega(0.002) > 0.0 && omega(-0.002) < 0.0,
             "turns towards the aim"
         );
+    }
+
+    /// Beside a neighbour's face, offset from the axis, the insert closes on
+    /// the face no faster than `graze_speed`; without the limit it closes
+    /// faster than the knobs' press speed.
+    #[test]
+    fn beside_a_neighbour_the_insert_grazes_its_face() {
+        let closing = |graze_speed: f64| {
+            let g = ControlParams {
+                graze_speed,
+                ..approach_gains()
+            };
+            let target = Pose::new(0.0, 0.0, 0.0);
+            // 4 cm behind, 5 mm right of the axis (5 mm from the face of a
+            // neighbour on the left), turned 0.1 rad towards it
+            let mut robot = Pose::new(-0.04, -0.005, 0.1);
+            let mut a = Approach::new(-1.0);
+            a.set_neighbour_side(1.0);
+            a.set_lateral_aim(-g.neighbour_clearance);
+            let dt = 0.01;
+            let mut fastest = 0.0f64;
+            for k in 0..150 {
+                let u = a.command(&robot, &target, false, 0.03, &g);
+                let next = robot.unicycle_step(u, dt);
+                if k >= 50 && -next.y < g.graze_gap {
+                    fastest = fastest.max((next.y - robot.y) / dt);
+                }
+                robot = next;
+            }
+            fastest
+        };
+        let g = ControlParams::default();
+        assert!(g.graze_speed > 0.0 && g.graze_speed < 0.001);
+        let grazing = closing(g.graze_speed);
+        assert!(grazing <= 1.3 * g.graze_speed, "{grazing}");
+        let pressing = closing(0.0);
+        assert!(pressing > 0.001, "{pressing}");
     }
 }

@@ -73,6 +73,15 @@ pub struct ControlParams {
     /// from that robot, so that its corner does not catch the neighbour's
     /// face on the way in; its knobs take the offset as they latch.
     pub neighbour_clearance: f64,
+    /// ... and, within `graze_gap` (m) of that neighbour's face, closes on
+    /// it no faster than this (m/s): passing along the face it grazes it
+    /// instead of pressing in, since knobs engage when pushed in (keep it
+    /// below the knobs' press speed, 1 mm/s in the simulator). Converging
+    /// on its offset line, a robot latched to the neighbour where their
+    /// knobs lined up half a body short of its slot. 0 switches this off.
+    pub graze_speed: f64,
+    /// See `graze_speed` (m).
+    pub graze_gap: f64,
     /// Clearance (m) a moving robot keeps to robots it is not docking with;
     /// 0 switches the guard off (see `control::avoid`). Off by default:
     /// in the simulator it cut hard collisions and helped lines form but
@@ -160,6 +169,8 @@ impl Default for ControlParams {
             staging_tilt: 0.04,
             side_press: 0.0,
             neighbour_clearance: 0.003,
+            graze_speed: 0.0007,
+            graze_gap: 0.006,
             avoid_margin: 0.0,
             avoid_horizon: 0.3,
             give_way_margin: 0.01,
@@ -232,6 +243,8 @@ impl ControlParams {
             ("avoid_margin", self.avoid_margin),
             ("side_press", self.side_press),
             ("neighbour_clearance", self.neighbour_clearance),
+            ("graze_speed", self.graze_speed),
+            ("graze_gap", self.graze_gap),
             ("release_distance", self.release_distance),
             ("make_way_margin", self.make_way_margin),
             ("give_way_margin", self.give_way_margin),
