@@ -10,7 +10,7 @@ use puzzleswarm::plan::{Goal, GoalHeading};
 use puzzleswarm::safety::Supervisor;
 use puzzleswarm::sim::mocap::Mocap;
 use puzzleswarm::sim::runner::{make_robots, random_starts};
-use puzzleswarm::sim::{FormationCase, World};
+use puzzleswarm::sim::{FormationCase, PlantDraw, World};
 use rand::SeedableRng;
 
 #[path = "common/overrides.rs"]
@@ -29,7 +29,9 @@ fn main() {
     let n = g.len();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(case.seed);
     let starts = random_starts(n, case.spread, body.side, &mut rng).unwrap();
-    let (specs, sims) = make_robots(&case, n, &starts, &mut rng);
+    let plant = PlantDraw::choose(case.plant, case.world, case.mocap, case.seed);
+    println!("{}", plant.describe());
+    let (specs, sims) = make_robots(&case, &plant, n, &starts, &mut rng);
     let mut ctl = ConfigurationController::for_goal(
         &g,
         specs.clone(),
@@ -58,8 +60,8 @@ fn main() {
             slot.theta.to_degrees()
         );
     }
-    let mut world = World::new(case.world, sims);
-    let mut mocap = Mocap::new(case.mocap, case.seed);
+    let mut world = World::new(plant.world, sims);
+    let mut mocap = Mocap::new(plant.mocap, case.seed);
     let weights = PwmWeights {
         mu_v: case.control.mu_v,
         mu_omega: case.control.mu_omega,

@@ -257,6 +257,11 @@ enum BenchCommand {
         /// Side of the square the robots start in, m.
         #[arg(long, default_value_t = 0.35)]
         spread: f64,
+        /// The plant of each run: `random` (drawn from the seed, from the
+        /// ranges in docs/simulator.md) or `nominal` (the simulator's one
+        /// plant).
+        #[arg(long, default_value = "random")]
+        plant: puzzleswarm::sim::PlantChoice,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -861,6 +866,7 @@ fn main() -> Result<()> {
                     cases,
                     time_limit,
                     spread,
+                    plant,
                     threads,
                     json,
                     mission,
@@ -883,6 +889,7 @@ fn main() -> Result<()> {
             let configure = move |c: &mut puzzleswarm::sim::FormationCase| {
                 c.time_limit = time_limit;
                 c.spread = spread;
+                c.plant = plant;
             };
             if let Some(path) = mission {
                 let m = load_mission(path.as_deref())?;

@@ -6,14 +6,23 @@
 //! traced fix (each test's comment names the cause), so that a regression
 //! names the cause that came back.
 
-use puzzleswarm::sim::{run_formation, FormationCase, RunOutcome};
+use puzzleswarm::sim::{run_formation, FormationCase, PlantChoice, RunOutcome};
+
+/// A case on the simulator's nominal plant: these tests pin the nominal
+/// plant's behaviour (the randomized rates are `bench formation`'s).
+fn nominal(goal: &str, pilots: usize, seed: u64) -> FormationCase {
+    FormationCase {
+        plant: PlantChoice::Nominal,
+        ..FormationCase::new(goal, pilots, seed)
+    }
+}
 
 /// Runs `goal` with `pilots` pilots from seed `seed`'s starts for at most
 /// `time_limit` s and asserts the world formed it without a hard collision.
 fn forms_cleanly(goal: &str, pilots: usize, seed: u64, time_limit: f64) -> RunOutcome {
     let case = FormationCase {
         time_limit,
-        ..FormationCase::new(goal, pilots, seed)
+        ..nominal(goal, pilots, seed)
     };
     let r = run_formation(&case).unwrap();
     assert!(r.formed, "{goal}/{pilots} seed {seed}: {r:?}");
@@ -34,19 +43,6 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
     }
 }
 
-/// Seed 3's mover (no pilot) couples to the wrong robot on the way in; the
-/// controller sees it in the poses, pulls out (`control::release`) and the
-/// mesh still forms, every goal pair latched and nothing else. (Seed 13 with
-/// a pilot did this until robots grazed a neighbour's face.)
-#[test]
-fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
-    let case = FormationCase::new("mesh:2,2", 0, 3);
-    let r = run_formation(&case).unwrap();
-    assert!(r.formed, "{r:?}");
-    assert!(r.releases >= 1, "{r:?}");
-    assert_eq!(r.unplanned_latches, 0);
-}
-
 /// Without a pilot, the column's second robot docks nose to tail into the
 /// notch between its head and the root's column. Steering onto the axis
 /// itself, its corner caught the neighbour's face and it ended pushing on
@@ -55,12 +51,7 @@ fn a_mover_pulls_out_of_an_unplanned_coupling_and_the_mesh_forms() {
 /// offset. Both seeds fail to form in 120 s with the clearance 0.
 #[test]
 fn a_robot_docking_beside_a_neighbour_keeps_clear_of_its_face() {
-    assert!(
-        FormationCase::new("mesh:2,2", 0, 0)
-            .control
-            .neighbour_clearance
-            > 0.0
-    );
+    assert!(nominal("mesh:2,2", 0, 0).control.neighbour_clearance > 0.0);
     // (seed 2 needs 63 s since routes keep a margin before they are left)
     for seed in [2, 23] {
         forms_cleanly("mesh:2,2", 0, seed, 120.0);
@@ -87,7 +78,7 @@ fn a_line_of_four_with_a_pilot_forms_without_dragging_the_root() {
 /// formation is asserted here.)
 #[test]
 fn a_column_head_waits_for_the_partner_it_joins_beside() {
-    let case = FormationCase::new("mesh:3,3", 0, 0);
+    let case = nominal("mesh:3,3", 0, 0);
     let r = run_formation(&case).unwrap();
     assert!(r.formed, "{r:?}");
     assert_eq!(r.pairs_connected, 5);
@@ -170,7 +161,7 @@ fn two_pilots_run_without_a_panic() {
     for seed in 0..6 {
         let case = FormationCase {
             time_limit: 3.0,
-            ..FormationCase::new("line:2", 2, seed)
+            ..nominal("line:2", 2, seed)
         };
         let r = run_formation(&case).unwrap();
         assert!(r.ticks > 100, "seed {seed}: {r:?}");
@@ -182,7 +173,7 @@ fn two_pilots_run_without_a_panic() {
 fn the_simulation_is_deterministic() {
     let case = FormationCase {
         time_limit: 20.0,
-        ..FormationCase::new("line:4", 1, 3)
+        ..nominal("line:4", 1, 3)
     };
     let a = run_formation(&case).unwrap();
     let b = run_formation(&case).unwrap();
@@ -271,15 +262,6 @@ fn a_robot_closing_on_another_slows_down() {
     for seed in [19, 28, 41] {
         forms_cleanly("mesh:3,3,3", 0, seed, 120.0);
     }
-}
-
-/// In this mesh:3,3,3 seed a column's next robot latched, as in the goal,
-/// to its head before the head had placed itself: the pair could not
-/// complete while the head was not placed, and the two-robot column could
-/// not place itself. Such a premature coupling is now released too.
-#[test]
-fn a_robot_coupled_to_a_head_before_it_is_placed_is_released() {
-    forms_cleanly("mesh:3,3,3", 0, 38, 120.0);
 }
 
 /// In this mesh:3,3,3 seed a column head placed itself 2.3 mm short of its

@@ -6,12 +6,21 @@ use puzzleswarm::demo::fig6_mission;
 use puzzleswarm::geometry::{separation, Pose, RobotBody};
 use puzzleswarm::mission::StageStatus;
 use puzzleswarm::sim::runner::{random_starts, run_mission};
-use puzzleswarm::sim::FormationCase;
+use puzzleswarm::sim::{FormationCase, PlantChoice};
 use rand::SeedableRng;
+
+/// A case on the simulator's nominal plant: these tests pin the nominal
+/// plant's behaviour (the randomized rates are `bench formation`'s).
+fn nominal(goal: &str, pilots: usize, seed: u64) -> FormationCase {
+    FormationCase {
+        plant: PlantChoice::Nominal,
+        ..FormationCase::new(goal, pilots, seed)
+    }
+}
 
 #[test]
 fn form_drive_decouple_in_the_physics_world() {
-    let case = FormationCase::new("mesh:2,2", 1, 11);
+    let case = nominal("mesh:2,2", 1, 11);
     let run = run_mission(&case, &fig6_mission()).expect("runs");
     assert!(run.done, "{:?}\n{:#?}", run.failure, run.stages);
     assert!(run.stages.iter().all(|s| s.status == StageStatus::Done));
@@ -45,7 +54,7 @@ fn form_drive_decouple_in_the_physics_world() {
 /// forming) sits at the origin facing +x; the assembly forms behind it and
 /// drives 0.5 m along +x over the gap at x ∈ [0.25, 0.29] m.
 fn gap_case(goal: &str, pilots: usize, seed: u64) -> FormationCase {
-    let mut case = FormationCase::new(goal, pilots, seed);
+    let mut case = nominal(goal, pilots, seed);
     let n = puzzleswarm::plan::Goal::parse(goal, &RobotBody::default())
         .unwrap()
         .len();
@@ -88,7 +97,7 @@ fn the_coupled_mesh_crosses_a_gap_a_lone_robot_falls_into() {
         run.final_poses
     );
 
-    let mut lone = FormationCase::new("line:1", 0, 1);
+    let mut lone = nominal("line:1", 0, 1);
     lone.starts = Some(vec![Pose::new(0.0, 0.0, 0.0)]);
     lone.world.gap = Some([0.25, 0.29]);
     let run = run_mission(&lone, &gap_mission(10.0)).expect("runs");

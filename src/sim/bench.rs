@@ -1,6 +1,7 @@
 //! `puzzleswarm bench formation`: Monte Carlo of formation in the physics
 //! world, in-process, from random unaligned, non-overlapping starts.
 
+use super::plant::Drawn;
 use super::runner::{run_formation, FormationCase, RunOutcome, SimError};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -68,6 +69,97 @@ pub struct CaseSummary {
     pub qp_fallbacks: u64,
     /// Runs that ended with an accidental (non-goal) latch.
     pub runs_with_unplanned_latches: usize,
+    /// Runs in which the station finished its `form` stage while the world
+    /// had not latched every goal pair in shape.
+    pub false_formed: usize,
+    /// The drawn plant parameters the failures cluster on, most telling
+    /// first (empty for the nominal plant or without failures).
+    pub failure_clusters: Vec<Cluster>,
+}
+
+/// How the failure rate of a case differs between the low and the high
+/// half of one drawn plant parameter's range (`sim::plant`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cluster {
+    /// The parameter.
+    pub name: String,
+    /// Runs drawn in the lower half of its range, and how many failed.
+    pub low: [usize; 2],
+    /// Runs drawn in the upper half, and how many failed.
+    pub high: [usize; 2],
+}
+
+impl Cluster {
+    /// Failure rate in the upper half minus that in the lower half.
+    pub fn difference(&self) -> f64 {
+        let rate = |[runs, failed]: [usize; 2]| {
+            if runs == 0 {
+                0.0
+            } else {
+                failed as f64 / runs as f64
+            }
+        };
+        rate(self.high) - rate(self.low)
+    }
+
+    /// `name high (3/10 vs 0/12 failed)`: the half where failures are
+    /// more frequent first.
+    pub fn describe(&self) -> String {
+        let (half, a, b) = if self.difference() >= 0.0 {
+            ("high", self.high, self.low)
+        } else {
+            ("low", self.low, self.high)
+        };
+        format!(
+            "{} {half} ({}/{} vs {}/{} failed)",
+            self.name, a[1], a[0], b[1], b[0]
+        )
+    }
+}
+
+/// The parameters whose halves differ most in failure rate (by at least
+/// two failures' worth), most telling first; `runs` pairs each run's
+/// failure with its drawn parameters.
+pub fn failure_clusters(runs: &[(bool, &[Drawn])]) -> Vec<Cluster> {
+    let failures = runs.iter().filter(|(failed, _)| *failed).count();
+    if failures == 0 {
+        return Vec::new();
+    }
+    let mut names: Vec<&'static str> = Vec::new();
+    for (_, drawn) in runs {
+        for d in *drawn {
+            if !names.contains(&d.name) {
+                names.push(d.name);
+            }
+        }
+    }
+    let mut out: Vec<Cluster> = names
+        .into_iter()
+        .map(|name| {
+            let (mut low, mut high) = ([0, 0], [0, 0]);
+            for (failed, drawn) in runs {
+                if let Some(d) = drawn.iter().find(|d| d.name == name) {
+                    let half = if d.position < 0.5 {
+                        &mut low
+                    } else {
+                        &mut high
+                    };
+                    half[0] += 1;
+                    half[1] += usize::from(*failed);
+                }
+            }
+            Cluster {
+                name: name.to_string(),
+                low,
+                high,
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| b.difference().abs().total_cmp(&a.difference().abs()));
+    let telling = 2.0 / runs.len() as f64;
+    out.retain(|c| c.difference().abs() >= telling);
+    out.truncate(3);
+    out
 }
 
 fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
@@ -98,6 +190,16 @@ pub fn summarise(goal: &str, pilots: usize, outcomes: &[RunOutcome]) -> CaseSumm
         pop_outs: outcomes.iter().map(|o| o.pop_outs).sum(),
         qp_fallbacks: outcomes.iter().map(|o| o.qp_fallbacks).sum(),
         runs_with_unplanned_latches: outcomes.iter().filter(|o| o.unplanned_latches > 0).count(),
+        false_formed: outcomes
+            .iter()
+            .filter(|o| o.judged_formed && !o.formed)
+            .count(),
+        failure_clusters: failure_clusters(
+            &outcomes
+                .iter()
+                .map(|o| (!o.formed, o.drawn.as_slice()))
+                .collect::<Vec<_>>(),
+        ),
     }
 }
 
@@ -200,6 +302,8 @@ pub struct MissionSummary {
     /// Per stage (`index:kind`): runs that stopped there (failed or ran out
     /// of simulated time).
     pub stopped_at: std::collections::BTreeMap<String, usize>,
+    /// The drawn plant parameters unfinished missions cluster on.
+    pub failure_clusters: Vec<Cluster>,
 }
 
 /// Summarises mission runs.
@@ -250,6 +354,12 @@ pub fn summarise_missions(
         runs_with_hard_collisions: runs.iter().filter(|r| r.hard_collisions > 0).count(),
         runs_with_falls: runs.iter().filter(|r| !r.falls.is_empty()).count(),
         stopped_at,
+        failure_clusters: failure_clusters(
+            &runs
+                .iter()
+                .map(|r| (!r.done, r.drawn.as_slice()))
+                .collect::<Vec<_>>(),
+        ),
     }
 }
 
@@ -258,7 +368,7 @@ pub fn render_mission_table(rows: &[MissionSummary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>10} {:>6}  stopped at",
+        "{:<12} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>10} {:>6}  stopped at; failures cluster on",
         "goal", "pilots", "runs", "mission", "latched", "median s", "p90 s", "hard-coll.", "falls"
     );
     for r in rows {
@@ -270,7 +380,7 @@ pub fn render_mission_table(rows: &[MissionSummary]) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "{:<12} {:>6} {:>5} {:>7.0}% {:>7.0}% {:>9} {:>8} {:>10} {:>6}  {}",
+            "{:<12} {:>6} {:>5} {:>7.0}% {:>7.0}% {:>9} {:>8} {:>10} {:>6}  {}{}",
             r.goal,
             r.pilots,
             r.runs,
@@ -280,10 +390,20 @@ pub fn render_mission_table(rows: &[MissionSummary]) -> String {
             t(r.p90_time),
             r.runs_with_hard_collisions,
             r.runs_with_falls,
-            stops.join(", ")
+            stops.join(", "),
+            clusters_text(&r.failure_clusters)
         );
     }
     s
+}
+
+/// `; a, b` for the clusters (empty without any).
+fn clusters_text(clusters: &[Cluster]) -> String {
+    if clusters.is_empty() {
+        return String::new();
+    }
+    let parts: Vec<String> = clusters.iter().map(Cluster::describe).collect();
+    format!("; {}", parts.join(", "))
 }
 
 /// The table printed by `bench formation`.
@@ -291,7 +411,7 @@ pub fn render_table(rows: &[CaseSummary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:>6} {:>5} {:>8} {:>9} {:>8} {:>10} {:>6} {:>9} {:>10}",
+        "{:<12} {:>6} {:>5} {:>8} {:>9} {:>8} {:>10} {:>6} {:>9} {:>10} {:>6}  failures cluster on",
         "goal",
         "pilots",
         "runs",
@@ -301,13 +421,14 @@ pub fn render_table(rows: &[CaseSummary]) -> String {
         "hard-coll.",
         "pops",
         "fallbacks",
-        "accidental"
+        "accidental",
+        "false"
     );
     for r in rows {
         let t = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1}"));
         let _ = writeln!(
             s,
-            "{:<12} {:>6} {:>5} {:>7.0}% {:>9} {:>8} {:>10} {:>6} {:>9} {:>10}",
+            "{:<12} {:>6} {:>5} {:>7.0}% {:>9} {:>8} {:>10} {:>6} {:>9} {:>10} {:>6}  {}",
             r.goal,
             r.pilots,
             r.runs,
@@ -317,7 +438,9 @@ pub fn render_table(rows: &[CaseSummary]) -> String {
             r.runs_with_hard_collisions,
             r.pop_outs,
             r.qp_fallbacks,
-            r.runs_with_unplanned_latches
+            r.runs_with_unplanned_latches,
+            r.false_formed,
+            clusters_text(&r.failure_clusters).trim_start_matches("; ")
         );
     }
     s
@@ -340,6 +463,7 @@ mod tests {
         let o = |t: Option<f64>, h: u64| RunOutcome {
             formed: t.is_some(),
             time_to_formed: t,
+            judged_formed: t.is_some(),
             hard_collisions: h,
             pop_outs: 1,
             qp_fallbacks: 0,
@@ -348,6 +472,7 @@ mod tests {
             pairs_connected: 0,
             pairs_total: 1,
             unplanned_latches: 0,
+            drawn: Vec::new(),
         };
         let s = summarise(
             "line:2",
@@ -364,6 +489,41 @@ mod tests {
         assert_eq!(s.p90_time, Some(3.0));
         assert_eq!(s.runs_with_hard_collisions, 2);
         assert_eq!(s.pop_outs, 4);
+    }
+
+    #[test]
+    fn failures_cluster_on_the_half_of_a_range_where_they_happen() {
+        let d = |lag: f64, noise: f64| {
+            vec![
+                Drawn {
+                    name: "motor_tau",
+                    value: lag,
+                    position: lag,
+                },
+                Drawn {
+                    name: "mocap_noise",
+                    value: noise,
+                    position: noise,
+                },
+            ]
+        };
+        // every slow motor fails, noise is spread evenly over both outcomes
+        let draws: Vec<(bool, Vec<Drawn>)> = (0..20)
+            .map(|k| {
+                let lag = k as f64 / 20.0;
+                let noise = (k % 2) as f64 * 0.9;
+                (lag >= 0.7, d(lag, noise))
+            })
+            .collect();
+        let runs: Vec<(bool, &[Drawn])> = draws.iter().map(|(f, d)| (*f, d.as_slice())).collect();
+        let c = failure_clusters(&runs);
+        assert_eq!(c[0].name, "motor_tau");
+        assert_eq!(c[0].high, [10, 6]);
+        assert_eq!(c[0].low, [10, 0]);
+        assert!(c[0].describe().starts_with("motor_tau high (6/10"));
+        assert!(c.iter().all(|c| c.name != "mocap_noise"), "{c:?}");
+        let none: Vec<(bool, &[Drawn])> = runs.iter().map(|(_, d)| (false, *d)).collect();
+        assert!(failure_clusters(&none).is_empty());
     }
 
     #[test]
@@ -390,6 +550,7 @@ mod tests {
             falls: Vec::new(),
             latched_when_formed: vec![latched],
             final_poses: Vec::new(),
+            drawn: Vec::new(),
         };
         let ok = || {
             vec![

@@ -6,9 +6,11 @@ pub mod bench;
 pub mod lab;
 pub mod loadgen;
 pub mod mocap;
+pub mod plant;
 pub mod runner;
 pub mod world;
 
 pub use mocap::{Mocap, MocapFrame, MocapParams};
+pub use plant::{PlantChoice, PlantDraw, PlantRanges};
 pub use runner::{run_formation, FormationCase, RunOutcome, SimError};
 pub use world::{Plant, SimRobot, World, WorldParams};

@@ -1,19 +1,24 @@
-//! In-process closed loop: the control core and the physics world stepped
-//! together on simulated time (fast: for tests and Monte Carlo).
+//! In-process closed loop: the station's pipeline and the physics world
+//! stepped together on simulated time (fast: for tests and Monte Carlo).
 //!
 //! Each physics step the mocap model may deliver a frame; each delivered
-//! frame is one controller tick whose (v, ω) go through the Eq. 10 mapping
-//! (with the controller's *nominal* calibration) to the robots as wire
-//! commands, which the world's robots hold until the next one.
+//! frame goes to `station::pipeline::Pipeline` as Vicon datagrams, exactly
+//! what the daemon runs (safety rules, mission, Eq. 10 with the configured
+//! calibration), and the wire commands of its tick go to the world's
+//! robots, which hold them until the next one.
 
 use super::mocap::{Mocap, MocapParams};
-use super::world::{Plant, SimRobot, World, WorldParams};
-use crate::control::{ConfigurationController, ControlParams, PairPhase};
-use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
+use super::plant::{Drawn, PlantChoice, PlantDraw};
+use super::world::{SimRobot, World, WorldParams};
+use crate::control::{ConfigurationController, ControlParams};
+use crate::drive::WheelCommand;
 use crate::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
+use crate::mission::Mission;
 use crate::plan::{Goal, GoalHeading, PilotPins, PlanError};
 use crate::robot::{RobotKind, RobotSpec};
-use crate::safety::{SafetyParams, Supervisor};
+use crate::safety::SafetyParams;
+use crate::station::pipeline::{Pipeline, TickStep};
+use crate::wire::vicon::{encode_frame, ViconObject};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::Serialize;
@@ -39,6 +44,9 @@ pub enum SimError {
     /// The starts could not be placed without overlap.
     #[error("could not place {0} robots without overlap in the start square")]
     Crowded(usize),
+    /// The station's pipeline refused its configuration or input.
+    #[error(transparent)]
+    Station(#[from] crate::station::StationError),
 }
 
 /// One simulated formation run.
@@ -50,16 +58,18 @@ pub struct FormationCase {
     pub pilots: usize,
     /// Where the pilots are pinned.
     pub pins: PilotPins,
-    /// Random seed: starts, unit spread, mocap noise.
+    /// Random seed: starts, the plant, mocap noise.
     pub seed: u64,
+    /// The plant: the nominal one, or one drawn from the seed
+    /// (`sim::plant`), which then replaces `world` and `mocap`'s drawn
+    /// fields.
+    pub plant: PlantChoice,
     /// Side of the start square, m.
     pub spread: f64,
     /// Simulated time limit, s.
     pub time_limit: f64,
     /// Physics rate, Hz.
     pub physics_hz: f64,
-    /// Unit-to-unit gain spread (± fraction).
-    pub gain_spread: f64,
     /// World constants.
     pub world: WorldParams,
     /// Mocap model.
@@ -84,10 +94,10 @@ impl FormationCase {
             pilots,
             pins,
             seed,
+            plant: PlantChoice::Random,
             spread: 0.35,
             time_limit: 120.0,
             physics_hz: 1000.0,
-            gain_spread: 0.03,
             world: WorldParams::default(),
             mocap: MocapParams::default(),
             control: ControlParams::default(),
@@ -100,10 +110,14 @@ impl FormationCase {
 /// What a run did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunOutcome {
-    /// The world latched every goal pair in the goal's shape.
+    /// The station finished its `form` stage and the world then held every
+    /// goal pair latched in the goal's shape.
     pub formed: bool,
-    /// Simulated time when that first held, s.
+    /// Simulated time the station finished its `form` stage, s, when formed.
     pub time_to_formed: Option<f64>,
+    /// The station finished its `form` stage (judging from poses alone),
+    /// whether or not the world had latched every pair.
+    pub judged_formed: bool,
     /// Hard collisions in the world.
     pub hard_collisions: u64,
     /// Latches that popped.
@@ -122,6 +136,8 @@ pub struct RunOutcome {
     /// Latches in the world at the end that are not goal pairs in their goal
     /// relation (accidental couplings).
     pub unplanned_latches: usize,
+    /// The plant's drawn parameters (empty for the nominal plant).
+    pub drawn: Vec<Drawn>,
 }
 
 /// Random, non-overlapping starts with uniform headings in a square of side
@@ -175,10 +191,11 @@ fn in_relation(have: &Pose, want: &Pose) -> bool {
         && wrap_angle(have.theta - want.theta).abs() < 3f64.to_radians()
 }
 
-/// The robots of a case: nominal specs for the controller, perturbed plants
-/// for the world.
+/// The robots of a case: nominal specs for the controller, plants drawn by
+/// `plant` for the world.
 pub fn make_robots(
     case: &FormationCase,
+    plant: &PlantDraw,
     n: usize,
     starts: &[Pose],
     rng: &mut Pcg64,
@@ -192,20 +209,11 @@ pub fn make_robots(
             RobotKind::NonPilot
         };
         let spec = RobotSpec::with_defaults(format!("p{}", 11 + k), kind);
-        let cal = spec.calibration;
-        let mut spread = || 1.0 + rng.random_range(-case.gain_spread..=case.gain_spread);
-        let plant = Plant {
-            k_v: cal.k_v * spread(),
-            k_omega: cal.k_omega * spread(),
-            m_min: cal.m_min,
-            gain: [spread(), spread()],
-            swapped_leads: cal.swap_wheels,
-        };
         sims.push(SimRobot {
             name: spec.name.clone(),
             kind,
             pose: starts[k],
-            plant,
+            plant: plant.robot(&spec.calibration, rng),
             command: WheelCommand::STOP,
             wheel: [0.0, 0.0],
         });
@@ -214,22 +222,84 @@ pub fn make_robots(
     (specs, sims)
 }
 
-/// What both closed loops start from: the goal, the robots, the world, the
-/// mocap model and the safety rules of a case.
+/// The station's side of an in-process run: the configuration a lab would
+/// write for these robots, goal and mission (addresses are never used: no
+/// socket is opened).
+pub fn station_config(
+    case: &FormationCase,
+    mission: crate::mission::MissionConfig,
+) -> crate::config::LabConfig {
+    use crate::config::{GoalConfig, LabConfig, RobotConfig};
+    let n = Goal::parse(&case.goal, &RobotBody::new(case.world.body_side)).map_or(0, |g| g.len());
+    let robots = (0..n)
+        .map(|k| RobotConfig {
+            name: robot_name(k),
+            kind: kind_of(case, k),
+            address: std::net::SocketAddr::from(([127, 0, 0, 11 + (k % 200) as u8], 47000)),
+            calibration: None,
+            region: None,
+        })
+        .collect();
+    let pins = match (case.pins.front, case.pins.back) {
+        (true, true) => "front,back",
+        (true, false) => "front",
+        (false, true) => "back",
+        (false, false) => "none",
+    };
+    let goal = GoalConfig {
+        shape: case.goal.clone(),
+        pin_pilots: pins.into(),
+        heading: GoalHeading::Fixed(0.0),
+        body_side: case.world.body_side,
+    };
+    let mut cfg = LabConfig::local(MOCAP_FROM, CONTROL_SOCKET, goal, robots);
+    cfg.control = case.control;
+    cfg.safety = case.safety;
+    cfg.mission = mission;
+    cfg
+}
+
+/// Where the in-process mocap "comes from" (allow-listed by
+/// [`station_config`]).
+const MOCAP_FROM: std::net::SocketAddr = std::net::SocketAddr::V4(std::net::SocketAddrV4::new(
+    std::net::Ipv4Addr::LOCALHOST,
+    51001,
+));
+/// Never bound in-process.
+const CONTROL_SOCKET: std::net::SocketAddr = std::net::SocketAddr::V4(std::net::SocketAddrV4::new(
+    std::net::Ipv4Addr::LOCALHOST,
+    51050,
+));
+
+/// The mocap name of robot `k` of a case.
+fn robot_name(k: usize) -> String {
+    format!("p{}", 11 + k)
+}
+
+/// Robots `0..pilots` of a case are pilots.
+fn kind_of(case: &FormationCase, k: usize) -> RobotKind {
+    if k < case.pilots {
+        RobotKind::Pilot
+    } else {
+        RobotKind::NonPilot
+    }
+}
+
+/// One closed loop: the world and its mocap, and the station's pipeline
+/// (what `puzzleswarm run` runs) between them. Each mocap frame goes to
+/// the pipeline as the Vicon datagrams a Tracker would send; the wire
+/// commands of its tick go to the world's robots, which answer at once.
 struct Setup {
-    goal: Goal,
-    body: RobotBody,
-    starts: Vec<Pose>,
-    specs: Vec<RobotSpec>,
     world: World,
     mocap: Mocap,
-    weights: PwmWeights,
-    safety: Supervisor,
+    pipeline: Pipeline,
     dt: f64,
+    /// The plant's drawn parameters (empty: nominal).
+    drawn: Vec<Drawn>,
 }
 
 impl Setup {
-    fn new(case: &FormationCase) -> Result<Self, SimError> {
+    fn new(case: &FormationCase, mission: crate::mission::MissionConfig) -> Result<Self, SimError> {
         let body = RobotBody::new(case.world.body_side);
         let mut goal = Goal::parse(&case.goal, &body)?;
         goal.pin_pilots(case.pins)?;
@@ -245,91 +315,133 @@ impl Setup {
             }
             starts = given.clone();
         }
-        let (specs, sims) = make_robots(case, n, &starts, &mut rng);
+        let plant = PlantDraw::choose(case.plant, case.world, case.mocap, case.seed);
+        let (_, sims) = make_robots(case, &plant, n, &starts, &mut rng);
+        let pipeline = Pipeline::new(&station_config(case, mission))?;
         Ok(Setup {
-            goal,
-            body,
-            specs,
-            world: World::new(case.world, sims),
-            mocap: Mocap::new(case.mocap, case.seed),
-            weights: PwmWeights {
-                mu_v: case.control.mu_v,
-                mu_omega: case.control.mu_omega,
-            },
-            safety: Supervisor::new(case.safety, starts.clone()),
-            starts,
+            world: World::new(plant.world, sims),
+            mocap: Mocap::new(plant.mocap, case.seed),
+            pipeline,
             dt: 1.0 / case.physics_hz,
+            drawn: plant.drawn,
         })
     }
 
-    /// Eq. 10, safety holds over `links`, and the commands to the world.
-    fn send(&mut self, t: f64, u: &[[f64; 2]], links: &[[usize; 2]]) {
-        let mut commands = wheel_commands(&self.specs, &self.weights, u);
-        Supervisor::apply(&self.safety.holds(t, links), &mut commands);
-        for (k, cmd) in commands.into_iter().enumerate() {
-            self.world.set_command(k, cmd);
+    /// One physics step; a frame that arrives goes through the pipeline,
+    /// and the commands of its tick to the robots. Returns that tick.
+    fn step(&mut self) -> Result<Option<TickStep>, SimError> {
+        self.world.step(self.dt);
+        let Some(frame) = self.mocap.poll(&self.world) else {
+            return Ok(None);
+        };
+        let objects: Vec<ViconObject> = frame
+            .poses
+            .iter()
+            .zip(&self.world.robots)
+            .filter_map(|(p, r)| p.map(|p| ViconObject::from_pose(&r.name, &p)))
+            .collect();
+        let t = frame.delivery_time;
+        let mut last = None;
+        for d in encode_frame(frame.number, &objects) {
+            for step in self.pipeline.datagram(t, MOCAP_FROM, &d)? {
+                if let Some(tick) = step.tick {
+                    last = Some(tick);
+                }
+            }
         }
+        if let Some(tick) = &last {
+            for (k, cmd) in tick.commands.iter().enumerate() {
+                self.world.set_command(k, *cmd);
+                self.pipeline.answer(t, k);
+            }
+        }
+        Ok(last)
+    }
+
+    /// Steps the world for `seconds` with the commands it holds.
+    fn settle(&mut self, seconds: f64) {
+        let end = self.world.time + seconds;
+        while self.world.time < end {
+            self.world.step(self.dt);
+        }
+    }
+
+    /// The last `form` stage's controller.
+    fn controller(&self) -> Option<&ConfigurationController> {
+        self.pipeline.mission().and_then(Mission::controller)
     }
 }
 
-/// Runs one formation case in-process.
+/// A mission of one `form` stage of the case's goal, limited to its time.
+fn formation_mission(case: &FormationCase) -> crate::mission::MissionConfig {
+    crate::mission::MissionConfig {
+        stage_time_limit_s: case.time_limit,
+        ..crate::mission::MissionConfig::default()
+    }
+}
+
+/// How many `form` stages the station has finished.
+fn forms_done(pipeline: &Pipeline) -> usize {
+    pipeline.mission().map_or(0, |m| {
+        m.results()
+            .iter()
+            .filter(|r| r.kind == "form" && r.status == crate::mission::StageStatus::Done)
+            .count()
+    })
+}
+
+/// Runs one formation case in-process: the station forms the goal as
+/// `puzzleswarm run` would. The run succeeds when the station finishes its
+/// `form` stage and the world then holds every goal pair latched in the
+/// goal's shape.
 pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
-    let mut st = Setup::new(case)?;
-    let mut ctl = ConfigurationController::for_goal(
-        &st.goal,
-        st.specs.clone(),
-        &st.starts,
-        &st.body,
-        GoalHeading::Fixed(0.0),
-        case.control,
-    )?;
-    let pairs = ctl.plan().pairs.clone();
+    let mut st = Setup::new(case, formation_mission(case))?;
     let mut ticks = 0u64;
-    let mut formed_at = None;
-    while st.world.time < case.time_limit {
-        st.world.step(st.dt);
-        let Some(frame) = st.mocap.poll(&st.world) else {
-            continue;
-        };
-        st.safety.observe(frame.capture_time, &frame.poses);
-        let out = ctl.tick(frame.delivery_time, st.safety.poses())?;
-        ticks += 1;
-        // Stale robots stop, with every robot coupled or docking with them.
-        st.send(frame.delivery_time, &out.commands, &ctl.links());
-        if ticks % 10 == 0 && formed_at.is_none() && world_formed(&st.world, &pairs) {
-            formed_at = Some(st.world.time);
-            break;
+    let mut judged_at = None;
+    while st.world.time < case.time_limit && !st.pipeline.finished() {
+        if st.step()?.is_some() {
+            ticks += 1;
         }
     }
-    let world = st.world;
+    if forms_done(&st.pipeline) > 0 {
+        judged_at = Some(st.world.time);
+    }
+    // the stage's end sent stops: let them take effect
+    st.settle(0.3);
+    let ctl = st.controller();
+    let pairs = ctl.map(|c| c.plan().pairs.clone()).unwrap_or_default();
+    let world = &st.world;
+    let latched = !pairs.is_empty() && world_formed(world, &pairs);
+    let formed = judged_at.is_some() && latched;
     Ok(RunOutcome {
-        formed: formed_at.is_some(),
-        time_to_formed: formed_at,
+        formed,
+        time_to_formed: judged_at.filter(|_| formed),
+        judged_formed: judged_at.is_some(),
         hard_collisions: world.hard_collisions,
         pop_outs: world.pop_outs,
-        qp_fallbacks: ctl.fallbacks,
-        releases: ctl.releases,
+        qp_fallbacks: ctl.map_or(0, |c| c.fallbacks),
+        releases: ctl.map_or(0, |c| c.releases),
         ticks,
-        pairs_connected: ctl
-            .phases()
-            .iter()
-            .filter(|p| **p == PairPhase::Connected)
-            .count(),
+        pairs_connected: ctl.map_or(0, |c| c.connected().0),
         pairs_total: pairs.len(),
-        unplanned_latches: world
-            .latches
-            .iter()
-            .filter(|l| {
-                // planned: the two robots sit as their goal slots do (tree
-                // pairs and the mesh's other neighbours alike)
-                let [a, b] = l.robots;
-                let plan = ctl.plan();
-                let want = plan.slot_poses[plan.robot_slot[a]]
-                    .relative(&plan.slot_poses[plan.robot_slot[b]]);
-                !in_relation(&world.robots[a].pose.relative(&world.robots[b].pose), &want)
-            })
-            .count(),
+        unplanned_latches: ctl.map_or(0, |c| unplanned_latches(world, c.plan())),
+        drawn: st.drawn.clone(),
     })
+}
+
+/// Latches in `world` whose two robots do not sit as their goal slots do
+/// (tree pairs and the mesh's other neighbours alike are planned).
+fn unplanned_latches(world: &World, plan: &crate::plan::Plan) -> usize {
+    world
+        .latches
+        .iter()
+        .filter(|l| {
+            let [a, b] = l.robots;
+            let want =
+                plan.slot_poses[plan.robot_slot[a]].relative(&plan.slot_poses[plan.robot_slot[b]]);
+            !in_relation(&world.robots[a].pose.relative(&world.robots[b].pose), &want)
+        })
+        .count()
 }
 
 /// What an in-process mission run did.
@@ -355,56 +467,42 @@ pub struct MissionRun {
     pub latched_when_formed: Vec<bool>,
     /// The robots' true poses at the end.
     pub final_poses: Vec<Pose>,
+    /// The plant's drawn parameters (empty for the nominal plant).
+    pub drawn: Vec<Drawn>,
 }
 
-/// Runs `mission` in-process on a case's robots and world (the case's goal
-/// is the `[goal]` that `form` stages default to; its time limit bounds
-/// the whole run).
+/// Runs `mission` in-process on a case's robots and world through the
+/// station's pipeline (the case's goal is the `[goal]` that `form` stages
+/// default to; its time limit bounds the whole run).
 pub fn run_mission(
     case: &FormationCase,
     mission: &crate::mission::MissionConfig,
 ) -> Result<MissionRun, SimError> {
-    let mut st = Setup::new(case)?;
-    let settings = crate::mission::GoalSettings {
-        shape: case.goal.clone(),
-        pins: case.pins,
-        heading: GoalHeading::Fixed(0.0),
-        body: st.body,
-    };
-    let mut m =
-        crate::mission::Mission::new(mission.clone(), settings, st.specs.clone(), case.control);
+    let mut st = Setup::new(case, mission.clone())?;
     let mut latched_when_formed = Vec::new();
-    while st.world.time < case.time_limit && !m.finished() {
-        st.world.step(st.dt);
-        let Some(frame) = st.mocap.poll(&st.world) else {
+    while st.world.time < case.time_limit && !st.pipeline.finished() {
+        if st.step()?.is_none() {
             continue;
-        };
-        let t = frame.delivery_time;
-        st.safety.observe(frame.capture_time, &frame.poses);
-        let held = st.safety.holds(t, &m.links()).iter().any(Option::is_some);
-        let fresh: Vec<bool> = frame.poses.iter().map(Option::is_some).collect();
-        let out = m.tick(t, st.safety.poses(), &fresh, held)?;
-        st.send(t, &out.commands, &m.links());
-        if out.events.iter().any(|e| e.kind == "stage-done") && out.report.formed {
-            if let Some(c) = m.controller() {
+        }
+        if forms_done(&st.pipeline) > latched_when_formed.len() {
+            if let Some(c) = st.controller() {
                 latched_when_formed.push(world_formed(&st.world, &c.plan().pairs));
             }
         }
     }
     // Let the last commands (stops) take effect.
-    let settle = st.world.time + 0.3;
-    while st.world.time < settle {
-        st.world.step(st.dt);
-    }
+    st.settle(0.3);
+    let m = st.pipeline.mission();
     Ok(MissionRun {
-        done: m.status() == crate::mission::StageStatus::Done,
-        failure: m.failure().map(str::to_string),
-        stages: m.results().to_vec(),
+        done: m.is_some_and(|m| m.status() == crate::mission::StageStatus::Done),
+        failure: m.and_then(|m| m.failure()).map(str::to_string),
+        stages: m.map(|m| m.results().to_vec()).unwrap_or_default(),
         time: st.world.time,
         hard_collisions: st.world.hard_collisions,
         pop_log: st.world.pop_log.clone(),
         falls: st.world.falls.clone(),
         latched_when_formed,
         final_poses: st.world.robots.iter().map(|r| r.pose).collect(),
+        drawn: st.drawn,
     })
 }

@@ -34,7 +34,7 @@
 //!    side (the knobs sit on the faces: corners cannot engage them), and
 //!    they are being pushed together across that face (either body's) at
 //!    `press_speed` or more (knobs engage when pushed in, not when sliding
-//!    past a face).
+//!    past a face; with `press_in` off, proximity alone latches).
 //!    When two assemblies latch, every other pair across them that then
 //!    sits as knobs engage latches with it: one press pushes whole faces
 //!    together.
@@ -62,6 +62,9 @@ pub struct WorldParams {
     /// ... and they are pushed together across the touching face at least
     /// this fast, m/s (knobs engage when pushed in, not when sliding past).
     pub press_speed: f64,
+    /// Whether knobs latch only when pressed in (`press_speed`); `false`:
+    /// by proximity alone, the knobs guided in by their chamfer.
+    pub press_in: bool,
     /// ... and slide along that face slower than this, m/s (a knob riding
     /// over a hole faster does not drop in). The default, 1 m/s, is faster
     /// than any robot drives: the check is off until a lab measures it.
@@ -92,6 +95,7 @@ impl Default for WorldParams {
             latch_angle: 0.06,
             latch_overlap: 0.0005,
             press_speed: 0.001,
+            press_in: true,
             slide_speed: 1.0,
             slip_weight: 50.0,
             pop_speed: 0.02,
@@ -553,7 +557,7 @@ impl World {
                     .iter()
                     .map(|n| -(rel_v[0] * n[0] + rel_v[1] * n[1]))
                     .fold(f64::NEG_INFINITY, f64::max);
-                if closing < p.press_speed {
+                if p.press_in && closing < p.press_speed {
                     continue;
                 }
                 let slide = ((velocity[b][0] - velocity[a][0]) * normal[1]

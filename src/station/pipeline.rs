@@ -376,6 +376,11 @@ impl Pipeline {
         self.mission.as_ref().is_some_and(Mission::finished)
     }
 
+    /// The mission, once every robot has been seen.
+    pub fn mission(&self) -> Option<&Mission> {
+        self.mission.as_ref()
+    }
+
     /// Goal pairs connected, and in all (0, 0 before planning).
     pub fn pairs(&self) -> (usize, usize) {
         self.mission
