@@ -114,6 +114,7 @@ fn main() {
                 stage: "form",
                 tick_time_s: 150e-6,
                 holds: &holds,
+                start_up_pwm: &[65; 9],
                 report: &report,
             },
         );

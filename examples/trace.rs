@@ -1,178 +1,100 @@
-//! Debug trace of one physics formation run: latches, collisions, pair phases.
-//! Usage: `trace GOAL PILOTS SEED`; `PS_TRACE_PAIR=k` also prints goal pair
-//! k's geometry in the world every 0.1 s while it executes; `PS_TRACE_ROBOTS=a,b`
-//! prints robots a and b's relative pose every 0.1 s (`PS_TRACE_EVERY=n`: every
-//! n frames of 10 ms).
-use puzzleswarm::control::{ConfigurationController, PairPhase};
-use puzzleswarm::drive::{wheel_commands, PwmWeights};
-use puzzleswarm::geometry::{penetration_depth, RobotBody};
-use puzzleswarm::plan::{Goal, GoalHeading};
-use puzzleswarm::safety::Supervisor;
-use puzzleswarm::sim::mocap::Mocap;
-use puzzleswarm::sim::runner::{make_robots, random_starts};
-use puzzleswarm::sim::{FormationCase, PlantDraw, World};
-use rand::SeedableRng;
-
-#[path = "common/overrides.rs"]
-mod overrides;
+//! Debug trace of one formation run in the physics world, through the
+//! station's pipeline: the plant drawn, world latches and pop-outs, hard
+//! collisions, pair phases, releases, start-up PWM changes, and every
+//! robot's pose every 2 s (what the world holds that the station cannot
+//! see).
+//!
+//! Usage: `cargo run --release --example trace -- GOAL PILOTS SEED
+//! [nominal] [ROBOT_A,ROBOT_B]`; with two robot indices it also prints
+//! their relative pose every 0.1 s.
+use puzzleswarm::control::PairPhase;
+use puzzleswarm::sim::runner::run_formation_observed;
+use puzzleswarm::sim::{FormationCase, PlantChoice, PlantDraw, World};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let goal = a[1].clone();
-    let pilots: usize = a[2].parse().unwrap();
-    let seed: u64 = a[3].parse().unwrap();
-    let mut case = FormationCase::new(&goal, pilots, seed);
-    overrides::apply(&mut case);
-    let body = RobotBody::new(case.world.body_side);
-    let mut g = Goal::parse(&case.goal, &body).unwrap();
-    g.pin_pilots(case.pins).unwrap();
-    let n = g.len();
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(case.seed);
-    let starts = random_starts(n, case.spread, body.side, &mut rng).unwrap();
+    if a.len() < 4 {
+        eprintln!("usage: trace GOAL PILOTS SEED [nominal] [A,B]");
+        std::process::exit(2);
+    }
+    let mut case = FormationCase::new(
+        &a[1],
+        a[2].parse().expect("PILOTS"),
+        a[3].parse().expect("SEED"),
+    );
+    let mut pair: Option<(usize, usize)> = None;
+    for extra in &a[4..] {
+        if extra == "nominal" {
+            case.plant = PlantChoice::Nominal;
+        } else if let Some((x, y)) = extra.split_once(',') {
+            pair = Some((x.parse().expect("A"), y.parse().expect("B")));
+        }
+    }
     let plant = PlantDraw::choose(case.plant, case.world, case.mocap, case.seed);
     println!("{}", plant.describe());
-    let (specs, sims) = make_robots(&case, &plant, n, &starts, &mut rng);
-    let mut ctl = ConfigurationController::for_goal(
-        &g,
-        specs.clone(),
-        &starts,
-        &body,
-        GoalHeading::Fixed(0.0),
-        case.control,
-    )
-    .unwrap();
-    let plan = ctl.plan().clone();
-    println!(
-        "root {} pairs {:?}",
-        plan.root,
-        plan.pairs.iter().map(|p| p.robots).collect::<Vec<_>>()
-    );
-    let root_slot = plan.slot_poses[plan.robot_slot[plan.root]];
-    for (k, s) in starts.iter().enumerate() {
-        let slot = root_slot.relative(&plan.slot_poses[plan.robot_slot[k]]);
-        println!(
-            "start {k} {:.3} {:.3} {:.2}  slot from the root's ({:.3}, {:.3}, {:.0}°)",
-            s.x,
-            s.y,
-            s.theta,
-            slot.x,
-            slot.y,
-            slot.theta.to_degrees()
-        );
-    }
-    let mut world = World::new(plant.world, sims);
-    let mut mocap = Mocap::new(plant.mocap, case.seed);
-    let weights = PwmWeights {
-        mu_v: case.control.mu_v,
-        mu_omega: case.control.mu_omega,
-    };
-    let mut safety = Supervisor::new(case.safety, starts.clone());
-    let mut latches: Vec<[usize; 2]> = vec![];
+    let mut latches: Vec<[usize; 2]> = Vec::new();
+    let mut phases: Vec<PairPhase> = Vec::new();
+    let mut m_min: Vec<i32> = Vec::new();
     let mut hard = 0;
-    let mut phases: Vec<PairPhase> = ctl.phases().to_vec();
     let mut next_dump = 0.0;
-    // PS_TRACE_PAIR=k: pair k's geometry in the world every 0.1 s while it
-    // executes; PS_TRACE_ROBOTS=a,b: robots a and b's relative pose every
-    // PS_TRACE_EVERY frames of 10 ms (default 10)
-    let trace_pair: Option<usize> = std::env::var("PS_TRACE_PAIR")
-        .ok()
-        .and_then(|v| v.parse().ok());
-    let trace_robots: Option<(usize, usize)> =
-        std::env::var("PS_TRACE_ROBOTS").ok().and_then(|v| {
-            let ab: Vec<usize> = v.split(',').filter_map(|x| x.parse().ok()).collect();
-            (ab.len() == 2).then(|| (ab[0], ab[1]))
-        });
-    let every: u64 = std::env::var("PS_TRACE_EVERY")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10);
-    while world.time < case.time_limit {
-        world.step(0.001);
+    let mut next_pair = 0.0;
+    let out = run_formation_observed(&case, &mut |world: &World, tick| {
         let now: Vec<[usize; 2]> = world.latches.iter().map(|l| l.robots).collect();
-        for l in &now {
-            if !latches.contains(l) {
-                let [x, y] = *l;
-                let want = plan.slot_poses[plan.robot_slot[x]]
-                    .relative(&plan.slot_poses[plan.robot_slot[y]]);
-                let have = world.robots[x].pose.relative(&world.robots[y].pose);
-                let ok = (have.x - want.x).abs() < 0.003 && (have.y - want.y).abs() < 0.003;
-                println!(
-                    "{:7.2} LATCH {:?} {}",
-                    world.time,
-                    l,
-                    if ok { "planned" } else { "ACCIDENTAL" }
-                );
-            }
+        for l in now.iter().filter(|l| !latches.contains(l)) {
+            println!(
+                "{:7.2} LATCH {l:?} {}",
+                world.time,
+                relative(world, l[0], l[1])
+            );
         }
-        for l in &latches {
-            if !now.contains(l) {
-                println!("{:7.2} POP {:?}", world.time, l);
-            }
+        for l in latches.iter().filter(|l| !now.contains(l)) {
+            println!("{:7.2} POP {l:?}", world.time);
         }
         latches = now;
         if world.hard_collisions > hard {
             hard = world.hard_collisions;
-            let mut who = vec![];
-            for x in 0..n {
-                for y in x + 1..n {
-                    if penetration_depth(
-                        body.side * 1.02,
-                        &world.robots[x].pose,
-                        &world.robots[y].pose,
-                    ) > 0.0
-                    {
-                        who.push([x, y]);
-                    }
-                }
-            }
-            println!("{:7.2} HARD {:?}", world.time, who);
+            println!("{:7.2} HARD collision", world.time);
         }
-        let Some(frame) = mocap.poll(&world) else {
-            continue;
-        };
-        safety.observe(frame.capture_time, &frame.poses);
-        let out = ctl.tick(frame.delivery_time, safety.poses()).unwrap();
-        for (k, p) in out.report.pairs.iter().enumerate() {
-            if p.phase != phases[k] {
+        let r = &tick.report;
+        for (k, p) in r.pairs.iter().enumerate() {
+            if phases.get(k) != Some(&p.phase) {
                 println!(
-                    "{:7.2} pair {k} {:?} -> {:?}",
-                    world.time, p.robots, p.phase
+                    "{:7.2} pair {k} {:?} -> {:?} (contact {:.2} mm)",
+                    world.time,
+                    p.robots,
+                    p.phase,
+                    p.contact_error * 1e3
                 );
             }
         }
-        for r in &out.report.released {
-            println!("{:7.2} RELEASE {:?}", world.time, r);
+        phases = r.pairs.iter().map(|p| p.phase).collect();
+        for rel in &r.released {
+            println!("{:7.2} RELEASE {rel:?}", world.time);
         }
-        phases = out.report.pairs.iter().map(|p| p.phase).collect();
-        let frame_no = (frame.delivery_time * 100.0).round() as u64;
-        if let Some(k) = trace_pair {
-            let p = &plan.pairs[k];
-            if phases.get(k) == Some(&PairPhase::Executing) && frame_no % 10 == 0 {
-                let [x, y] = p.robots;
-                println!(
-                    "{:7.2}   pair {k}: {} want ({:.3}, {:.3}), face {:?}",
-                    world.time,
-                    relative(&world, x, y),
-                    p.relative.x,
-                    p.relative.y,
-                    puzzleswarm::geometry::face_normal(
-                        body.side,
-                        &world.robots[x].pose,
-                        &world.robots[y].pose,
-                        0.004
-                    )
-                    .is_some()
-                );
-            }
+        if m_min != tick.start_up_pwm {
+            println!("{:7.2} M_min {:?}", world.time, tick.start_up_pwm);
+            m_min.clone_from(&tick.start_up_pwm);
         }
-        if let Some((x, y)) = trace_robots {
-            if frame_no % every == 0 {
+        for e in &tick.events {
+            println!("{:7.2} {}: {}", world.time, e.kind, e.detail);
+        }
+        if let Some((x, y)) = pair {
+            if world.time >= next_pair {
+                next_pair += 0.1;
+                let phases: Vec<String> = tick
+                    .report
+                    .pairs
+                    .iter()
+                    .filter(|p| p.robots.contains(&x) || p.robots.contains(&y))
+                    .map(|p| format!("{:?}:{:?}/{}", p.robots, p.approach, p.retries))
+                    .collect();
                 println!(
-                    "{:7.2}   {x}->{y}: {} cmd {:?} {:?}",
+                    "{:7.2}   {x}->{y}: {} cmd {:?} {:?} {}",
                     world.time,
-                    relative(&world, x, y),
-                    out.commands[x],
-                    out.commands[y],
+                    relative(world, x, y),
+                    tick.commands[x],
+                    tick.commands[y],
+                    phases.join(" ")
                 );
             }
         }
@@ -192,19 +114,9 @@ fn main() {
                 .collect();
             println!("{:7.2} poses {}", world.time, s.join(" "));
         }
-        let mut commands = wheel_commands(&specs, &weights, &out.commands);
-        Supervisor::apply(
-            &safety.holds(frame.delivery_time, &ctl.links()),
-            &mut commands,
-        );
-        for (k, c) in commands.into_iter().enumerate() {
-            world.set_command(k, c);
-        }
-        if out.report.formed {
-            println!("{:7.2} controller says formed", world.time);
-            break;
-        }
-    }
+    })
+    .expect("runs");
+    println!("{out:?}");
 }
 
 /// Robots `x` and `y`'s contact distance and `y`'s pose in `x`'s frame.

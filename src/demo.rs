@@ -47,8 +47,11 @@ pub struct DemoOptions {
     pub goal: String,
     /// Pilots (0, 1 at the front, 2 at front and back).
     pub pilots: usize,
-    /// Seed of the start poses and the mocap noise.
+    /// Seed of the start poses, the plant and the mocap noise.
     pub seed: u64,
+    /// The sim lab's plant: drawn at random from the seed (the default:
+    /// the ranges of docs/simulator.md), or the nominal one.
+    pub plant: crate::sim::PlantChoice,
     /// Side of the start square, m.
     pub spread: f64,
     /// Give up after this many seconds.
@@ -65,6 +68,7 @@ impl Default for DemoOptions {
             goal: "mesh:2,2".into(),
             pilots: 1,
             seed: DEFAULT_SEED,
+            plant: crate::sim::PlantChoice::Random,
             spread: 0.35,
             time_limit: 120.0,
             record: None,
@@ -133,7 +137,12 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     let starts = random_starts(n, opts.spread, body.side, &mut rng)?;
     let mocap: SocketAddr = SocketAddr::from(([127, 0, 0, 1], free_port()?));
     let robots = demo_robots(&starts, opts.pilots, 0);
-    let lab = Lab::bind(SimLabConfig::loopback(mocap, opts.seed, robots)).await?;
+    let mut lab_cfg = SimLabConfig::loopback(mocap, opts.seed, robots);
+    // the motors come from the stream after the starts, as in-process runs
+    // draw them, so `bench formation`'s seed S is the demo's seed S
+    let plant = lab_cfg.draw_plant(opts.plant, opts.seed, &mut rng);
+    tracing::info!("demo: seed {}, {plant}", opts.seed);
+    let lab = Lab::bind(lab_cfg).await?;
     let pins = match opts.pilots {
         0 => "none",
         1 => "front",

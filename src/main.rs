@@ -48,6 +48,15 @@ enum Command {
         /// The lab's TOML file (see config/sim-lab.toml).
         #[arg(long)]
         config: PathBuf,
+        /// Draw the world, the mocap model and the robots' motors: `random`
+        /// (from the ranges in docs/simulator.md, by `--seed`) or `nominal`;
+        /// without it, the plant is as the file says.
+        #[arg(long)]
+        plant: Option<puzzleswarm::sim::PlantChoice>,
+        /// Seed of the plant drawn and the mocap noise (default: the file's
+        /// `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// The ground station: reads the Vicon stream, forms the configured goal
     /// and drives the robots over UDP; stops every robot on exit, on
@@ -90,10 +99,15 @@ enum Command {
         /// Pilots: 0, 1 (at the front) or 2 (front and back).
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(0..=2))]
         pilots: u8,
-        /// Seed of the start poses and the mocap noise (default 6: one that
-        /// forms; many seeds do not yet, see docs/performance.md).
+        /// Seed of the start poses, the plant and the mocap noise (the
+        /// default is one that forms; not every seed does, see
+        /// docs/performance.md).
         #[arg(long, default_value_t = puzzleswarm::demo::DEFAULT_SEED)]
         seed: u64,
+        /// The simulated lab's plant: `random` (drawn from the seed, from
+        /// the ranges in docs/simulator.md) or `nominal`.
+        #[arg(long, default_value = "random")]
+        plant: puzzleswarm::sim::PlantChoice,
         /// Give up after this many seconds.
         #[arg(long, default_value_t = 120.0)]
         time_limit: f64,
@@ -571,6 +585,7 @@ fn main() -> Result<()> {
             goal,
             pilots,
             seed,
+            plant,
             time_limit,
             record,
             no_record,
@@ -584,6 +599,7 @@ fn main() -> Result<()> {
                 goal,
                 pilots: pilots as usize,
                 seed,
+                plant,
                 time_limit,
                 record: recording_path(record, no_record, "demo"),
                 ..Default::default()
@@ -762,11 +778,25 @@ fn main() -> Result<()> {
                 cfg.goal.shape
             );
         }
-        Command::SimLab { config } => {
+        Command::SimLab {
+            config,
+            plant,
+            seed,
+        } => {
             let text = std::fs::read_to_string(&config)
                 .with_context(|| format!("cannot read {}", config.display()))?;
-            let cfg: puzzleswarm::sim::lab::LabConfig =
+            let mut cfg: puzzleswarm::sim::lab::LabConfig =
                 toml::from_str(&text).with_context(|| format!("in {}", config.display()))?;
+            let seed = seed.unwrap_or(cfg.seed);
+            cfg.seed = seed;
+            if let Some(choice) = plant {
+                use rand::SeedableRng;
+                let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+                eprintln!(
+                    "sim lab: seed {seed}, {}",
+                    cfg.draw_plant(choice, seed, &mut rng)
+                );
+            }
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .worker_threads(2)
                 .enable_all()

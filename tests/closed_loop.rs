@@ -39,10 +39,16 @@ fn controller(
 fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
     // Plain kinematics has no knobs: nothing latches on the way, and
     // nothing takes up the last millimetres across the axis as the knobs
-    // do. Grazing a neighbour's face (`graze_speed`) relies on them for
-    // that: here it left mesh:2,2's last robot 4 mm off, retrying for good.
+    // do. Grazing a neighbour's face (`graze_speed`) and keeping clear of
+    // it (`neighbour_clearance`) rely on them for that: here they leave
+    // mesh:2,2's last robot millimetres off, never flush, retrying for good.
+    // Nor does anything pull a pair flush as latching knobs do, so a pair
+    // counts as connected within the looser 3 mm and 0.04 rad here.
     let params = ControlParams {
         graze_speed: 0.0,
+        neighbour_clearance: 0.0,
+        connect_distance: 0.003,
+        connect_heading: 0.04,
         ..ControlParams::default()
     };
     let mut c = controller(spec, kinds, &start, params);

@@ -67,10 +67,10 @@ fn the_formed_mesh_renders_with_its_trajectories_and_pairs() {
     assert_eq!(d.names.len(), 4);
     assert_eq!(d.pairs.len(), 3);
     assert_eq!(d.pairs.iter().filter(|p| p.connected_at_end).count(), 3);
-    assert!(d
-        .pairs
-        .iter()
-        .all(|p| !p.executing.is_empty() && !p.connected.is_empty()));
+    // a pair may latch early, before its turn, and go from pending to
+    // connected without executing
+    assert!(d.pairs.iter().all(|p| !p.connected.is_empty()));
+    assert!(d.pairs.iter().any(|p| !p.executing.is_empty()));
     assert_eq!(d.goal_overlay.len(), 4, "the goal is overlaid");
     assert!(d.tick_percentiles[0] > 0.0 && d.tick_percentiles[1] >= d.tick_percentiles[0]);
     let svg = report::svg(&rec).unwrap();

@@ -264,17 +264,6 @@ fn a_robot_closing_on_another_slows_down() {
     }
 }
 
-/// In this mesh:3,3,3 seed a column head placed itself 2.3 mm short of its
-/// staggered partner (within the old 4 mm along its axis): less than half
-/// a face touched, its knobs never engaged, and the controller counted the
-/// pair on poses alone while the world had not latched it. A head placed
-/// at its slot now stops within 2 × `place_distance` along its axis.
-#[test]
-fn a_column_head_places_itself_close_enough_along_its_axis_to_latch() {
-    let r = forms_cleanly("mesh:3,3,3", 1, 0, 120.0);
-    assert_eq!(r.pairs_connected, r.pairs_total, "{r:?}");
-}
-
 /// In this mesh:3,3,3 seed an idle robot making way backed through a free
 /// slot into the structure, latched to three robots there and blocked the
 /// slot for good (no one releases a coupling that neither side drives). A

@@ -201,7 +201,28 @@ pub struct Approach {
     settle: u32,
     /// The closest (along the axis, m) the insert has come to the target.
     best_along: f64,
+    /// The closest (m) the far field has come to the pre-dock point ...
+    far_best: f64,
+    /// ... and the ticks since it last came `FAR_PROGRESS` closer.
+    far_ticks: u32,
+    /// The pre-dock pose lies this many times further out (≥ 1): grown
+    /// each time the far field stalls.
+    reach: f64,
 }
+
+/// Progress (m) towards the pre-dock point that resets the far field's
+/// stall count.
+const FAR_PROGRESS: f64 = 0.005;
+/// The far field stalls after this many times `settle_ticks` without
+/// progress: a robot that cannot turn tightly enough (a high start-up PWM
+/// leaves it only wide arcs) circles or rocks next to a pre-dock point it
+/// faces the wrong way at; moved further out, the point leaves it room to
+/// turn.
+const FAR_STALL: u32 = 3;
+/// Each far-field stall moves the pre-dock pose this much further out ...
+const REACH_GROWTH: f64 = 1.5;
+/// ... up to this many times its distance.
+const MAX_REACH: f64 = 3.0;
 
 impl Approach {
     /// An approach from `side` (−1 behind the target, +1 in front).
@@ -219,6 +240,9 @@ impl Approach {
             on_axis: false,
             settle: 0,
             best_along: f64::INFINITY,
+            far_best: f64::INFINITY,
+            far_ticks: 0,
+            reach: 1.0,
         }
     }
 
@@ -257,11 +281,12 @@ impl Approach {
 
     /// How far out along the target's axis the pre-dock pose lies, m.
     pub fn predock_distance(&self, g: &ControlParams) -> f64 {
-        if self.predock > 0.0 {
-            self.predock
-        } else {
-            g.predock_distance
-        }
+        self.reach
+            * if self.predock > 0.0 {
+                self.predock
+            } else {
+                g.predock_distance
+            }
     }
 
     /// Chooses the side the approach comes from (−1 behind, +1 in front);
@@ -348,6 +373,18 @@ impl Approach {
                 let speed = g.k_rho * 2.0 * g.lookahead;
                 self.aim = predock;
                 if !self.on_axis {
+                    if to_predock < self.far_best - FAR_PROGRESS {
+                        self.far_best = to_predock;
+                        self.far_ticks = 0;
+                    } else {
+                        self.far_ticks += 1;
+                    }
+                    if self.far_ticks > FAR_STALL * g.settle_ticks {
+                        self.reach = (self.reach * REACH_GROWTH).min(MAX_REACH);
+                        self.far_best = f64::INFINITY;
+                        self.far_ticks = 0;
+                        self.retries += 1;
+                    }
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
                     let pose = target.compose(&Pose::new(self.side * predock_distance, 0.0, 0.0));
@@ -601,6 +638,31 @@ mod tests {
         }
         assert_eq!(a.phase, ApproachPhase::Predock, "{a:?}");
         assert_eq!(a.retries, 1);
+    }
+
+    /// A far field that makes no progress towards its pre-dock point (a robot
+    /// circling next to it, facing the wrong way) moves the point further
+    /// out, and counts a retry.
+    #[test]
+    fn a_stalled_far_field_moves_the_pre_dock_pose_out() {
+        let g = approach_gains();
+        let target = Pose::new(0.0, 0.0, 0.0);
+        let mut a = Approach::new(-1.0);
+        let stuck = Pose::new(-0.13, 0.03, 1.6); // 3 cm off the point, abeam
+        let before = a.predock_distance(&g);
+        for _ in 0..FAR_STALL * g.settle_ticks + 2 {
+            a.command(&stuck, &target, true, 0.04, &g);
+        }
+        assert_eq!(a.retries, 1);
+        assert!((a.predock_distance(&g) - REACH_GROWTH * before).abs() < 1e-12);
+        // progress keeps it where it is
+        let mut b = Approach::new(-1.0);
+        for k in 0..FAR_STALL * g.settle_ticks + 2 {
+            let moving = Pose::new(-0.5 + 0.001 * k as f64, 0.0, 0.0);
+            b.command(&moving, &target, true, 0.04, &g);
+        }
+        assert_eq!(b.retries, 0);
+        assert_eq!(b.predock_distance(&g), before);
     }
 
     /// The lateral aim moves the line the insert steers onto.

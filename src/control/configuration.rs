@@ -41,7 +41,9 @@
 //!   against the goal's relative pose, which a rigid pair can follow).
 
 use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
+use super::assembly::{member_commands, Member};
 use super::avoid::{closing_on, guard, path_clear, AvoidSettings};
+use super::coupling::{self, PairWindow};
 use super::give_way::{who_waits, GiveWaySettings, Mover};
 use super::make_way::{choose_way, ways_out, Corridor, TOUCH};
 use super::params::ControlParams;
@@ -171,6 +173,8 @@ pub struct ConfigurationController {
     approach: Vec<Approach>,
     /// Per goal pair: the parent's approach to its staging pose.
     pre_approach: Vec<Approach>,
+    /// Per goal pair: its recent relative poses (`control::coupling`).
+    windows: Vec<PairWindow>,
     last_now: Option<f64>,
     /// Per robot leading an assembly: its release from an unplanned
     /// coupling, while it lasts.
@@ -181,6 +185,9 @@ pub struct ConfigurationController {
     /// Robot pairs that sit as engaged knobs hold them, unplanned, and
     /// since when (s).
     touching: std::collections::BTreeMap<[usize; 2], f64>,
+    /// Robot pairs whose releases timed out without separating them, and
+    /// how many did: the next release of the pair escalates.
+    release_tries: std::collections::BTreeMap<[usize; 2], u32>,
     /// Per robot: the side (+1 left, −1 right) the clearance guard last
     /// turned to, so a robot keeps going round an obstacle the same way.
     turn_pref: Vec<f64>,
@@ -345,10 +352,12 @@ impl ConfigurationController {
             qp: MaintenanceQp::new(),
             approach: vec![Approach::new(-1.0); pair_count],
             pre_approach: vec![Approach::new(-1.0); pair_count],
+            windows: vec![PairWindow::default(); pair_count],
             last_now: None,
             release: vec![None; n],
             make_way_dir: vec![None; n],
             touching: Default::default(),
+            release_tries: Default::default(),
             turn_pref: vec![1.0; n],
             routes: vec![None; n],
             fallbacks: 0,
@@ -357,7 +366,8 @@ impl ConfigurationController {
         };
         c.check_poses(poses)?;
         for k in 0..c.plan.pairs.len() {
-            if c.pair_coupled(&c.plan.pairs[k], poses) {
+            let (d, h) = Self::pair_errors(&c.plan.pairs[k], poses);
+            if d < c.params.connect_distance && h.abs() < c.params.connect_heading {
                 c.phase[k] = PairPhase::Connected;
             }
         }
@@ -395,6 +405,15 @@ impl ConfigurationController {
         params.validate().map_err(ControlError::BadParams)?;
         self.params = params;
         Ok(())
+    }
+
+    /// Every robot's start-up PWM (M_min), as learned online
+    /// (`drive::startup`); the slowest speeds the controller asks for follow
+    /// it.
+    pub fn set_start_up_pwm(&mut self, m_min: &[i32]) {
+        for (r, &m) in self.robots.iter_mut().zip(m_min) {
+            r.calibration.m_min = m;
+        }
     }
 
     /// Phase of every goal pair.
@@ -471,9 +490,20 @@ impl ConfigurationController {
         (dist(ca, cb), heading)
     }
 
-    fn pair_coupled(&self, p: &GoalPair, poses: &[Pose]) -> bool {
-        let (d, h) = Self::pair_errors(p, poses);
-        d < self.params.connect_distance && h.abs() < self.params.connect_heading
+    /// Contact distance and relative-heading error of goal pair `k`
+    /// averaged over `connect_window` (`control::coupling`), once the window
+    /// holds enough frames.
+    fn mean_errors(&self, k: usize, p: &GoalPair) -> Option<(f64, f64)> {
+        let rel = self.windows[k].mean()?;
+        Some(coupling::errors(&rel, p.point_offsets, p.relative.theta))
+    }
+
+    /// Whether goal pair `k` sits flush in its goal relation, averaged over
+    /// `connect_window`: as latched knobs hold it.
+    fn pair_coupled(&self, k: usize, p: &GoalPair) -> bool {
+        self.mean_errors(k, p).is_some_and(|(d, h)| {
+            d < self.params.connect_distance && h.abs() < self.params.connect_heading
+        })
     }
 
     /// Staged target pose of `robot`: its slot relative to the root's current
@@ -671,8 +701,27 @@ impl ConfigurationController {
         self.placed[self.plan.root] = true;
         self.spread_placement(&comp);
 
-        // 2. Completions (and pre-positioned parents reaching their pose).
+        // Alg. 3 lines 3–4 for every goal pair: a pending pair whose robots
+        // sit flush as in the goal, one of them in place, latched early and
+        // is connected whatever its turn (releasing it would only undo a
+        // coupling the goal wants).
         let mut completed = Vec::new();
+        for k in 0..pairs.len() {
+            let [a, b] = pairs[k].robots;
+            if self.phase[k] == PairPhase::Pending
+                && (self.placed[a] || self.placed[b])
+                && self.pair_coupled(k, &pairs[k])
+            {
+                self.phase[k] = PairPhase::Connected;
+                completed.push(k);
+            }
+        }
+        if !completed.is_empty() {
+            comp = assemblies(n, &pairs, &self.phase);
+            self.spread_placement(&comp);
+        }
+
+        // 2. Completions (and pre-positioned parents reaching their pose).
         let mut stopped = vec![false; n];
         let members = assembly_sizes(&comp);
         for k in 0..pairs.len() {
@@ -721,7 +770,7 @@ impl ConfigurationController {
                     stopped[parent] = true;
                 }
             }
-            if self.placed[parent] && self.pair_coupled(&pairs[k], poses) {
+            if self.placed[parent] && self.pair_coupled(k, &pairs[k]) {
                 self.phase[k] = PairPhase::Connected;
                 self.busy[parent] = false;
                 self.busy[child] = false;
@@ -895,10 +944,25 @@ impl ConfigurationController {
         if prm.slow_distance > 0.0 {
             self.slow_near_others(&mut target, &leader, &comp, poses);
         }
-        for r in 0..n {
-            let l = leader[comp[r]];
-            if !self.busy[r] && l != usize::MAX {
-                target[r] = target[l]; // Alg. 3 line 10: mimic the busy partner
+        // Alg. 3 line 10, as one twist: every member of an assembly moves
+        // with its leader's (v, ω) read as the assembly's rigid motion,
+        // raised to what its slowest member drives (`control::assembly`).
+        for l in 0..n {
+            if leader[comp[l]] != l || comp_size[comp[l]] < 2 {
+                continue;
+            }
+            let members: Vec<usize> = (0..n).filter(|&m| comp[m] == comp[l]).collect();
+            let spec: Vec<Member> = members
+                .iter()
+                .map(|&m| Member {
+                    pose: poses[m],
+                    min_speed: self.min_speed(m),
+                    max_speed: self.robots[m].region.v_max,
+                })
+                .collect();
+            let cmds = member_commands(&poses[l], target[l], &spec);
+            for (&m, c) in members.iter().zip(cmds) {
+                target[m] = c;
             }
         }
         let steps = Steps {
@@ -937,7 +1001,7 @@ impl ConfigurationController {
         // glitch in the poses) is maintained again.
         let mut completed = Vec::new();
         for k in 0..pairs.len() {
-            if self.phase[k] == PairPhase::Pending && self.pair_coupled(&pairs[k], poses) {
+            if self.phase[k] == PairPhase::Pending && self.pair_coupled(k, &pairs[k]) {
                 self.phase[k] = PairPhase::Connected;
                 completed.push(k);
             }
@@ -969,10 +1033,16 @@ impl ConfigurationController {
         };
         self.last_now = Some(now_s);
         let pairs = std::mem::take(&mut self.plan.pairs);
+        for (w, p) in self.windows.iter_mut().zip(&pairs) {
+            let [a, b] = p.robots;
+            w.push(now_s, poses[a].relative(&poses[b]), prm.connect_window);
+        }
         let mut broken = Vec::new();
         for k in 0..pairs.len() {
             if self.phase[k] == PairPhase::Connected {
-                let (d, h) = Self::pair_errors(&pairs[k], poses);
+                let (d, h) = self
+                    .mean_errors(k, &pairs[k])
+                    .unwrap_or_else(|| Self::pair_errors(&pairs[k], poses));
                 if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
                     self.phase[k] = PairPhase::Pending;
                     broken.push(k);
@@ -1248,19 +1318,11 @@ impl ConfigurationController {
         let n = poses.len();
         let body = self.plan.body;
         let slot = |r: usize| &self.plan.slot_poses[self.plan.robot_slot[r]];
-        // Robots driving to the pose they place themselves in: coupled, even
-        // as in the goal, to a robot not yet in place, they cannot steer
-        // into it, and the pair never completes while they are not placed
-        // (mesh:3,3,3 without a pilot, seed 38: a column head and its
-        // column's next robot, for the rest of the run).
-        let mut placing = vec![false; n];
-        for (k, p) in pairs.iter().enumerate() {
-            if self.phase[k] == PairPhase::Executing && !self.placed[p.robots[0]] {
-                placing[p.robots[0]] = true;
-            }
-        }
-        let premature =
-            |a: usize, b: usize| (placing[a] && !self.placed[b]) || (placing[b] && !self.placed[a]);
+        // A coupling as in the goal is accepted once one of its robots is in
+        // place (it latched early, into its slot); between two robots not
+        // in place it is premature: coupled, they can only translate, and
+        // cannot steer into their slots.
+        let premature = |a: usize, b: usize| !self.placed[a] && !self.placed[b];
         // Unplanned touches, and how long each has lasted.
         let mut touching = std::collections::BTreeMap::new();
         for a in 0..n {
@@ -1290,20 +1352,32 @@ impl ConfigurationController {
             if releasing(&self.release, comp[a]) || releasing(&self.release, comp[b]) {
                 continue;
             }
-            for (me, other) in [(a, b), (b, a)] {
+            // Each release that did not separate the pair is followed by a
+            // harder, longer one; from the third on, the two sides take
+            // turns pulling.
+            let effort = self.release_tries.get(&[a, b]).copied().unwrap_or(0);
+            let sides = if effort >= 2 && effort % 2 == 1 {
+                [(b, a), (a, b)]
+            } else {
+                [(a, b), (b, a)]
+            };
+            for (me, other) in sides {
                 let l = leader[comp[me]];
                 if l == usize::MAX || target[l] == [0.0, 0.0] {
                     continue;
                 }
-                self.release[l] = Some(Release::new(
-                    &poses[l],
-                    me,
-                    &poses[me],
-                    other,
-                    &poses[other],
-                    target[l][0],
-                    now,
-                ));
+                self.release[l] = Some(
+                    Release::new(
+                        &poses[l],
+                        me,
+                        &poses[me],
+                        other,
+                        &poses[other],
+                        target[l][0],
+                        now,
+                    )
+                    .escalated(effort),
+                );
                 self.releases += 1;
                 started.push([me, other]);
                 break;
@@ -1311,12 +1385,24 @@ impl ConfigurationController {
         }
         for l in 0..n {
             let Some(r) = self.release[l] else { continue };
-            if leader[comp[l]] != l || r.finished(&body, poses, 2.0 * prm.release_distance, now) {
+            let clear = 2.0 * prm.release_distance;
+            if leader[comp[l]] != l || r.finished(&body, poses, clear, now) {
+                let key = [r.member.min(r.other), r.member.max(r.other)];
+                if r.separated(&body, poses, clear) {
+                    self.release_tries.remove(&key);
+                } else {
+                    *self.release_tries.entry(key).or_insert(0) += 1;
+                }
                 self.release[l] = None;
                 self.restart_approaches(pairs, l);
                 continue;
             }
-            target[l] = r.command(prm.release_speed.max(1.2 * self.min_speed(l)));
+            let speed = r.speed(
+                prm.release_speed,
+                1.2 * self.min_speed(l),
+                self.robots[l].region.v_max,
+            );
+            target[l] = r.command(speed);
             heading_for[l] = None;
             // The other side holds still (braked) while this one pulls out.
             let held = match leader[comp[r.other]] {

@@ -3,8 +3,10 @@
 //! come in as values, (v, ω) commands go out.
 
 pub mod align;
+pub mod assembly;
 pub mod avoid;
 pub mod configuration;
+pub mod coupling;
 pub mod give_way;
 pub mod make_way;
 pub mod params;

@@ -11,11 +11,14 @@ pub struct ControlParams {
     /// ε of Eq. 6: how far (per axis, m) the two points of a maintained
     /// connection pair may be apart after the next Δt.
     pub epsilon: f64,
-    /// Alg. 3 line 14: a pair counts as connected when its connection points
-    /// are closer than this (m) ...
+    /// Alg. 3 line 14: a pair counts as connected when, averaged over
+    /// `connect_window`, its connection points are closer than this (m):
+    /// flush, as latched knobs hold them (`control::coupling`) ...
     pub connect_distance: f64,
-    /// ... and the robots' relative heading is within this of the goal's (rad).
+    /// ... and the robots' relative heading is within this of the goal's (rad) ...
     pub connect_heading: f64,
+    /// ... over the last this many seconds of frames.
+    pub connect_window: f64,
     /// A connected pair whose points drift further apart than this (m) is
     /// taken as broken ("popped out") and executed again.
     pub break_distance: f64,
@@ -144,14 +147,18 @@ pub struct ControlParams {
     pub mu_v: f64,
     /// Eq. 10 weight μ_ω on the turn-rate error of the PWM mapping.
     pub mu_omega: f64,
+    /// The start-up PWM learned online (`[control.startup]`,
+    /// `drive::startup`).
+    pub startup: crate::drive::StartupParams,
 }
 
 impl Default for ControlParams {
     fn default() -> Self {
         ControlParams {
             epsilon: 0.004,
-            connect_distance: 0.003,
-            connect_heading: 0.04,
+            connect_distance: 0.001,
+            connect_heading: 0.02,
+            connect_window: 0.1,
             break_distance: 0.012,
             k_rho: 1.5,
             k_alpha: 4.0,
@@ -193,6 +200,7 @@ impl Default for ControlParams {
             qp_max_iter: 50,
             mu_v: 1.0,
             mu_omega: 0.01,
+            startup: crate::drive::StartupParams::default(),
         }
     }
 }
@@ -205,6 +213,7 @@ impl ControlParams {
             ("epsilon", self.epsilon),
             ("connect_distance", self.connect_distance),
             ("connect_heading", self.connect_heading),
+            ("connect_window", self.connect_window),
             ("break_distance", self.break_distance),
             ("k_rho", self.k_rho),
             ("k_alpha", self.k_alpha),
@@ -276,7 +285,7 @@ impl ControlParams {
         if self.qp_max_iter == 0 {
             return Err("control.qp_max_iter must be at least 1".into());
         }
-        Ok(())
+        self.startup.validate()
     }
 }
 

@@ -18,9 +18,19 @@
 use crate::geometry::{face_normal, wrap_angle, wrap_quarter, Pose, RobotBody};
 use crate::plan::pairs::min_distance_pair;
 
-/// How long a release may last before the mover tries its approach again,
-/// s (a release that has not separated the two by then will start again).
+/// How long a first release may last before the mover tries its approach
+/// again, s (a release that has not separated the two by then starts
+/// again, escalated: see [`Release::escalated`]).
 pub const RELEASE_TIMEOUT: f64 = 3.0;
+
+/// Each release of the same coupling that did not separate it pulls this
+/// much faster than the one before (up to the robot's top speed) ...
+const ESCALATION: f64 = 1.5;
+/// ... and lasts this much longer (as a fraction of `RELEASE_TIMEOUT`),
+/// up to `MAX_DURATION` × `RELEASE_TIMEOUT`.
+const LONGER: f64 = 0.5;
+/// See `LONGER`.
+const MAX_DURATION: f64 = 3.0;
 
 /// Robots in the relation their goal slots give them are not an unplanned
 /// coupling: within this much along each axis, m ...
@@ -65,6 +75,8 @@ pub struct Release {
     pub dir: f64,
     /// When the release started, s.
     pub started: f64,
+    /// How many releases of this coupling before it did not separate it.
+    pub effort: u32,
 }
 
 impl Release {
@@ -97,14 +109,40 @@ impl Release {
             other,
             dir,
             started: now,
+            effort: 0,
         }
     }
 
-    /// Whether the release is over at `now`: the two robots' connection
-    /// points are more than `clear` (m) apart, or it timed out.
+    /// The same release after `effort` releases of this coupling that did
+    /// not separate it: knobs stiffer than the first pull assumed get a
+    /// harder and longer one.
+    pub fn escalated(self, effort: u32) -> Self {
+        Release { effort, ..self }
+    }
+
+    /// How long this release may last, s.
+    pub fn timeout(&self) -> f64 {
+        RELEASE_TIMEOUT * (1.0 + LONGER * self.effort as f64).min(MAX_DURATION)
+    }
+
+    /// The pull speed of this release, m/s: `base` escalated by its effort,
+    /// within [`slowest`, `fastest`].
+    pub fn speed(&self, base: f64, slowest: f64, fastest: f64) -> f64 {
+        (base * ESCALATION.powi(self.effort as i32))
+            .min(fastest)
+            .max(slowest)
+    }
+
+    /// Whether the two robots' connection points are more than `clear` (m)
+    /// apart: the coupling let go.
+    pub fn separated(&self, body: &RobotBody, poses: &[Pose], clear: f64) -> bool {
+        min_distance_pair(body, &poses[self.member], &poses[self.other]).1 > clear
+    }
+
+    /// Whether the release is over at `now`: separated (see
+    /// [`Release::separated`]), or it timed out.
     pub fn finished(&self, body: &RobotBody, poses: &[Pose], clear: f64, now: f64) -> bool {
-        now - self.started > RELEASE_TIMEOUT
-            || min_distance_pair(body, &poses[self.member], &poses[self.other]).1 > clear
+        now - self.started > self.timeout() || self.separated(body, poses, clear)
     }
 
     /// The command of the releasing leader: straight, at `speed` (m/s).
@@ -171,5 +209,19 @@ mod tests {
         assert!(r.finished(&b, &poses, 0.01, RELEASE_TIMEOUT + 0.1));
         let apart = [me, Pose::new(0.07, 0.0, 0.0)];
         assert!(r.finished(&b, &apart, 0.01, 1.0));
+    }
+
+    #[test]
+    fn a_release_that_did_not_separate_is_followed_by_a_harder_longer_one() {
+        let me = Pose::new(0.0, 0.0, 0.0);
+        let first = Release::new(&me, 0, &me, 1, &Pose::new(0.05, 0.0, 0.0), 0.05, 0.0);
+        let speeds: Vec<f64> = (0..5)
+            .map(|k| first.escalated(k).speed(0.05, 0.04, 0.2))
+            .collect();
+        assert_eq!(speeds[0], 0.05);
+        assert!(speeds.windows(2).all(|w| w[1] >= w[0]), "{speeds:?}");
+        assert!(speeds[2] > 0.1 && speeds[4] == 0.2, "capped: {speeds:?}");
+        assert!(first.escalated(2).timeout() > first.timeout());
+        assert!(first.escalated(20).timeout() <= MAX_DURATION * RELEASE_TIMEOUT);
     }
 }

@@ -267,6 +267,17 @@ impl Mission {
         self.ctl.as_ref()
     }
 
+    /// Every robot's start-up PWM (M_min) as learned online
+    /// (`drive::startup`): the slowest speeds the stages ask for follow it.
+    pub fn set_start_up_pwm(&mut self, m_min: &[i32]) {
+        for (s, &m) in self.specs.iter_mut().zip(m_min) {
+            s.calibration.m_min = m;
+        }
+        if let Some(c) = self.ctl.as_mut() {
+            c.set_start_up_pwm(m_min);
+        }
+    }
+
     /// `ctl resume`: ends a `hold` stage without a time.
     pub fn resume(&mut self) {
         self.resume = true;

@@ -125,6 +125,7 @@ impl Topic {
                     "tick_time_s": {"type": "number"},
                     "holds": {"type": "array", "items": {"type": ["string", "null"],
                         "enum": ["stale", "out-of-arena", "partner", "link-lost", "operator", null]}},
+                    "start_up_pwm": {"type": "array", "items": {"type": "integer"}, "description": "each robot's M_min as learned online (drive::startup), PWM"},
                     "report": {"type": "object", "description": "control::TickReport: dt, pairs (robots, phase, contact_error, heading_error, approach, retries), busy, completed, started, broken, qp_status, qp_fallback, qp_iterations, qp_solve_time_s, maintained, maintained_violations, formed"},
                 }),
                 &["t", "stage", "report"],
@@ -249,6 +250,8 @@ pub struct TickMessage<'a> {
     pub tick_time_s: f64,
     /// Why each robot is held (`null`: not held).
     pub holds: &'a [Option<HoldReason>],
+    /// Each robot's start-up PWM (M_min) as learned so far.
+    pub start_up_pwm: &'a [i32],
     /// The controller's report.
     pub report: &'a TickReport,
 }

@@ -72,6 +72,8 @@ pub struct CaseSummary {
     /// Runs in which the station finished its `form` stage while the world
     /// had not latched every goal pair in shape.
     pub false_formed: usize,
+    /// The seeds that did not form (to trace with `examples/trace.rs`).
+    pub failed_seeds: Vec<u64>,
     /// The drawn plant parameters the failures cluster on, most telling
     /// first (empty for the nominal plant or without failures).
     pub failure_clusters: Vec<Cluster>,
@@ -194,6 +196,11 @@ pub fn summarise(goal: &str, pilots: usize, outcomes: &[RunOutcome]) -> CaseSumm
             .iter()
             .filter(|o| o.judged_formed && !o.formed)
             .count(),
+        failed_seeds: outcomes
+            .iter()
+            .filter(|o| !o.formed)
+            .map(|o| o.seed)
+            .collect(),
         failure_clusters: failure_clusters(
             &outcomes
                 .iter()
@@ -443,6 +450,16 @@ pub fn render_table(rows: &[CaseSummary]) -> String {
             clusters_text(&r.failure_clusters).trim_start_matches("; ")
         );
     }
+    for r in rows.iter().filter(|r| !r.failed_seeds.is_empty()) {
+        let seeds: Vec<String> = r.failed_seeds.iter().map(u64::to_string).collect();
+        let _ = writeln!(
+            s,
+            "not formed: {}/{} seeds {}",
+            r.goal,
+            r.pilots,
+            seeds.join(" ")
+        );
+    }
     s
 }
 
@@ -461,6 +478,7 @@ mod tests {
         assert!(parse_cases("line:4/3").is_err());
         assert_eq!(default_cases().len(), 21);
         let o = |t: Option<f64>, h: u64| RunOutcome {
+            seed: h,
             formed: t.is_some(),
             time_to_formed: t,
             judged_formed: t.is_some(),
@@ -489,6 +507,7 @@ mod tests {
         assert_eq!(s.p90_time, Some(3.0));
         assert_eq!(s.runs_with_hard_collisions, 2);
         assert_eq!(s.pop_outs, 4);
+        assert_eq!(s.failed_seeds, vec![2]);
     }
 
     #[test]

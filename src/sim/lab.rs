@@ -107,6 +107,28 @@ impl LabConfig {
         }
     }
 
+    /// The lab on the plant `choice` draws from `seed` (`sim::plant`): the
+    /// world, the mocap model and every robot's motors (a robot given a
+    /// `plant` of its own keeps it). `rng` draws the motors, as the
+    /// in-process runs do after their starts. Returns the plant's
+    /// description, for the log.
+    pub fn draw_plant(
+        &mut self,
+        choice: super::plant::PlantChoice,
+        seed: u64,
+        rng: &mut rand_pcg::Pcg64,
+    ) -> String {
+        let draw = super::plant::PlantDraw::choose(choice, self.world, self.mocap, seed);
+        self.world = draw.world;
+        self.mocap = draw.mocap;
+        self.seed = seed;
+        for r in &mut self.robots {
+            let plant = draw.robot(&Calibration::for_kind(r.kind), rng);
+            r.plant.get_or_insert(plant);
+        }
+        draw.describe()
+    }
+
     /// Checks rates, names and that every address is on loopback.
     pub fn validate(&self) -> Result<(), LabError> {
         if !is_loopback(&self.mocap_to) {

@@ -110,6 +110,8 @@ impl FormationCase {
 /// What a run did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunOutcome {
+    /// The case's seed.
+    pub seed: u64,
     /// The station finished its `form` stage and the world then held every
     /// goal pair latched in the goal's shape.
     pub formed: bool,
@@ -395,12 +397,22 @@ fn forms_done(pipeline: &Pipeline) -> usize {
 /// `form` stage and the world then holds every goal pair latched in the
 /// goal's shape.
 pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
+    run_formation_observed(case, &mut |_, _| {})
+}
+
+/// [`run_formation`], handing the world and every tick to `observe` (for
+/// traces: the world holds what the station cannot see).
+pub fn run_formation_observed(
+    case: &FormationCase,
+    observe: &mut dyn FnMut(&World, &TickStep),
+) -> Result<RunOutcome, SimError> {
     let mut st = Setup::new(case, formation_mission(case))?;
     let mut ticks = 0u64;
     let mut judged_at = None;
     while st.world.time < case.time_limit && !st.pipeline.finished() {
-        if st.step()?.is_some() {
+        if let Some(tick) = st.step()? {
             ticks += 1;
+            observe(&st.world, &tick);
         }
     }
     if forms_done(&st.pipeline) > 0 {
@@ -414,6 +426,7 @@ pub fn run_formation(case: &FormationCase) -> Result<RunOutcome, SimError> {
     let latched = !pairs.is_empty() && world_formed(world, &pairs);
     let formed = judged_at.is_some() && latched;
     Ok(RunOutcome {
+        seed: case.seed,
         formed,
         time_to_formed: judged_at.filter(|_| formed),
         judged_formed: judged_at.is_some(),

@@ -209,6 +209,7 @@ impl Tape {
                 stage,
                 tick_time_s: tick.tick_time_s,
                 holds: &tick.holds,
+                start_up_pwm: &tick.start_up_pwm,
                 report: &tick.report,
             };
             r.record(Topic::Tick, step.t, &msg);

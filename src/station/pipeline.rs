@@ -11,7 +11,7 @@ use super::{percentile, StationError, StationOutcome, StationStats, TICK_WINDOW}
 use crate::calibrate::sweep::Sweep;
 use crate::config::LabConfig;
 use crate::control::{ConfigurationController, TickReport};
-use crate::drive::{wheel_commands, PwmWeights, WheelCommand};
+use crate::drive::{wheel_commands, PwmWeights, StartupLearner, WheelCommand};
 use crate::geometry::Pose;
 use crate::mission::{Mission, MissionEvent, StageStatus};
 use crate::robot::RobotSpec;
@@ -51,6 +51,9 @@ pub struct TickStep {
     pub report: TickReport,
     /// Mission stages that started, finished or failed on this tick.
     pub events: Vec<MissionEvent>,
+    /// Each robot's start-up PWM (M_min) the Eq. 10 mapping used, as
+    /// learned so far (`drive::startup`).
+    pub start_up_pwm: Vec<i32>,
     /// Wall time the tick took, s (diagnostic; not part of the decisions).
     pub tick_time_s: f64,
 }
@@ -69,6 +72,10 @@ pub struct Pipeline {
     /// index); every other robot is sent stops.
     sweep: Option<(usize, Sweep)>,
     first_frame: Option<f64>,
+    /// The start-up PWM learned online (`drive::startup`).
+    startup: StartupLearner,
+    /// What every robot holds now: the last commands sent.
+    sent: Vec<WheelCommand>,
     frame_times: VecDeque<f64>,
     tick_times: VecDeque<f64>,
     /// Counters of the run.
@@ -93,6 +100,12 @@ impl Pipeline {
             mission: None,
             sweep: None,
             first_frame: None,
+            startup: StartupLearner::new(
+                cfg.control.startup,
+                specs.iter().map(|s| s.calibration).collect(),
+                cfg.goal.body_side,
+            ),
+            sent: vec![WheelCommand::STOP; n],
             frame_times: VecDeque::new(),
             tick_times: VecDeque::with_capacity(TICK_WINDOW),
             stats: StationStats {
@@ -248,12 +261,27 @@ impl Pipeline {
             return Ok(step);
         }
         let t0 = std::time::Instant::now();
+        let changes = self.startup.observe(t, &step.poses, &self.sent);
+        if !changes.is_empty() {
+            let m_min = self.startup.m_min();
+            for c in &changes {
+                self.specs[c.robot].calibration.m_min = c.to;
+                tracing::info!(
+                    "{}: start-up PWM (M_min) {} -> {} (learned from the mocap)",
+                    self.names[c.robot],
+                    c.from,
+                    c.to
+                );
+            }
+            m.set_start_up_pwm(&m_min);
+        }
         let held = self.safety.holds(t, &m.links()).iter().any(Option::is_some);
         let fresh: Vec<bool> = step.poses.iter().map(Option::is_some).collect();
         let out = m.tick(t, self.safety.poses(), &fresh, held)?;
         let mut commands = wheel_commands(&self.specs, &self.weights, &out.commands);
         let holds = self.safety.holds(t, &m.links());
         Supervisor::apply(&holds, &mut commands);
+        self.sent.clone_from(&commands);
         let tick_time_s = t0.elapsed().as_secs_f64();
         if self.tick_times.len() == TICK_WINDOW {
             self.tick_times.pop_front();
@@ -276,6 +304,7 @@ impl Pipeline {
             holds,
             report: out.report,
             events: out.events,
+            start_up_pwm: self.startup.m_min(),
             tick_time_s,
         });
         Ok(step)
@@ -320,6 +349,7 @@ impl Pipeline {
             holds,
             report: TickReport::default(),
             events: out.events,
+            start_up_pwm: self.specs.iter().map(|s| s.calibration.m_min).collect(),
             tick_time_s: t0.elapsed().as_secs_f64(),
         });
     }
@@ -339,6 +369,7 @@ impl Pipeline {
         let due = self.safety.blackout_stop_due(t);
         if due {
             self.stats.blackout_stops += 1;
+            self.sent.fill(WheelCommand::STOP);
         }
         due
     }
@@ -415,6 +446,7 @@ impl Pipeline {
             .map(|k| {
                 serde_json::json!({
                     "name": self.names[k],
+                    "start_up_pwm": self.specs[k].calibration.m_min,
                     "pose_age_s": self.safety.age(k, t),
                     "answers": self.stats.answers_per_robot[k],
                     "link_lost": self.safety.link_lost(k, t),
