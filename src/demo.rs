@@ -36,8 +36,9 @@ pub enum DemoError {
     Port(std::io::Error),
 }
 
-/// The demo's default seed: one whose starts form (in about 22 s). A few
-/// seeds do not form yet (`docs/performance.md`); `--seed` picks others.
+/// The demo's default seed: one whose starts and randomly drawn plant form
+/// `mesh:2,2` with a pilot. Not every seed does (`docs/performance.md`);
+/// `--seed` picks others.
 pub const DEFAULT_SEED: u64 = 6;
 
 /// What to demonstrate.

@@ -2,10 +2,11 @@
 //! real loopback UDP, running the paper's Fig. 6 mission: form `mesh:2,2`
 //! with a pilot, drive 0.3 m as one assembly, decouple (issues 4 and 6).
 //!
-//! Formation in the physics simulator is not reliable for every start yet
-//! (`docs/performance.md`); seed 6 is one that forms (in about 15 s), as
-//! `tests/data/mesh22-formed.mcap` records. This test is in its own binary
-//! so that no other test competes with the lab's real-time physics.
+//! The lab's plant is drawn at random from the seed (`sim::plant`), as in
+//! `bench formation`. Formation is not reliable for every start and plant
+//! yet (`docs/performance.md`); seed 6 is one that forms. This test is in
+//! its own binary so that no other test competes with the lab's real-time
+//! physics.
 
 use puzzleswarm::demo::{run_demo, DemoOptions};
 use puzzleswarm::mission::StageStatus;

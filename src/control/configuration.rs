@@ -1397,10 +1397,11 @@ impl ConfigurationController {
                 self.restart_approaches(pairs, l);
                 continue;
             }
+            let region = &self.robots[l].region;
             let speed = r.speed(
                 prm.release_speed,
                 1.2 * self.min_speed(l),
-                self.robots[l].region.v_max,
+                region.v_max.min(region.b_v),
             );
             target[l] = r.command(speed);
             heading_for[l] = None;

@@ -69,7 +69,7 @@ pub struct ControlParams {
     /// its heading this much (rad) towards that robot over its last few
     /// insert lengths, so that it ends pressing its knobs in sideways.
     /// Off (0) by default: in the simulator it did not raise the formation
-    /// rate (`docs/performance.md`).
+    /// rate (`docs/decisions/001-formation-on-the-nominal-plant.md`).
     pub side_press: f64,
     /// A robot docking nose to tail into a pose that touches another robot
     /// side on steers onto a line this far (m) off the target's axis, away
@@ -88,7 +88,7 @@ pub struct ControlParams {
     /// Clearance (m) a moving robot keeps to robots it is not docking with;
     /// 0 switches the guard off (see `control::avoid`). Off by default:
     /// in the simulator it cut hard collisions and helped lines form but
-    /// lowered the `mesh:2,2` rate (`docs/performance.md`); 0.006 turns it on.
+    /// lowered the `mesh:2,2` rate (`docs/decisions/001-formation-on-the-nominal-plant.md`); 0.006 turns it on.
     pub avoid_margin: f64,
     /// How far ahead (s) the guard predicts a moving robot's path.
     pub avoid_horizon: f64,

@@ -1,0 +1,104 @@
+//! Hand-built scenes: two or three robots placed by hand, a few ticks of
+//! the controller, an assertion about a pair's phase or a command. Each
+//! pins one mechanism (`docs/architecture.md`), independent of any seed of
+//! a simulation.
+
+use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
+use puzzleswarm::geometry::{Pose, RobotBody};
+use puzzleswarm::plan::{Goal, GoalHeading};
+use puzzleswarm::robot::{RobotKind, RobotSpec};
+
+const DT: f64 = 0.01;
+
+fn controller(spec: &str, start: &[Pose]) -> ConfigurationController {
+    let body = RobotBody::default();
+    let goal = Goal::parse(spec, &body).unwrap();
+    ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&vec![RobotKind::NonPilot; start.len()]),
+        start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap()
+}
+
+/// line:3 around a root in the middle slot: one of its two pairs executes,
+/// the other waits its turn. Its robot, pushed flush against the root as
+/// the goal puts it (its knobs latched early), is connected at once; its
+/// docking robot is not pulled out of it.
+#[test]
+fn a_goal_pair_that_latched_before_its_turn_is_accepted() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.06, 0.0, 0.0),
+        Pose::new(0.25, 0.12, 1.0),
+    ];
+    let mut c = controller("line:3", &start);
+    let root = c.plan().root;
+    c.tick(0.0, &start).unwrap();
+    let waiting = (0..c.plan().pairs.len())
+        .find(|&k| c.phases()[k] == PairPhase::Pending)
+        .expect("one pair waits while the other executes");
+    let pair = c.plan().pairs[waiting].clone();
+    assert!(pair.robots.contains(&root), "{pair:?}");
+    let other = pair.robots[0] + pair.robots[1] - root;
+    let mut poses = start.to_vec();
+    let mut t = DT;
+    for _ in 0..5 {
+        c.tick(t, &poses).unwrap();
+        t += DT;
+    }
+    assert_eq!(c.phases()[waiting], PairPhase::Pending);
+    // the robot now sits flush where the goal puts it beside the root
+    let want = if pair.robots[0] == root {
+        poses[root].compose(&pair.relative)
+    } else {
+        poses[root].compose(&pair.relative.inverse())
+    };
+    poses[other] = want;
+    let mut released = 0;
+    for _ in 0..30 {
+        released += c.tick(t, &poses).unwrap().report.released.len();
+        t += DT;
+    }
+    assert_eq!(c.phases()[waiting], PairPhase::Connected);
+    assert_eq!(released, 0);
+}
+
+/// line:2: the docking robot touches the root side by side, aligned, as
+/// engaged knobs hold robots, which the goal does not want. Its knobs do
+/// not let go (the poses stay as they are, whatever it is commanded): each
+/// release that times out is followed by a faster one.
+#[test]
+fn a_release_that_does_not_let_go_escalates() {
+    let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(0.3, 0.2, 2.0)];
+    let mut c = controller("line:2", &start);
+    let root = c.plan().root;
+    let mover = 1 - root;
+    let mut poses = start.to_vec();
+    poses[mover] = poses[root].compose(&Pose::new(0.0, 0.05, 0.0));
+    let (mut t, mut started) = (0.0, Vec::new());
+    let mut fastest: Vec<f64> = Vec::new();
+    for _ in 0..1200 {
+        let out = c.tick(t, &poses).unwrap();
+        if !out.report.released.is_empty() {
+            started.push(t);
+            fastest.push(0.0);
+        }
+        if let Some(f) = fastest.last_mut() {
+            *f = f.max(out.commands[mover][0].abs());
+        }
+        t += DT;
+    }
+    assert!(started.len() >= 3, "releases started at {started:?}");
+    assert!(
+        fastest.windows(2).take(2).all(|w| w[1] > w[0] * 1.2),
+        "each pull faster: {fastest:?}"
+    );
+    assert!(
+        started[2] - started[1] > started[1] - started[0],
+        "and longer: {started:?}"
+    );
+}
