@@ -220,10 +220,13 @@ impl StartupLearner {
                 pose,
                 command: own,
             });
+            // keep one sample at or before the start of window and settle
+            // time: frames arrive with jitter, and without it the history
+            // would always fall just short of the span a verdict needs
             while st
                 .samples
-                .front()
-                .is_some_and(|s| t - s.t > p.window_s + p.settle_s + 1e-9)
+                .get(1)
+                .is_some_and(|s| t - s.t >= p.window_s + p.settle_s)
             {
                 st.samples.pop_front();
             }
@@ -349,12 +352,24 @@ mod tests {
     /// turn: plain Eq. 10 kinematics, no lag. Returns the learner's M_min
     /// after `seconds`.
     fn drive(true_m_min: i32, cmd: WheelCommand, seconds: f64, others: &[Pose]) -> Vec<i32> {
+        drive_jittered(true_m_min, cmd, seconds, others, 0.0)
+    }
+
+    /// [`drive`] with frames that arrive up to `jitter` s late or early.
+    fn drive_jittered(
+        true_m_min: i32,
+        cmd: WheelCommand,
+        seconds: f64,
+        others: &[Pose],
+        jitter: f64,
+    ) -> Vec<i32> {
         let cal = Calibration::for_kind(RobotKind::NonPilot);
         let mut learner = StartupLearner::new(StartupParams::default(), vec![cal], 0.05);
         let mut pose = Pose::new(0.0, 0.0, 0.3);
         let mut history = Vec::new();
         for k in 0..(seconds / DT) as usize {
-            let t = k as f64 * DT;
+            // a deterministic jitter, different from frame to frame
+            let t = k as f64 * DT + jitter * ((k * 7919 % 13) as f64 / 6.0 - 1.0);
             let floor = learner.m_min()[0];
             // what Eq. 10's mapping sends: a wheel command below the floor
             // is raised to it
@@ -390,6 +405,14 @@ mod tests {
         assert!(last <= 84, "but no further than a step past it: {last}");
         // it first rose within the first half second
         assert!(h[50] > 65, "{:?}", &h[..60]);
+    }
+
+    /// Frames of a real network arrive with jitter: the window still finds
+    /// its span.
+    #[test]
+    fn frames_with_jitter_are_judged_too() {
+        let h = drive_jittered(80, SLOW, 6.0, &[], 0.003);
+        assert!(*h.last().unwrap() >= 80, "{:?}", h.last());
     }
 
     #[test]
