@@ -292,6 +292,15 @@ impl Pipeline {
             .controller()
             .map_or(self.stats.qp_fallbacks, |c| c.fallbacks);
         self.safety.commands_sent(t);
+        for &k in &out.report.broken {
+            if let Some(p) = out.report.pairs.get(k) {
+                let [a, b] = p.robots.map(|r| self.names[r].as_str());
+                tracing::warn!(
+                    "pair {k} ({a}, {b}) came apart in the poses ({:.1} mm): a pop-out (a form stage docks it again)",
+                    p.contact_error * 1e3
+                );
+            }
+        }
         for e in &out.events {
             if e.kind == "stage-warning" {
                 tracing::warn!("{}", e.detail);
