@@ -366,8 +366,7 @@ impl ConfigurationController {
         };
         c.check_poses(poses)?;
         for k in 0..c.plan.pairs.len() {
-            let (d, h) = Self::pair_errors(&c.plan.pairs[k], poses);
-            if d < c.params.connect_distance && h.abs() < c.params.connect_heading {
+            if c.flush(Self::pair_errors(&c.plan.pairs[k], poses)) {
                 c.phase[k] = PairPhase::Connected;
             }
         }
@@ -501,9 +500,13 @@ impl ConfigurationController {
     /// Whether goal pair `k` sits flush in its goal relation, averaged over
     /// `connect_window`: as latched knobs hold it.
     fn pair_coupled(&self, k: usize, p: &GoalPair) -> bool {
-        self.mean_errors(k, p).is_some_and(|(d, h)| {
-            d < self.params.connect_distance && h.abs() < self.params.connect_heading
-        })
+        self.mean_errors(k, p).is_some_and(|e| self.flush(e))
+    }
+
+    /// Whether a pair with contact distance and heading error `(d, h)` sits
+    /// flush: within `connect_distance` and `connect_heading`.
+    fn flush(&self, (d, h): (f64, f64)) -> bool {
+        d < self.params.connect_distance && h.abs() < self.params.connect_heading
     }
 
     /// Staged target pose of `robot`: its slot relative to the root's current

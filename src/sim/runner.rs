@@ -15,7 +15,7 @@ use crate::drive::WheelCommand;
 use crate::geometry::{penetration_depth, wrap_angle, Pose, RobotBody};
 use crate::mission::Mission;
 use crate::plan::{Goal, GoalHeading, PilotPins, PlanError};
-use crate::robot::{RobotKind, RobotSpec};
+use crate::robot::{Calibration, RobotKind};
 use crate::safety::SafetyParams;
 use crate::station::pipeline::{Pipeline, TickStep};
 use crate::wire::vicon::{encode_frame, ViconObject};
@@ -193,35 +193,29 @@ fn in_relation(have: &Pose, want: &Pose) -> bool {
         && wrap_angle(have.theta - want.theta).abs() < 3f64.to_radians()
 }
 
-/// The robots of a case: nominal specs for the controller, plants drawn by
-/// `plant` for the world.
-pub fn make_robots(
+/// The world's robots of a case at `starts`, their motors drawn by `plant`
+/// from `rng` (the run's stream, after its starts).
+fn sim_robots(
     case: &FormationCase,
     plant: &PlantDraw,
-    n: usize,
     starts: &[Pose],
     rng: &mut Pcg64,
-) -> (Vec<RobotSpec>, Vec<SimRobot>) {
-    let mut specs = Vec::with_capacity(n);
-    let mut sims = Vec::with_capacity(n);
-    for k in 0..n {
-        let kind = if k < case.pilots {
-            RobotKind::Pilot
-        } else {
-            RobotKind::NonPilot
-        };
-        let spec = RobotSpec::with_defaults(format!("p{}", 11 + k), kind);
-        sims.push(SimRobot {
-            name: spec.name.clone(),
-            kind,
-            pose: starts[k],
-            plant: plant.robot(&spec.calibration, rng),
-            command: WheelCommand::STOP,
-            wheel: [0.0, 0.0],
-        });
-        specs.push(spec);
-    }
-    (specs, sims)
+) -> Vec<SimRobot> {
+    starts
+        .iter()
+        .enumerate()
+        .map(|(k, pose)| {
+            let kind = kind_of(case, k);
+            SimRobot {
+                name: robot_name(k),
+                kind,
+                pose: *pose,
+                plant: plant.robot(&Calibration::for_kind(kind), rng),
+                command: WheelCommand::STOP,
+                wheel: [0.0, 0.0],
+            }
+        })
+        .collect()
 }
 
 /// The station's side of an in-process run: the configuration a lab would
@@ -318,7 +312,7 @@ impl Setup {
             starts = given.clone();
         }
         let plant = PlantDraw::choose(case.plant, case.world, case.mocap, case.seed);
-        let (_, sims) = make_robots(case, &plant, n, &starts, &mut rng);
+        let sims = sim_robots(case, &plant, &starts, &mut rng);
         let pipeline = Pipeline::new(&station_config(case, mission))?;
         Ok(Setup {
             world: World::new(plant.world, sims),
