@@ -658,6 +658,12 @@ impl ConfigurationController {
         1.1 * c.k_v * c.m_min as f64
     }
 
+    /// The fastest `robot`'s feasibility region lets it drive, m/s.
+    fn top_speed(&self, robot: usize) -> f64 {
+        let region = &self.robots[robot].region;
+        region.v_max.min(region.b_v)
+    }
+
     /// Connection points to maintain for connected goal pair `k`: the pair at
     /// minimum distance now (Alg. 1 line 5, re-identified every tick) and,
     /// where the coupling has one, a second coincident pair as far from the
@@ -960,7 +966,7 @@ impl ConfigurationController {
                 .map(|&m| Member {
                     pose: poses[m],
                     min_speed: self.min_speed(m),
-                    max_speed: self.robots[m].region.v_max,
+                    max_speed: self.top_speed(m),
                 })
                 .collect();
             let cmds = member_commands(&poses[l], target[l], &spec);
@@ -1400,11 +1406,10 @@ impl ConfigurationController {
                 self.restart_approaches(pairs, l);
                 continue;
             }
-            let region = &self.robots[l].region;
             let speed = r.speed(
                 prm.release_speed,
                 1.2 * self.min_speed(l),
-                region.v_max.min(region.b_v),
+                self.top_speed(l),
             );
             target[l] = r.command(speed);
             heading_for[l] = None;
