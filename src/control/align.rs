@@ -178,8 +178,10 @@ pub struct Approach {
     pub side: f64,
     /// Times the approach gave up inserting and went back to pre-dock.
     pub retries: u32,
-    /// Approaches from behind and from in front that ended in an unplanned
-    /// coupling and were released (the controller counts them).
+    /// Approaches from behind and from in front that failed: their insert
+    /// stalled short of completing, or they ended in an unplanned coupling
+    /// that was released (the controller counts those). Each weighs against
+    /// its side when the next way in is chosen.
     pub failed: [u32; 2],
     /// The point the last command steered towards (pre-dock point, pursuit
     /// carrot or the target itself), world frame, m.
@@ -351,6 +353,7 @@ impl Approach {
             if lost || self.settle > g.settle_ticks {
                 self.phase = ApproachPhase::Predock;
                 self.retries += 1;
+                self.failed[usize::from(self.side > 0.0)] += 1;
                 self.settle = 0;
                 self.on_axis = false;
             }
@@ -638,6 +641,7 @@ mod tests {
         }
         assert_eq!(a.phase, ApproachPhase::Predock, "{a:?}");
         assert_eq!(a.retries, 1);
+        assert_eq!(a.failed, [1, 0], "the stall counts against its side");
     }
 
     /// A far field that makes no progress towards its pre-dock point (a robot
