@@ -6,7 +6,9 @@
 //!   stream paused for 1 s, 0.5 s into the run.
 //!
 //! Both come from the sim lab over loopback, so they differ in detail from
-//! run to run (real sockets, real time); the tests assert on outcomes.
+//! run to run (real sockets, real time); the tests assert on what they
+//! hold, not on this build's commands, so they are written again only when
+//! the recording format changes (`docs/recording.md`).
 
 use puzzleswarm::config::GoalConfig;
 use puzzleswarm::demo::{run_demo, run_metadata, station_config, DemoOptions};

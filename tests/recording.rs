@@ -20,40 +20,59 @@ fn tmp(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-#[test]
-fn the_recorded_mesh_formation_replays_to_formed_with_identical_commands() {
-    let rec = Recording::read(&data("mesh22-formed.mcap")).unwrap();
-    assert!(rec.unfinished.is_none());
-    let r = replay(&rec, None, Pace::Fast, true).unwrap();
-    assert!(r.outcome.formed, "{:?}", r.outcome);
-    assert_eq!(r.outcome.pairs, (3, 3));
-    assert!(r.recorded_ticks > 100);
-    assert_eq!(r.ticks_compared, r.recorded_ticks);
-    assert_eq!(r.first_difference, None);
+/// Two robots forming `line:2` from the sim lab over loopback, recorded,
+/// with the mocap stream paused for 1 s from 0.5 s into the run.
+async fn record_line2_with_blackout(path: &Path) -> puzzleswarm::station::StationOutcome {
+    use puzzleswarm::geometry::Pose;
+    use puzzleswarm::sim::lab::{demo_robots, Lab, LabConfig};
+    use std::sync::atomic::Ordering;
+    use std::time::Duration;
+    let port = || {
+        std::net::UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    let mocap: std::net::SocketAddr = format!("127.0.0.1:{}", port()).parse().unwrap();
+    let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.2, 0.004, 0.02)];
+    let mut lab_cfg = LabConfig::loopback(mocap, 3, demo_robots(&starts, 0, 0));
+    lab_cfg.mocap.occlusion = 0.0;
+    let lab = Lab::bind(lab_cfg).await.unwrap();
+    let goal = puzzleswarm::config::GoalConfig {
+        shape: "line:2".into(),
+        pin_pilots: "none".into(),
+        heading: puzzleswarm::plan::GoalHeading::Fixed(0.0),
+        body_side: 0.05,
+    };
+    let control = format!("127.0.0.1:{}", port()).parse().unwrap();
+    let cfg = puzzleswarm::demo::station_config(&lab, goal, control);
+    let paused = lab.mocap_paused.clone();
+    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
+    let lab_task = tokio::spawn(lab.run(lab_rx));
+    tokio::spawn(async move {
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        paused.store(true, Ordering::Relaxed);
+        tokio::time::sleep(Duration::from_millis(1000)).await;
+        paused.store(false, Ordering::Relaxed);
+    });
+    let rec = puzzleswarm::record::Recorder::create(
+        path,
+        puzzleswarm::demo::run_metadata("run", &cfg, &[]),
+    )
+    .unwrap();
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let out = puzzleswarm::station::run_recorded(&cfg, 40.0, Some(rec), stop_rx)
+        .await
+        .unwrap();
+    lab_stop.send(true).unwrap();
+    lab_task.await.unwrap();
+    out
 }
 
-#[test]
-fn check_finds_the_tick_where_a_changed_gain_changes_the_commands() {
-    let rec = Recording::read(&data("mesh22-formed.mcap")).unwrap();
-    let mut cfg = rec.config().unwrap();
-    cfg.control.k_rho *= 1.5;
-    let r = replay(&rec, Some(&cfg), Pace::Fast, true).unwrap();
-    let d = r
-        .first_difference
-        .expect("a different gain gives different commands");
-    assert_ne!(d.recorded, d.replayed);
-    assert_eq!(
-        r.ticks_compared,
-        d.tick + 1,
-        "the check stops at the first difference"
-    );
-}
-
-#[test]
-fn the_recorded_blackout_replays_with_stops_during_the_gap() {
-    let rec = Recording::read(&data("line2-blackout.mcap")).unwrap();
-    // The recording itself: a blackout event, and only stops sent from it
-    // until the stream came back.
+/// The recording holds a blackout event, and only stops were sent from it
+/// until the stream came back; returns the gap's start and end, s.
+fn assert_stops_during_the_blackout(rec: &Recording) -> (f64, f64) {
     let events: Vec<Event> = rec
         .on(Topic::Event)
         .map(|m| Recording::decode(m).unwrap())
@@ -84,7 +103,19 @@ fn the_recorded_blackout_replays_with_stops_during_the_gap() {
     assert!(during.iter().all(
         |c| c.cause == CommandCause::Blackout && c.wheel_commands().iter().all(|w| w.is_stop())
     ));
+    (start, back)
+}
 
+/// A run recorded by this build replays through this build's pipeline to
+/// the same outcome with the same commands, blackout stops included; a
+/// changed gain is caught at the first tick it changes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recorded_run_replays_with_identical_commands() {
+    let path = tmp("line2-blackout-fresh.mcap");
+    let out = record_line2_with_blackout(&path).await;
+    assert!(out.formed, "{out:?}");
+    let rec = Recording::read(&path).unwrap();
+    let (start, back) = assert_stops_during_the_blackout(&rec);
     let r = replay(&rec, None, Pace::Fast, true).unwrap();
     assert!(
         r.outcome.formed,
@@ -92,11 +123,45 @@ fn the_recorded_blackout_replays_with_stops_during_the_gap() {
         r.outcome
     );
     assert_eq!(r.first_difference, None);
+    assert!(r.recorded_ticks > 100);
+    assert_eq!(r.ticks_compared, r.recorded_ticks);
     assert!(r.blackout_rounds >= 3, "{r:?}");
     assert!(r
         .blackout_times
         .iter()
         .all(|t| *t > start - 0.05 && *t < back + 0.05));
+
+    let mut cfg = rec.config().unwrap();
+    cfg.control.k_rho *= 1.5;
+    let r = replay(&rec, Some(&cfg), Pace::Fast, true).unwrap();
+    let d = r
+        .first_difference
+        .expect("a different gain gives different commands");
+    assert_ne!(d.recorded, d.replayed);
+    assert_eq!(
+        r.ticks_compared,
+        d.tick + 1,
+        "the check stops at the first difference"
+    );
+}
+
+/// The committed recordings were made by an earlier build: they still read,
+/// and replay through this one (`--check` compares against that build's
+/// commands, so it may stop at a first difference, but never errs).
+#[test]
+fn recordings_of_earlier_builds_still_read_and_replay() {
+    for name in ["mesh22-formed.mcap", "line2-blackout.mcap"] {
+        let rec = Recording::read(&data(name)).unwrap();
+        assert!(rec.unfinished.is_none(), "{name}");
+        assert!(rec.config().is_ok(), "{name}");
+        let r = replay(&rec, None, Pace::Fast, true).unwrap();
+        assert!(r.recorded_ticks > 100, "{name}: {r:?}");
+        assert!(r.ticks_compared >= 1, "{name}: {r:?}");
+        if let Some(d) = &r.first_difference {
+            assert_eq!(r.ticks_compared, d.tick + 1, "{name}");
+        }
+    }
+    assert_stops_during_the_blackout(&Recording::read(&data("line2-blackout.mcap")).unwrap());
 }
 
 #[test]
