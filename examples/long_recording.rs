@@ -97,6 +97,7 @@ fn main() {
             started: Vec::new(),
             broken: Vec::new(),
             released: Vec::new(),
+            reassigned: Vec::new(),
             qp_status: QpStatus::Solved,
             qp_fallback: false,
             qp_iterations: 8,

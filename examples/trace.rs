@@ -68,6 +68,10 @@ fn main() {
             }
         }
         phases = r.pairs.iter().map(|p| p.phase).collect();
+        for swap in &r.reassigned {
+            let now: Vec<[usize; 2]> = r.pairs.iter().map(|p| p.robots).collect();
+            println!("{:7.2} REASSIGN {swap:?}: pairs now {now:?}", world.time);
+        }
         for rel in &r.released {
             println!("{:7.2} RELEASE {rel:?}", world.time);
         }

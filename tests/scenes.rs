@@ -102,3 +102,45 @@ fn a_release_that_does_not_let_go_escalates() {
         "and longer: {started:?}"
     );
 }
+
+/// line:3 around a root in the middle slot: a robot that is not yet in
+/// place stands flush in the other end slot, the one another robot far
+/// away is assigned to. The two trade slots: the pair it sits in is
+/// connected and nothing is released; the other robot now has its slot.
+#[test]
+fn an_early_latch_into_another_slot_trades_slots() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.3, 0.2, 2.0),
+        Pose::new(0.3, -0.25, -1.0),
+    ];
+    let mut c = controller("line:3", &start);
+    let plan = c.plan().clone();
+    let root = plan.root;
+    assert_eq!(plan.robot_slot[root], 1, "the root takes the middle slot");
+    let mut others = (0..3).filter(|&r| r != root);
+    let (mover, owner) = (others.next().unwrap(), others.next().unwrap());
+    let mut poses = start.to_vec();
+    let owner_slot = plan.robot_slot[owner];
+    let mover_slot = plan.robot_slot[mover];
+    poses[mover] = poses[root]
+        .compose(&plan.slot_poses[plan.robot_slot[root]].relative(&plan.slot_poses[owner_slot]));
+    let (mut t, mut traded, mut released) = (0.0, Vec::new(), 0);
+    for _ in 0..40 {
+        let out = c.tick(t, &poses).unwrap();
+        traded.extend(out.report.reassigned.iter().copied());
+        released += out.report.released.len();
+        t += DT;
+    }
+    assert_eq!(traded, vec![[mover, owner]]);
+    assert_eq!(released, 0);
+    assert_eq!(c.plan().robot_slot[mover], owner_slot);
+    assert_eq!(c.plan().robot_slot[owner], mover_slot);
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| {
+            let p = &c.plan().pairs[k].robots;
+            p.contains(&root) && p.contains(&mover)
+        })
+        .expect("the mover's pair with the root");
+    assert_eq!(c.phases()[k], PairPhase::Connected);
+}

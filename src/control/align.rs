@@ -193,6 +193,11 @@ pub struct Approach {
     /// Where across its axis (target frame, m) the insert phase steers to:
     /// 0 on the axis (see [`Approach::set_lateral_aim`]).
     pub lateral_aim: f64,
+    /// The share of the lateral aim it keeps: halved by every insert that
+    /// stalled (held off a neighbour by the aim, it stood beside its
+    /// partner too far across for the knobs), doubled back (at most to 1)
+    /// by every approach that ended in an unplanned coupling.
+    pub aim_scale: f64,
     /// How far out along the axis the pre-dock pose lies, m; 0 takes
     /// `predock_distance` (see [`Approach::set_predock`]).
     pub predock: f64,
@@ -237,6 +242,7 @@ impl Approach {
             aim: [0.0, 0.0],
             neighbour_side: 0.0,
             lateral_aim: 0.0,
+            aim_scale: 1.0,
             predock: 0.0,
             way: 1.0,
             on_axis: false,
@@ -269,7 +275,7 @@ impl Approach {
     /// Makes the insert phase steer onto a line `y` m across the target's
     /// axis (target frame, +y left) instead of onto the axis itself.
     pub fn set_lateral_aim(&mut self, y: f64) {
-        self.lateral_aim = y;
+        self.lateral_aim = y * self.aim_scale;
     }
 
     /// Puts the pre-dock pose `d` m out along the target's axis instead of
@@ -354,6 +360,7 @@ impl Approach {
                 self.phase = ApproachPhase::Predock;
                 self.retries += 1;
                 self.failed[usize::from(self.side > 0.0)] += 1;
+                self.aim_scale *= 0.5;
                 self.settle = 0;
                 self.on_axis = false;
             }
@@ -642,6 +649,9 @@ mod tests {
         assert_eq!(a.phase, ApproachPhase::Predock, "{a:?}");
         assert_eq!(a.retries, 1);
         assert_eq!(a.failed, [1, 0], "the stall counts against its side");
+        assert_eq!(a.aim_scale, 0.5, "and halves the lateral aim");
+        a.set_lateral_aim(0.003);
+        assert!((a.lateral_aim - 0.0015).abs() < 1e-12);
     }
 
     /// A far field that makes no progress towards its pre-dock point (a robot

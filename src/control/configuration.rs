@@ -48,6 +48,7 @@ use super::give_way::{who_waits, GiveWaySettings, Mover};
 use super::make_way::{choose_way, ways_out, Corridor, TOUCH};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
+use super::reassign;
 use super::release::{as_in_goal, engaged, Release};
 use super::route::{carrot_on, point_along, route, segment_clear, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
@@ -134,6 +135,10 @@ pub struct TickReport {
     /// Unplanned couplings `[driven robot, other robot]` a release started
     /// on this tick (`control::release`).
     pub released: Vec<[usize; 2]>,
+    /// `[robot, robot]` that traded goal slots this tick, the first having
+    /// latched flush into the second's (`control::reassign`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reassigned: Vec<[usize; 2]>,
     /// QP status.
     pub qp_status: QpStatus,
     /// Whether the safe fallback replaced the QP solution.
@@ -188,6 +193,9 @@ pub struct ConfigurationController {
     /// Robot pairs whose releases timed out without separating them, and
     /// how many did: the next release of the pair escalates.
     release_tries: std::collections::BTreeMap<[usize; 2], u32>,
+    /// `[robot, robot whose slot it sits in]` (`control::reassign`), and
+    /// since when (s).
+    fits: std::collections::BTreeMap<[usize; 2], f64>,
     /// Per robot: the side (+1 left, −1 right) the clearance guard last
     /// turned to, so a robot keeps going round an obstacle the same way.
     turn_pref: Vec<f64>,
@@ -281,6 +289,7 @@ struct Steps {
     started: Vec<usize>,
     broken: Vec<usize>,
     released: Vec<[usize; 2]>,
+    reassigned: Vec<[usize; 2]>,
     /// The connection bias is added to the targets (missions), not blended.
     bias_added: bool,
 }
@@ -358,6 +367,7 @@ impl ConfigurationController {
             make_way_dir: vec![None; n],
             touching: Default::default(),
             release_tries: Default::default(),
+            fits: Default::default(),
             turn_pref: vec![1.0; n],
             routes: vec![None; n],
             fallbacks: 0,
@@ -701,7 +711,7 @@ impl ConfigurationController {
 
     /// One control tick at time `now_s` (s, any epoch) with one pose per robot.
     pub fn tick(&mut self, now_s: f64, poses: &[Pose]) -> Result<TickOutput, ControlError> {
-        let (dt, pairs, broken) = self.begin(now_s, poses)?;
+        let (dt, mut pairs, broken) = self.begin(now_s, poses)?;
         let n = self.robots.len();
         let prm = self.params;
 
@@ -709,6 +719,8 @@ impl ConfigurationController {
         let mut comp = assemblies(n, &pairs, &self.phase);
         self.placed[self.plan.root] = true;
         self.spread_placement(&comp);
+        let reassigned = self.reassign_early_latches(now_s, &mut pairs, poses, &comp);
+        self.orient_towards_placed(&mut pairs);
 
         // Alg. 3 lines 3–4 for every goal pair: a pending pair whose robots
         // sit flush as in the goal, one of them in place, latched early and
@@ -979,6 +991,7 @@ impl ConfigurationController {
             started,
             broken,
             released,
+            reassigned,
             bias_added: false,
         };
         Ok(self.finish(dt, pairs, poses, target, stopped, steps))
@@ -1189,6 +1202,7 @@ impl ConfigurationController {
                 started: steps.started,
                 broken: steps.broken,
                 released: steps.released,
+                reassigned: steps.reassigned,
                 qp_status: out.status,
                 qp_fallback: out.fallback,
                 qp_iterations: out.iterations,
@@ -1444,9 +1458,11 @@ impl ConfigurationController {
             let retries = a.retries + 1;
             let mut failed = a.failed;
             failed[usize::from(a.side > 0.0)] += 1;
+            let aim_scale = (2.0 * a.aim_scale).min(1.0);
             *a = Approach::new(a.side);
             a.retries = retries;
             a.failed = failed;
+            a.aim_scale = aim_scale;
         }
     }
 
@@ -1726,6 +1742,139 @@ impl ConfigurationController {
             way,
         });
         carrot
+    }
+
+    /// Step 0 (`control::reassign`): a lone robot that has sat flush for
+    /// `connect_window` in the goal slot of another lone, unplaced robot of
+    /// its kind, as seen from a robot in place beside it, trades slots
+    /// with that robot: it is in place, and the pairs of both slots start
+    /// again from pending (the early-latch rule connects those it already
+    /// sits in). Returns the trades `[robot, robot it traded with]`.
+    fn reassign_early_latches(
+        &mut self,
+        now: f64,
+        pairs: &mut Vec<GoalPair>,
+        poses: &[Pose],
+        comp: &[usize],
+    ) -> Vec<[usize; 2]> {
+        let n = poses.len();
+        let prm = self.params;
+        let body = self.plan.body;
+        let sizes = assembly_sizes(comp);
+        let lone = |r: usize| sizes[comp[r]] == 1;
+        let remaining: Vec<[usize; 2]> = (0..pairs.len())
+            .filter(|&k| self.phase[k] != PairPhase::Connected)
+            .map(|k| pairs[k].slots)
+            .collect();
+        let mut fits = std::collections::BTreeMap::new();
+        for r in (0..n).filter(|&r| !self.placed[r] && lone(r)) {
+            for q in (0..n).filter(|&q| q != r && self.placed[q]) {
+                if engaged(&body, &poses[q], &poses[r], prm.release_distance).is_none() {
+                    continue;
+                }
+                let Some(t) = reassign::slot_taken(
+                    &self.plan,
+                    poses,
+                    r,
+                    q,
+                    2.0 * prm.connect_distance,
+                    2.0 * prm.connect_heading,
+                ) else {
+                    continue;
+                };
+                let u = self.plan.slot_robot[t];
+                let mut filled = vec![false; n];
+                for x in (0..n).filter(|&x| self.placed[x]) {
+                    filled[self.plan.robot_slot[x]] = true;
+                }
+                filled[t] = true;
+                if u != self.plan.root
+                    && !self.placed[u]
+                    && lone(u)
+                    && self.robots[u].kind == self.robots[r].kind
+                    && reassign::fill_order_reachable(
+                        &self.plan,
+                        &filled,
+                        &remaining,
+                        prm.predock_distance,
+                    )
+                {
+                    let since = self.fits.get(&[r, u]).copied().unwrap_or(now);
+                    fits.insert([r, u], since);
+                }
+            }
+        }
+        self.fits = fits;
+        let due: Vec<[usize; 2]> = self
+            .fits
+            .iter()
+            .filter(|(_, &since)| now - since >= prm.connect_window)
+            .map(|(&k, _)| k)
+            .collect();
+        let mut traded = Vec::new();
+        for [r, u] in due {
+            if traded
+                .iter()
+                .any(|t: &[usize; 2]| t.contains(&r) || t.contains(&u))
+            {
+                continue;
+            }
+            self.plan.pairs = std::mem::take(pairs);
+            let swapped = self.plan.swap_robots(r, u);
+            *pairs = std::mem::take(&mut self.plan.pairs);
+            if !swapped {
+                continue;
+            }
+            for (k, p) in pairs.iter().enumerate() {
+                if !(p.robots.contains(&r) || p.robots.contains(&u)) {
+                    continue;
+                }
+                if self.phase[k] == PairPhase::Executing {
+                    self.phase[k] = PairPhase::Pending;
+                    for x in p.robots {
+                        self.busy[x] = false;
+                    }
+                }
+                self.approach[k] = Approach::new(self.approach[k].side);
+                self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+                self.windows[k].clear();
+            }
+            for x in [r, u] {
+                self.busy[x] = false;
+                self.release[x] = None;
+                self.routes[x] = None;
+            }
+            self.placed[r] = true;
+            self.release_tries
+                .retain(|k, _| !(k.contains(&r) || k.contains(&u)));
+            self.touching
+                .retain(|k, _| !(k.contains(&r) || k.contains(&u)));
+            traded.push([r, u]);
+        }
+        self.fits.retain(|k, _| {
+            !traded
+                .iter()
+                .any(|t| t.contains(&k[0]) || t.contains(&k[1]))
+        });
+        traded
+    }
+
+    /// A pair not yet connected whose child is in place and whose parent
+    /// is not (its child took a slot early, `reassign_early_latches`, or
+    /// joined the structure through another pair) turns round
+    /// (`GoalPair::flipped`): the parent docks to it, as to any robot in
+    /// place, instead of placing itself beside it; its approaches start
+    /// again.
+    fn orient_towards_placed(&mut self, pairs: &mut [GoalPair]) {
+        for (k, p) in pairs.iter_mut().enumerate() {
+            let [parent, child] = p.robots;
+            if self.phase[k] != PairPhase::Connected && self.placed[child] && !self.placed[parent] {
+                *p = p.flipped();
+                self.approach[k] = Approach::new(self.approach[k].side);
+                self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+                self.windows[k].clear();
+            }
+        }
     }
 
     fn spread_placement(&mut self, comp: &[usize]) {

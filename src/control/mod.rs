@@ -11,6 +11,7 @@ pub mod give_way;
 pub mod make_way;
 pub mod params;
 pub mod qp;
+pub mod reassign;
 pub mod release;
 pub mod route;
 

@@ -164,6 +164,7 @@ fn idle_report(n: usize) -> TickReport {
         started: Vec::new(),
         broken: Vec::new(),
         released: Vec::new(),
+        reassigned: Vec::new(),
         qp_status: crate::control::qp::QpStatus::Trivial,
         qp_fallback: false,
         qp_iterations: 0,

@@ -146,6 +146,53 @@ pub struct Plan {
     pub stage_side: Vec<f64>,
 }
 
+impl GoalPair {
+    /// The same pair oriented the other way: the child waits and the parent
+    /// moves in (for a pair whose child is already in place).
+    pub fn flipped(&self) -> GoalPair {
+        let mut p = self.clone();
+        p.robots.reverse();
+        p.slots.reverse();
+        p.points.reverse();
+        p.point_offsets.reverse();
+        p.relative = self.relative.inverse();
+        p
+    }
+}
+
+impl Plan {
+    /// Robots `a` and `b` trade slots (Alg. 2's assignment changed after
+    /// the fact, when `a` latched into `b`'s slot): the slot tree, the pair
+    /// order and every slot's staging stay as they are; only which robot
+    /// stands where changes. Neither may be the root, whose slot anchors
+    /// the goal; returns false (and changes nothing) if one is.
+    pub fn swap_robots(&mut self, a: usize, b: usize) -> bool {
+        let n = self.robot_slot.len();
+        if a == b || a >= n || b >= n || a == self.root || b == self.root {
+            return false;
+        }
+        let (sa, sb) = (self.robot_slot[a], self.robot_slot[b]);
+        self.robot_slot.swap(a, b);
+        self.slot_robot[sa] = b;
+        self.slot_robot[sb] = a;
+        let other = |r: usize| match r {
+            r if r == a => b,
+            r if r == b => a,
+            r => r,
+        };
+        for p in &mut self.pairs {
+            p.robots = p.robots.map(other);
+        }
+        self.stage_depth.swap(a, b);
+        self.stage_side.swap(a, b);
+        self.stage_anchor.swap(a, b);
+        for anchor in &mut self.stage_anchor {
+            *anchor = other(*anchor);
+        }
+        true
+    }
+}
+
 /// Builds the plan: validates the goal, aligns it (Eq. 9), finds its
 /// connection pairs (Alg. 1), assigns robots to slots (Alg. 2), sorts the
 /// pairs and orients them away from the root.
@@ -413,6 +460,48 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    /// Two robots trading slots: each pair keeps its slots and its order,
+    /// and names the robot now standing in each; staging goes with the slot.
+    #[test]
+    fn swapped_robots_trade_slots_and_nothing_else() {
+        let body = RobotBody::default();
+        let goal = Goal::parse("mesh:2,2", &body).unwrap();
+        let poses: Vec<Pose> = (0..4)
+            .map(|k| Pose::new(0.1 * k as f64, 0.05 * (k % 2) as f64, 0.3 * k as f64))
+            .collect();
+        let plan = make_plan(&goal, &kinds(4, 0), &poses, &body, GoalHeading::default()).unwrap();
+        let mut others = (0..4).filter(|&r| r != plan.root);
+        let (a, b) = (others.next().unwrap(), others.next().unwrap());
+        let mut swapped = plan.clone();
+        assert!(swapped.swap_robots(a, b));
+        assert!(!swapped.clone().swap_robots(a, plan.root), "the root stays");
+        assert_eq!(swapped.robot_slot[a], plan.robot_slot[b]);
+        assert_eq!(swapped.slot_robot[plan.robot_slot[a]], b);
+        for (p, q) in plan.pairs.iter().zip(&swapped.pairs) {
+            assert_eq!(p.slots, q.slots);
+            for k in 0..2 {
+                assert_eq!(swapped.slot_robot[q.slots[k]], q.robots[k]);
+            }
+        }
+        for r in 0..4 {
+            let s = swapped.robot_slot[r];
+            let before = plan.slot_robot[s];
+            assert_eq!(swapped.stage_depth[r], plan.stage_depth[before]);
+            assert_eq!(
+                swapped.robot_slot[swapped.stage_anchor[r]],
+                plan.robot_slot[plan.stage_anchor[before]]
+            );
+        }
+        swapped.swap_robots(a, b);
+        assert_eq!(swapped, plan, "swapping back restores the plan");
+        let p = &plan.pairs[0];
+        let f = p.flipped();
+        assert_eq!(f.robots, [p.robots[1], p.robots[0]]);
+        let back = plan.slot_poses[f.slots[0]].compose(&f.relative);
+        assert!(back.distance(&plan.slot_poses[f.slots[1]]) < 1e-12);
+        assert_eq!(&f.flipped(), p);
     }
 
     #[test]

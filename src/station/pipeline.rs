@@ -301,6 +301,12 @@ impl Pipeline {
                 );
             }
         }
+        for &[r, u] in &out.report.reassigned {
+            let [a, b] = [r, u].map(|x| self.names[x].as_str());
+            tracing::info!(
+                "{a} latched flush into {b}'s goal slot: the two trade slots ({b} takes {a}'s)"
+            );
+        }
         for e in &out.events {
             if e.kind == "stage-warning" {
                 tracing::warn!("{}", e.detail);
