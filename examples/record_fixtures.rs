@@ -10,55 +10,14 @@
 //! hold, not on this build's commands, so they are written again only when
 //! the recording format changes (`docs/recording.md`).
 
-use puzzleswarm::config::GoalConfig;
-use puzzleswarm::demo::{run_demo, run_metadata, station_config, DemoOptions};
-use puzzleswarm::geometry::Pose;
-use puzzleswarm::plan::GoalHeading;
-use puzzleswarm::record::Recorder;
-use puzzleswarm::sim::lab::{demo_robots, Lab, LabConfig};
-use std::net::SocketAddr;
+use puzzleswarm::demo::{run_demo, DemoOptions};
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
-use std::time::Duration;
 
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+#[path = "../tests/support/line2_blackout.rs"]
+mod line2_blackout;
 
 async fn blackout(path: PathBuf) {
-    let mocap: SocketAddr = format!("127.0.0.1:{}", free_port()).parse().unwrap();
-    let starts = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.2, 0.004, 0.02)];
-    let mut lab_cfg = LabConfig::loopback(mocap, 3, demo_robots(&starts, 0, 0));
-    lab_cfg.mocap.occlusion = 0.0;
-    let lab = Lab::bind(lab_cfg).await.unwrap();
-    let goal = GoalConfig {
-        shape: "line:2".into(),
-        pin_pilots: "none".into(),
-        heading: GoalHeading::Fixed(0.0),
-        body_side: 0.05,
-    };
-    let control: SocketAddr = format!("127.0.0.1:{}", free_port()).parse().unwrap();
-    let cfg = station_config(&lab, goal, control);
-    let paused = lab.mocap_paused.clone();
-    let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
-    let lab_task = tokio::spawn(lab.run(lab_rx));
-    tokio::spawn(async move {
-        tokio::time::sleep(Duration::from_millis(500)).await;
-        paused.store(true, Ordering::Relaxed);
-        tokio::time::sleep(Duration::from_millis(1000)).await;
-        paused.store(false, Ordering::Relaxed);
-    });
-    let rec = Recorder::create(&path, run_metadata("run", &cfg, &[])).unwrap();
-    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
-    let out = puzzleswarm::station::run_recorded(&cfg, 40.0, Some(rec), stop_rx)
-        .await
-        .unwrap();
-    lab_stop.send(true).unwrap();
-    lab_task.await.unwrap();
+    let out = line2_blackout::record_line2_with_blackout(&path).await;
     println!(
         "{}: formed {} blackout stops {} {:?}",
         path.display(),

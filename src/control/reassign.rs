@@ -89,10 +89,9 @@ mod tests {
     use crate::plan::{make_plan, Goal, GoalHeading};
     use crate::robot::RobotKind;
 
-    /// line:3 laid out in order: a robot standing flush behind the tail of
-    /// the root's slot neighbour is in the third slot, whoever holds it.
-    #[test]
-    fn a_robot_flush_in_another_slot_is_found_there() {
+    /// line:3 laid out nose to tail along x, slot 0 at the front, and its
+    /// start poses.
+    fn line3() -> (Plan, [Pose; 3]) {
         let body = RobotBody::default();
         let goal = Goal::parse("line:3", &body).unwrap();
         let start = [
@@ -108,6 +107,14 @@ mod tests {
             GoalHeading::Fixed(0.0),
         )
         .unwrap();
+        (plan, start)
+    }
+
+    /// line:3 laid out in order: a robot standing flush behind the tail of
+    /// the root's slot neighbour is in the third slot, whoever holds it.
+    #[test]
+    fn a_robot_flush_in_another_slot_is_found_there() {
+        let (plan, start) = line3();
         let (front, middle, back) = (plan.slot_robot[0], plan.slot_robot[1], plan.slot_robot[2]);
         // the front robot stands where the back slot is, seen from the middle
         let mut poses = start.to_vec();
@@ -127,21 +134,7 @@ mod tests {
     /// both ends first, it becomes a hole.
     #[test]
     fn a_slot_between_two_filled_ones_is_a_hole() {
-        let body = RobotBody::default();
-        let goal = Goal::parse("line:3", &body).unwrap();
-        let start = [
-            Pose::new(0.0, 0.0, 0.0),
-            Pose::new(-0.05, 0.0, 0.0),
-            Pose::new(-0.10, 0.0, 0.0),
-        ];
-        let plan = make_plan(
-            &goal,
-            &[RobotKind::NonPilot; 3],
-            &start,
-            &body,
-            GoalHeading::Fixed(0.0),
-        )
-        .unwrap();
+        let (plan, _) = line3();
         let reach = 0.1;
         assert!(slot_reachable(&plan, &[true, false, false], 1, reach));
         assert!(slot_reachable(&plan, &[false, false, true], 1, reach));

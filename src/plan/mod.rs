@@ -450,6 +450,17 @@ mod tests {
             .collect()
     }
 
+    /// mesh:2,2 planned for four non-pilots spread along x, and its body.
+    fn mesh22() -> (Plan, RobotBody) {
+        let body = RobotBody::default();
+        let goal = Goal::parse("mesh:2,2", &body).unwrap();
+        let poses: Vec<Pose> = (0..4)
+            .map(|k| Pose::new(0.1 * k as f64, 0.05 * (k % 2) as f64, 0.3 * k as f64))
+            .collect();
+        let plan = make_plan(&goal, &kinds(4, 0), &poses, &body, GoalHeading::default()).unwrap();
+        (plan, body)
+    }
+
     fn kinds(n: usize, pilots: usize) -> Vec<RobotKind> {
         (0..n)
             .map(|k| {
@@ -466,12 +477,7 @@ mod tests {
     /// and names the robot now standing in each; staging goes with the slot.
     #[test]
     fn swapped_robots_trade_slots_and_nothing_else() {
-        let body = RobotBody::default();
-        let goal = Goal::parse("mesh:2,2", &body).unwrap();
-        let poses: Vec<Pose> = (0..4)
-            .map(|k| Pose::new(0.1 * k as f64, 0.05 * (k % 2) as f64, 0.3 * k as f64))
-            .collect();
-        let plan = make_plan(&goal, &kinds(4, 0), &poses, &body, GoalHeading::default()).unwrap();
+        let (plan, _) = mesh22();
         let mut others = (0..4).filter(|&r| r != plan.root);
         let (a, b) = (others.next().unwrap(), others.next().unwrap());
         let mut swapped = plan.clone();
@@ -506,12 +512,7 @@ mod tests {
 
     #[test]
     fn mesh_pairs_are_sorted_and_cross_pairs_depend_on_columns() {
-        let body = RobotBody::default();
-        let goal = Goal::parse("mesh:2,2", &body).unwrap();
-        let poses: Vec<Pose> = (0..4)
-            .map(|k| Pose::new(0.1 * k as f64, 0.05 * (k % 2) as f64, 0.3 * k as f64))
-            .collect();
-        let plan = make_plan(&goal, &kinds(4, 0), &poses, &body, GoalHeading::default()).unwrap();
+        let (plan, body) = mesh22();
         assert_eq!(plan.pairs.len(), 3);
         let l = body.side;
         assert!((plan.pairs[0].goal_distance - l).abs() < 1e-12);
