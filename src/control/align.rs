@@ -195,8 +195,9 @@ pub struct Approach {
     pub lateral_aim: f64,
     /// The share of the lateral aim it keeps: halved by every insert that
     /// stalled (held off a neighbour by the aim, it stood beside its
-    /// partner too far across for the knobs), doubled back (at most to 1)
-    /// by every approach that ended in an unplanned coupling.
+    /// partner too far across for the knobs), doubled (up to a bound the
+    /// controller sets) by every approach that ended in an unplanned
+    /// coupling (it came close enough to the neighbour's knobs to latch).
     pub aim_scale: f64,
     /// How far out along the axis the pre-dock pose lies, m; 0 takes
     /// `predock_distance` (see [`Approach::set_predock`]).

@@ -232,6 +232,12 @@ const SIDE_MARGIN: f64 = 2.0;
 /// latched half a body off twenty times over rather than come in past an
 /// idle robot from the other side (mesh:3,3,3 without a pilot, seed 5).
 const FAILED_SIDE: f64 = 200.0;
+/// The most an approach's side clearance grows to, after unplanned
+/// couplings, as a multiple of `neighbour_clearance` (`Approach::aim_scale`):
+/// knobs that reach further than the configured clearance latched half a
+/// body off along the neighbour's face at 1×; beyond 2× the line leaves
+/// the insert's corridor.
+const MAX_AIM_SCALE: f64 = 2.0;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
 /// A robot follows the route it was given for this long (s) before the
@@ -1458,7 +1464,7 @@ impl ConfigurationController {
             let retries = a.retries + 1;
             let mut failed = a.failed;
             failed[usize::from(a.side > 0.0)] += 1;
-            let aim_scale = (2.0 * a.aim_scale).min(1.0);
+            let aim_scale = (2.0 * a.aim_scale).min(MAX_AIM_SCALE);
             *a = Approach::new(a.side);
             a.retries = retries;
             a.failed = failed;
