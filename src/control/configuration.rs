@@ -1811,25 +1811,20 @@ impl ConfigurationController {
             }
         }
         self.fits = fits;
-        let due: Vec<[usize; 2]> = self
+        // One trade a tick: the fill-order check above saw the slots as
+        // they were before any trade.
+        let due = self
             .fits
             .iter()
-            .filter(|(_, &since)| now - since >= prm.connect_window)
-            .map(|(&k, _)| k)
-            .collect();
+            .find(|(_, &since)| now - since >= prm.connect_window)
+            .map(|(&k, _)| k);
         let mut traded = Vec::new();
-        for [r, u] in due {
-            if traded
-                .iter()
-                .any(|t: &[usize; 2]| t.contains(&r) || t.contains(&u))
-            {
-                continue;
-            }
+        if let Some([r, u]) = due {
             self.plan.pairs = std::mem::take(pairs);
             let swapped = self.plan.swap_robots(r, u);
             *pairs = std::mem::take(&mut self.plan.pairs);
             if !swapped {
-                continue;
+                return traded;
             }
             for (k, p) in pairs.iter().enumerate() {
                 if !(p.robots.contains(&r) || p.robots.contains(&u)) {
