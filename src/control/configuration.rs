@@ -1772,6 +1772,10 @@ impl ConfigurationController {
             .filter(|&k| self.phase[k] != PairPhase::Connected)
             .map(|k| pairs[k].slots)
             .collect();
+        let mut filled_now = vec![false; n];
+        for x in (0..n).filter(|&x| self.placed[x]) {
+            filled_now[self.plan.robot_slot[x]] = true;
+        }
         let mut fits = std::collections::BTreeMap::new();
         for r in (0..n).filter(|&r| !self.placed[r] && lone(r)) {
             for q in (0..n).filter(|&q| q != r && self.placed[q]) {
@@ -1789,21 +1793,21 @@ impl ConfigurationController {
                     continue;
                 };
                 let u = self.plan.slot_robot[t];
-                let mut filled = vec![false; n];
-                for x in (0..n).filter(|&x| self.placed[x]) {
-                    filled[self.plan.robot_slot[x]] = true;
-                }
-                filled[t] = true;
-                if u != self.plan.root
-                    && !self.placed[u]
-                    && lone(u)
-                    && self.robots[u].kind == self.robots[r].kind
-                    && reassign::fill_order_reachable(
+                let fillable = || {
+                    let mut filled = filled_now.clone();
+                    filled[t] = true;
+                    reassign::fill_order_reachable(
                         &self.plan,
                         &filled,
                         &remaining,
                         prm.predock_distance,
                     )
+                };
+                if u != self.plan.root
+                    && !self.placed[u]
+                    && lone(u)
+                    && self.robots[u].kind == self.robots[r].kind
+                    && fillable()
                 {
                     let since = self.fits.get(&[r, u]).copied().unwrap_or(now);
                     fits.insert([r, u], since);
@@ -1836,9 +1840,7 @@ impl ConfigurationController {
                         self.busy[x] = false;
                     }
                 }
-                self.approach[k] = Approach::new(self.approach[k].side);
-                self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
-                self.windows[k].clear();
+                self.restart_pair(k);
             }
             for x in [r, u] {
                 self.busy[x] = false;
@@ -1850,14 +1852,18 @@ impl ConfigurationController {
                 .retain(|k, _| !(k.contains(&r) || k.contains(&u)));
             self.touching
                 .retain(|k, _| !(k.contains(&r) || k.contains(&u)));
+            self.fits.retain(|k, _| !(k.contains(&r) || k.contains(&u)));
             traded.push([r, u]);
         }
-        self.fits.retain(|k, _| {
-            !traded
-                .iter()
-                .any(|t| t.contains(&k[0]) || t.contains(&k[1]))
-        });
         traded
+    }
+
+    /// Goal pair `k`'s approaches and its window of relative poses start
+    /// afresh (its robots or its orientation changed).
+    fn restart_pair(&mut self, k: usize) {
+        self.approach[k] = Approach::new(self.approach[k].side);
+        self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+        self.windows[k].clear();
     }
 
     /// A pair not yet connected whose child is in place and whose parent
@@ -1871,9 +1877,7 @@ impl ConfigurationController {
             let [parent, child] = p.robots;
             if self.phase[k] != PairPhase::Connected && self.placed[child] && !self.placed[parent] {
                 *p = p.flipped();
-                self.approach[k] = Approach::new(self.approach[k].side);
-                self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
-                self.windows[k].clear();
+                self.restart_pair(k);
             }
         }
     }
