@@ -28,6 +28,7 @@
 //! - [`record`]: run recordings as MCAP (write, read, salvage, info).
 //! - [`replay`]: a recording's datagrams through the station's pipeline again.
 //! - [`report`]: pictures of a run (SVG, HTML) from its recording.
+//! - [`stats`]: percentiles and disjoint sets, shared by all of the above.
 //!
 //! The core is pure: no sockets and no clocks; time is passed in as a value.
 
@@ -49,4 +50,5 @@ pub mod robot;
 pub mod safety;
 pub mod sim;
 pub mod station;
+pub mod stats;
 pub mod wire;

@@ -22,6 +22,7 @@ use crate::geometry::wrap_angle;
 use crate::record::channels::{Event, PoseFrame};
 use crate::record::{Recording, Topic};
 use crate::robot::{Calibration, FeasibilityRegion, RobotKind, FIRMWARE_PWM_LIMIT};
+use crate::stats::{percentile, sorted};
 use serde::Serialize;
 
 /// One step as measured.
@@ -398,9 +399,8 @@ fn start_up(
     levels.sort_by_key(|l| l.pwm);
     let slow = |l: &StartupLevel| l.v[0].min(-l.v[1]); // forward, and backward
     let top = &levels[levels.len() - levels.len().div_ceil(3)..];
-    let mut per_pwm: Vec<f64> = top.iter().map(|l| slow(l) / l.pwm as f64).collect();
-    per_pwm.sort_by(|a, b| a.total_cmp(b));
-    let k0 = per_pwm.get(per_pwm.len() / 2).copied().unwrap_or(0.0);
+    let per_pwm = sorted(top.iter().map(|l| slow(l) / l.pwm as f64).collect());
+    let k0 = percentile(&per_pwm, 0.5).unwrap_or(0.0);
     let top_pwm = levels.last().map_or(0, |l| l.pwm);
     if levels.is_empty() || k0 * top_pwm as f64 <= MIN_MOTION {
         return Err(CalibrateError::TooLittleMotion {
@@ -494,9 +494,8 @@ fn mark_outliers(steps: &mut [StepMeasure], m_min: i32, k_v: f64, k_omega: f64) 
         })
         .collect();
     let sigma = |k: usize, floor: f64| {
-        let mut r: Vec<f64> = res.iter().map(|x| x[k]).collect();
-        r.sort_by(|a, b| a.total_cmp(b));
-        (1.4826 * r.get(r.len() / 2).copied().unwrap_or(0.0)).max(floor)
+        let r = sorted(res.iter().map(|x| x[k]).collect());
+        (1.4826 * percentile(&r, 0.5).unwrap_or(0.0)).max(floor)
     };
     let (sv, sw) = (sigma(0, 5e-4), sigma(1, 0.01));
     let out: Vec<usize> = (0..steps.len())

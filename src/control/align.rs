@@ -90,8 +90,7 @@ const WAY_BAND: f64 = 0.2;
 /// picks forward or backing up by whether the target lies within ±π/2 of
 /// the heading, so for a target near ±π/2 every bit of mocap noise can
 /// flip it, with ω's sign, while v stays near 0: the robot rocks on the
-/// spot (seen while tracing line:8 without a pilot, seed 12, whose rocking
-/// turned out to have another cause: the approach side). `way` (+1
+/// spot. `way` (+1
 /// forward, −1 backing up) is the way it last drove, and changes only once
 /// the target is `WAY_BAND` past ±π/2.
 pub fn align_keeping_way(

@@ -219,18 +219,17 @@ const ROUTE_MARGIN: f64 = 0.005;
 const ROUTE_SPEED: f64 = 0.08;
 /// An approach changes sides only for a corridor cheaper by more than this
 /// (`approach_side`'s cost: steps along a face); with mocap noise, two
-/// nearly equal sides took turns every tick, and so did the robot's route
-/// (line:8 without a pilot, seed 12).
+/// nearly equal sides took turns every tick, and so did the robot's route.
 const SIDE_MARGIN: f64 = 2.0;
 /// Cost (as `approach_side` counts steps along a face) added to a side for
 /// each approach from it that ended in an unplanned coupling: the same way
-/// in, tried again, ended the same way (mesh:3,3 without a pilot, seeds 18
-/// and 48: a column head backed in along the root's column, latched to the
-/// root half a body off, was released and came back the same way for good).
+/// in, tried again, ended the same way (a column head backed in along the
+/// root's column, latched to the root half a body off, was released and
+/// came back the same way for good).
 /// It outweighs a corridor run through by one idle robot (about 150: ten a
 /// step), which makes way: at 10, a head slid along the root's column and
 /// latched half a body off twenty times over rather than come in past an
-/// idle robot from the other side (mesh:3,3,3 without a pilot, seed 5).
+/// idle robot from the other side.
 const FAILED_SIDE: f64 = 200.0;
 /// The most an approach's side clearance grows to, after unplanned
 /// couplings, as a multiple of `neighbour_clearance` (`Approach::aim_scale`):
@@ -254,7 +253,7 @@ const DISPLACED: f64 = 3.0;
 /// A route round other robots a robot keeps to for a while. Planned afresh
 /// every tick, two ways round an obstacle of nearly equal cost took turns
 /// with every millimetre of mocap noise, and the robot drove forward and
-/// back on the spot for good (line:6 with a pilot, seed 12).
+/// back on the spot for good.
 #[derive(Debug, Clone, PartialEq)]
 struct KeptRoute {
     path: Vec<[f64; 2]>,
@@ -300,34 +299,18 @@ struct Steps {
     bias_added: bool,
 }
 
-/// Union–find root.
-fn find(parent: &mut [usize], x: usize) -> usize {
-    let mut r = x;
-    while parent[r] != r {
-        r = parent[r];
-    }
-    let mut y = x;
-    while parent[y] != r {
-        let next = parent[y];
-        parent[y] = r;
-        y = next;
-    }
-    r
-}
-
 /// Per robot of `n`: a label shared by the robots of one assembly, the
 /// union of the goal pairs `phase` holds connected.
 fn assemblies(n: usize, pairs: &[GoalPair], phase: &[PairPhase]) -> Vec<usize> {
-    let mut comp: Vec<usize> = (0..n).collect();
+    let mut sets = crate::stats::DisjointSets::new(n);
     for (p, _) in pairs
         .iter()
         .zip(phase)
         .filter(|(_, ph)| **ph == PairPhase::Connected)
     {
-        let (ra, rb) = (find(&mut comp, p.robots[0]), find(&mut comp, p.robots[1]));
-        comp[ra] = rb;
+        sets.union(p.robots[0], p.robots[1]);
     }
-    (0..n).map(|r| find(&mut comp, r)).collect()
+    sets.labels()
 }
 
 /// Per assembly label of `assemblies`: how many robots it holds.
@@ -765,7 +748,7 @@ impl ConfigurationController {
                 // drives in; a head placed at its slot never does, and 2.3
                 // mm short of a staggered partner it touched less than half
                 // a face, so its knobs never engaged while the controller
-                // counted the pair (mesh:3,3,3 with a pilot, seed 0).
+                // counted the pair.
                 // The tilt is only the way in: a head whose knobs latched on
                 // the way, turning it straight, is placed as well.
                 let staged = prm.staging_distance > 0.0 && self.plan.stage_depth[parent] > 0;
@@ -784,9 +767,9 @@ impl ConfigurationController {
                 {
                     // A head not latched to anything is as light as the
                     // robot docking to it, which pushed it off its place
-                    // (mesh:3,3 with a pilot, seed 20: 2 cm, and the column
-                    // it then headed could not join); it places itself
-                    // again, and its child waits.
+                    // by centimetres, and the column it then headed could
+                    // not join; it places itself again, and its child
+                    // waits.
                     self.placed[parent] = false;
                     self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
                 }
@@ -1278,8 +1261,8 @@ impl ConfigurationController {
             // the structures (assemblies) it touches, which do not give
             // when pushed; lone robots are left out: turned round from the
             // braked lone root, a robot on its tail backed down the whole
-            // corridor into the robot docking there (line:4 with a pilot,
-            // seed 27), where pushing on it, it slid off sideways
+            // corridor into the robot docking there, where pushing on
+            // it, it slid off sideways
             let touching: Vec<Pose> = (0..poses.len())
                 .filter(|&j| {
                     comp_size[comp[j]] > 1 && separation(side, &poses[r], &poses[j]) < TOUCH
@@ -1377,7 +1360,7 @@ impl ConfigurationController {
             }
             // One side pulls out, the other holds still: two driven sides
             // that both pulled out moved their coupled pair as one and never
-            // came apart (mesh:3,3/1 seed 9 drove off the arena that way).
+            // came apart (and drove off the arena that way).
             if releasing(&self.release, comp[a]) || releasing(&self.release, comp[b]) {
                 continue;
             }
@@ -1508,8 +1491,7 @@ impl ConfigurationController {
             // allow) is taken the way the approach drove when the route was
             // made, and that way is kept: taken by the sign of each tick's
             // command, a robot whose Eq. 2 asked to turn on the spot went
-            // forward one tick and back the next, and rocked there for good
-            // (line:8 without a pilot, seeds 12, 26 and 28).
+            // forward one tick and back the next, and rocked there for good.
             let kept = self.routes[r].as_ref().map_or(1.0, |k| k.way);
             let fresh = self.routes[r].as_ref().is_none_or(|k| k.since == now_s);
             let dir = if local[0] < -0.5 * side {
@@ -1636,7 +1618,7 @@ impl ConfigurationController {
     /// of another robot and closing on it (our addition). In the far field
     /// Eq. 2 drives at up to the feasibility region's v_max, and a robot
     /// that backed at 0.1 m/s into one that had just stopped in its way
-    /// counted as a hard collision (mesh:3,3,3 without a pilot, seed 19).
+    /// counted as a hard collision.
     /// The turn rate scales with the speed, so the path keeps its
     /// curvature.
     fn slow_near_others(
@@ -1715,7 +1697,7 @@ impl ConfigurationController {
         // is clear by a further margin: at one threshold, a straight way
         // grazing a body was clear one tick and blocked the next, the robot
         // switched between Eq. 2 and the route each time, and it rocked on
-        // the spot (line:6 without a pilot, seed 25).
+        // the spot.
         let strict = RouteSettings {
             clearance: s.clearance + ROUTE_MARGIN,
             ..s

@@ -82,7 +82,7 @@ pub fn ways_out(
 /// round that way keeps to it (`kept`) while it is open, or it would come
 /// straight back. A robot sent forward into a placed column head pressed
 /// on it for the rest of the run, and the robot docking there waited for
-/// it (mesh:3,3 with a pilot, seed 20). The third value says whether the
+/// it. The third value says whether the
 /// way is a turned-round one to keep.
 pub fn choose_way(
     exits: [Option<f64>; 2],

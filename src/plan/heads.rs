@@ -8,7 +8,7 @@
 //! along its axis, pressing its knobs in sideways; a head in the middle
 //! slides past a neighbour whose connection points it meets face to face
 //! on the way, whichever end it comes from, and its knobs latch there, half
-//! a body off its goal (mesh:2,2 with a pilot root, seed 13). A head at the
+//! a body off its goal. A head at the
 //! column's end has one neighbour and a free way in from the open end. So
 //! among the equally long tree edges that could join the same two parts of
 //! the tree, the one whose head has the fewest side neighbours is taken;

@@ -339,28 +339,20 @@ pub fn make_plan(
     // components (under shorter pairs) of its two robots.
     for k in 0..goal_pairs.len() {
         let d = goal_pairs[k].goal_distance;
-        let mut comp: Vec<usize> = (0..n).collect();
-        fn find(c: &mut [usize], x: usize) -> usize {
-            if c[x] != x {
-                let r = find(c, c[x]);
-                c[x] = r;
-            }
-            c[x]
-        }
+        let mut comp = crate::stats::DisjointSets::new(n);
         let shorter: Vec<usize> = (0..goal_pairs.len())
             .filter(|&q| goal_pairs[q].goal_distance < d - tol)
             .collect();
         for &q in &shorter {
             let [a, b] = goal_pairs[q].slots;
-            let (ra, rb) = (find(&mut comp, a), find(&mut comp, b));
-            comp[ra] = rb;
+            comp.union(a, b);
         }
         let [a, b] = goal_pairs[k].slots;
-        let (ra, rb) = (find(&mut comp, a), find(&mut comp, b));
+        let (ra, rb) = (comp.find(a), comp.find(b));
         goal_pairs[k].depends_on = shorter
             .into_iter()
             .filter(|&q| {
-                let r = find(&mut comp, goal_pairs[q].slots[0]);
+                let r = comp.find(goal_pairs[q].slots[0]);
                 r == ra || r == rb
             })
             .collect();
@@ -394,8 +386,8 @@ pub fn make_plan(
 /// columns, such a slot is a pocket: the robot comes in along one
 /// neighbour's face with the other's a body width away, its knobs meet the
 /// neighbours' at the wrong offset on the way, and it latched there and was
-/// released for good (mesh:3,3,3 with a pilot, seeds 2 and 5: the middle
-/// column's front slot between the root's column and the outer one). A
+/// released for good (e.g. the middle column's front slot of a
+/// `mesh:3,3,3`, between the root's column and the outer one). A
 /// slot with neighbours on one side only is no pocket, and its neighbours
 /// go on growing with it. Depth only grows along these dependencies, so
 /// they make no cycle.

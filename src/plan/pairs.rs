@@ -104,20 +104,12 @@ mod tests {
 
     /// Whether `edges` connect all `n` vertices (union–find).
     fn spans(n: usize, edges: &[(usize, usize)]) -> bool {
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn find(p: &mut [usize], x: usize) -> usize {
-            if p[x] != x {
-                let r = find(p, p[x]);
-                p[x] = r;
-            }
-            p[x]
-        }
+        let mut sets = crate::stats::DisjointSets::new(n);
         for &(a, b) in edges {
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            parent[ra] = rb;
+            sets.union(a, b);
         }
-        let r0 = find(&mut parent, 0);
-        (0..n).all(|x| find(&mut parent, x) == r0)
+        let r0 = sets.find(0);
+        (0..n).all(|x| sets.find(x) == r0)
     }
 
     #[test]

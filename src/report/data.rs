@@ -162,12 +162,9 @@ pub fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
     out
 }
 
-fn percentiles(mut v: Vec<f64>) -> [f64; 2] {
-    v.sort_by(|a, b| a.total_cmp(b));
-    [
-        crate::station::percentile(&v, 0.5),
-        crate::station::percentile(&v, 0.99),
-    ]
+fn percentiles(v: Vec<f64>) -> [f64; 2] {
+    let v = crate::stats::sorted(v);
+    [0.5, 0.99].map(|q| crate::stats::percentile(&v, q).unwrap_or(0.0))
 }
 
 /// Closes an open span at `t`.

@@ -3,6 +3,7 @@
 
 use super::plant::Drawn;
 use super::runner::{run_formation, FormationCase, RunOutcome, SimError};
+use crate::stats::percentile;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -162,14 +163,6 @@ pub fn failure_clusters(runs: &[(bool, &[Drawn])]) -> Vec<Cluster> {
     out.retain(|c| c.difference().abs() >= telling);
     out.truncate(3);
     out
-}
-
-fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let k = ((sorted.len() as f64 - 1.0) * q).round() as usize;
-    Some(sorted[k.min(sorted.len() - 1)])
 }
 
 /// Summarises the outcomes of one case.

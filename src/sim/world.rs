@@ -254,24 +254,11 @@ impl World {
 
     /// Assembly id of every robot (robots of one assembly share it).
     pub fn assemblies(&self) -> Vec<usize> {
-        let n = self.robots.len();
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn find(p: &mut [usize], x: usize) -> usize {
-            let mut r = x;
-            while p[r] != r {
-                r = p[r];
-            }
-            p[x] = r;
-            r
-        }
+        let mut sets = crate::stats::DisjointSets::new(self.robots.len());
         for l in &self.latches {
-            let (a, b) = (
-                find(&mut parent, l.robots[0]),
-                find(&mut parent, l.robots[1]),
-            );
-            parent[a] = b;
+            sets.union(l.robots[0], l.robots[1]);
         }
-        (0..n).map(|r| find(&mut parent, r)).collect()
+        sets.labels()
     }
 
     /// Advances the world by `dt` seconds.

@@ -115,13 +115,6 @@ pub const TICK_WINDOW: usize = 10_000;
 /// How many times the stops are sent on the way out (UDP loses datagrams).
 pub const STOP_REPEATS: usize = 3;
 
-pub(crate) fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Runs the mission until it ends (done or failed), `time_limit` seconds
 /// pass, or `shutdown` fires; every robot is sent stops on the way out.
 pub async fn run(

@@ -7,7 +7,7 @@
 //! stopped.
 //! Time comes in as seconds since the station started.
 
-use super::{percentile, StationError, StationOutcome, StationStats, TICK_WINDOW};
+use super::{StationError, StationOutcome, StationStats, TICK_WINDOW};
 use crate::calibrate::sweep::Sweep;
 use crate::config::LabConfig;
 use crate::control::{ConfigurationController, TickReport};
@@ -16,6 +16,7 @@ use crate::geometry::Pose;
 use crate::mission::{Mission, MissionEvent, StageStatus};
 use crate::robot::RobotSpec;
 use crate::safety::{HoldReason, Supervisor};
+use crate::stats::percentile;
 use crate::wire::vicon;
 use std::collections::VecDeque;
 use std::net::SocketAddr;
@@ -477,8 +478,8 @@ impl Pipeline {
             "pairs_connected": connected,
             "pairs_total": total,
             "frame_rate_hz": self.frame_times.len(),
-            "tick_p50_s": percentile(&sorted, 0.5),
-            "tick_p99_s": percentile(&sorted, 0.99),
+            "tick_p50_s": percentile(&sorted, 0.5).unwrap_or(0.0),
+            "tick_p99_s": percentile(&sorted, 0.99).unwrap_or(0.0),
             "qp_fallbacks": self.stats.qp_fallbacks,
             "dropped_datagrams": self.stats.dropped_malformed + self.stats.dropped_source,
             "robots": robots,
@@ -490,8 +491,8 @@ impl Pipeline {
         let mut sorted: Vec<f64> = self.tick_times.iter().copied().collect();
         sorted.sort_by(|a, b| a.total_cmp(b));
         let mut stats = self.stats.clone();
-        stats.tick_p50 = percentile(&sorted, 0.5);
-        stats.tick_p99 = percentile(&sorted, 0.99);
+        stats.tick_p50 = percentile(&sorted, 0.5).unwrap_or(0.0);
+        stats.tick_p99 = percentile(&sorted, 0.99).unwrap_or(0.0);
         let m = self.mission.as_ref();
         let formed_at = m.and_then(Mission::first_formed_at);
         StationOutcome {
