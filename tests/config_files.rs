@@ -126,3 +126,30 @@ fn the_documented_example_mission_validates() {
     .unwrap();
     assert_eq!(cfg.mission, puzzleswarm::demo::fig6_mission());
 }
+
+#[test]
+fn a_mistake_in_the_file_prints_its_cause_not_a_backtrace() {
+    let bad = std::env::temp_dir().join(format!("puzzleswarm-key-{}.toml", std::process::id()));
+    std::fs::write(&bad, "[nonsense]\nx = 1\n").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args(["check-config", bad.to_str().unwrap()])
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&bad);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    assert!(stderr.contains("unknown field `nonsense`"), "{stderr}");
+    assert!(!stderr.to_lowercase().contains("backtrace"), "{stderr}");
+}
+
+#[test]
+fn a_command_line_mistake_exits_2() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_puzzleswarm"))
+        .args(["demo", "--time-limit", "0s"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--time-limit"));
+}

@@ -1,0 +1,57 @@
+//! `puzzleswarm sim-lab`: the simulated lab on loopback, until Ctrl-C.
+
+use crate::common::{runtime, wait_for_signal};
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The lab's TOML file (see config/sim-lab.toml).
+    #[arg(long)]
+    config: PathBuf,
+    /// Draw the world, the mocap model and the robots' motors: `random`
+    /// (from the ranges in docs/simulator.md, by `--seed`) or `nominal`;
+    /// without it, the plant is as the file says.
+    #[arg(long)]
+    plant: Option<puzzleswarm::sim::PlantChoice>,
+    /// Seed of the plant drawn and the mocap noise (default: the file's
+    /// `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let text = std::fs::read_to_string(&a.config)
+        .with_context(|| format!("cannot read {}", a.config.display()))?;
+    let mut cfg: puzzleswarm::sim::lab::LabConfig =
+        toml::from_str(&text).with_context(|| format!("in {}", a.config.display()))?;
+    let seed = a.seed.unwrap_or(cfg.seed);
+    cfg.seed = seed;
+    if let Some(choice) = a.plant {
+        use rand::SeedableRng;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        eprintln!(
+            "sim lab: seed {seed}, {}",
+            cfg.draw_plant(choice, seed, &mut rng)
+        );
+    }
+    let stats = runtime()?.block_on(async move {
+        let lab = puzzleswarm::sim::lab::Lab::bind(cfg.clone()).await?;
+        eprintln!(
+            "sim lab: {} robots on {:?}, mocap to {}; Ctrl-C stops",
+            cfg.robots.len(),
+            lab.robot_addresses(),
+            cfg.mocap_to
+        );
+        let (tx, rx) = tokio::sync::watch::channel(false);
+        let run = tokio::spawn(lab.run(rx));
+        wait_for_signal().await;
+        let _ = tx.send(true);
+        anyhow::Ok(run.await?)
+    })?;
+    eprintln!(
+        "sim lab stopped after {:.1} s: {} frames sent, {} commands applied, {} bad commands",
+        stats.sim_time, stats.frames, stats.commands, stats.bad_commands
+    );
+    Ok(())
+}
