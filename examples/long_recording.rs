@@ -62,6 +62,7 @@ fn main() {
                 t,
                 source: "127.0.0.1:40000".into(),
                 data: puzzleswarm::record::reader::encode_base64(&d),
+                queued: false,
             };
             rec.record(Topic::MocapRaw, t, &raw);
         }

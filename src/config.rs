@@ -321,6 +321,12 @@ impl LabConfig {
                 "must be a positive number of seconds",
             ));
         }
+        if !(s.tick_budget.is_finite() && s.tick_budget > 0.0) {
+            return Err(invalid(
+                "safety.tick_budget",
+                "must be a positive fraction of the frame period",
+            ));
+        }
         if let Some([lo, hi]) = s.arena {
             if !(lo[0] < hi[0] && lo[1] < hi[1]) || lo.iter().chain(&hi).any(|v| !v.is_finite()) {
                 return Err(invalid(

@@ -153,7 +153,12 @@ pub fn replay(
                     log_time: m.log_time,
                     reason: "data is not base64".into(),
                 })?;
-                for step in pipe.datagram(t, from, &bytes)? {
+                let steps = if d.queued {
+                    pipe.datagram_queued(t, from, &bytes)
+                } else {
+                    pipe.datagram(t, from, &bytes)?
+                };
+                for step in steps {
                     if let Some(tick) = step.tick {
                         replayed_ticks.push((t, tick.commands));
                     }

@@ -30,6 +30,9 @@ pub struct SafetyParams {
     /// A robot that has not answered a command for this long (s) is taken
     /// as out of reach and held, with its partners.
     pub link_timeout: f64,
+    /// A tick longer than this fraction of the frame period is counted and
+    /// warned about (the station then ticks only on the newest frame).
+    pub tick_budget: f64,
 }
 
 impl Default for SafetyParams {
@@ -39,6 +42,7 @@ impl Default for SafetyParams {
             repeat_stop: 0.2,
             arena: None,
             link_timeout: 0.5,
+            tick_budget: 0.5,
         }
     }
 }

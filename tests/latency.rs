@@ -10,8 +10,10 @@ async fn the_load_generator_matches_every_frame_to_its_commands() {
     assert_eq!(r.robots, 9);
     assert_eq!(r.goal, "mesh:3,3,3");
     assert_eq!(r.frames_sent, 200);
-    // every frame but the first ten (planning) is matched to a command round
+    // every frame but the first ten (planning) is answered by a command
+    // round, its own or (skipped) a newer frame's
     assert_eq!(r.frames_measured, 190, "{r:?}");
+    assert!(r.skipped_frames < 190, "{r:?}");
     assert!(
         0.0 < r.p50_s && r.p50_s <= r.p99_s && r.p99_s <= r.max_s,
         "{r:?}"

@@ -250,3 +250,87 @@ async fn record_mode_records_the_mocap_stream_and_sends_nothing() {
     );
     assert_eq!(i.datagrams as u64, stats.datagrams);
 }
+
+/// A mocap stream that arrives in bursts faster than the station ticks:
+/// the station ticks only on the newest waiting frame, every frame is
+/// either ticked or counted as skipped, and the recording replays with
+/// identical commands (it says which datagrams were queued).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_station_behind_the_stream_skips_frames_and_replays_exactly() {
+    use puzzleswarm::geometry::Pose;
+    use puzzleswarm::wire::vicon;
+    let port = || {
+        std::net::UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    let (mocap, control, robot_port) = (port(), port(), port());
+    let cfg = puzzleswarm::config::LabConfig::from_toml(&format!(
+        r#"
+[network]
+mocap_listen = "127.0.0.1:{mocap}"
+mocap_allow = ["127.0.0.1"]
+control_socket = "127.0.0.1:{control}"
+
+[goal]
+shape = "line:2"
+
+[[robot]]
+name = "p11"
+kind = "non-pilot"
+address = "127.0.0.11:{robot_port}"
+
+[[robot]]
+name = "p12"
+kind = "non-pilot"
+address = "127.0.0.12:{robot_port}"
+"#
+    ))
+    .unwrap();
+    let path = tmp("behind.mcap");
+    let rec = puzzleswarm::record::Recorder::create(
+        &path,
+        puzzleswarm::demo::run_metadata("run", &cfg, &[]),
+    )
+    .unwrap();
+    let sender = tokio::spawn(async move {
+        let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let to: std::net::SocketAddr = format!("127.0.0.1:{mocap}").parse().unwrap();
+        let mut n = 1u32;
+        loop {
+            // a burst of 20 frames back to back, then a pause
+            for _ in 0..20 {
+                let objects = [
+                    vicon::ViconObject::from_pose("p11", &Pose::new(0.05, 0.0, 0.0)),
+                    vicon::ViconObject::from_pose(
+                        "p12",
+                        &Pose::new(-0.2 - 1e-4 * n as f64, 0.01, 0.1),
+                    ),
+                ];
+                for d in vicon::encode_frame(n, &objects) {
+                    let _ = sock.send_to(&d, to).await;
+                }
+                n += 1;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(30)).await;
+        }
+    });
+    let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+    let live = puzzleswarm::station::run_recorded(&cfg, 1.5, Some(rec), stop_rx)
+        .await
+        .unwrap();
+    sender.abort();
+    let s = &live.stats;
+    assert!(s.skipped_frames > 0, "{s:?}");
+    assert!(s.ticks > 0, "{s:?}");
+    assert_eq!(s.frames, s.ticks + s.skipped_frames, "{s:?}");
+
+    let rec = Recording::read(&path).unwrap();
+    let r = replay(&rec, None, Pace::Fast, true).unwrap();
+    assert!(r.first_difference.is_none(), "{:?}", r.first_difference);
+    assert_eq!(r.ticks_compared, r.recorded_ticks);
+    assert_eq!(r.outcome.stats.skipped_frames, s.skipped_frames);
+    let _ = std::fs::remove_file(&path);
+}

@@ -93,6 +93,7 @@ impl Topic {
                     "t": t,
                     "source": {"type": "string", "description": "sender, ip:port"},
                     "data": {"type": "string", "contentEncoding": "base64", "description": "the datagram's bytes"},
+                    "queued": {"type": "boolean", "description": "more datagrams were waiting: its frames were observed, not ticked (absent: false)"},
                 }),
                 &["t", "source", "data"],
             ),
@@ -169,6 +170,11 @@ pub struct RawDatagram {
     pub source: String,
     /// The bytes, base64.
     pub data: String,
+    /// More datagrams were already waiting when this one was handled: the
+    /// frames it completed were observed but not ticked (the station ticks
+    /// only on the newest). Absent (false) in older recordings.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub queued: bool,
 }
 
 /// A pose in `/mocap/frame`, m and rad.

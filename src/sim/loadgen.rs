@@ -89,10 +89,11 @@ pub struct LatencyResult {
     pub goal: String,
     /// Frames sent.
     pub frames_sent: usize,
-    /// Frames every robot's command was matched to (the first 10 excluded:
-    /// the first tick plans).
+    /// Frames answered by a command round to every robot (the first 10
+    /// excluded: the first tick plans).
     pub frames_measured: usize,
-    /// Frame in (last datagram sent) → last robot's command in, s: median.
+    /// Frame in (last datagram sent) → the last robot's command of the first
+    /// round that followed it, s: median.
     pub p50_s: f64,
     /// 99th percentile, s.
     pub p99_s: f64,
@@ -105,6 +106,8 @@ pub struct LatencyResult {
     pub tick_p50_s: f64,
     /// See `tick_p50_s`.
     pub tick_p99_s: f64,
+    /// Frames the station did not tick because a newer one was waiting.
+    pub skipped_frames: u64,
     /// Peak resident memory of this process so far (station and generator
     /// together), kB, from /proc/self/status (Linux only).
     pub peak_rss_kb: Option<u64>,
@@ -188,18 +191,31 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
     let _ = robots.join();
     let mut received = received.lock().map(|r| r.clone()).unwrap_or_default();
     // Stops sent while waiting for the first frame (the blackout rule) are
-    // not answers; from the first frame on, command round k answers frame k
-    // (every frame is ticked).
+    // not answers. A frame is answered by the first command round that
+    // began reaching the robots after it was sent: its own tick's, or, when
+    // the station skipped it for a newer frame, that newer frame's.
     for r in &mut received {
         r.retain(|t| *t >= began);
     }
     let rounds = received.iter().map(Vec::len).min().unwrap_or(0);
-    let mut lat: Vec<f64> = (10..rounds.min(sent.len()))
-        .map(|k| {
-            let last = received.iter().map(|r| r[k]).max().unwrap_or(sent[k]);
-            last.saturating_duration_since(sent[k]).as_secs_f64()
-        })
-        .collect();
+    let round = |j: usize| {
+        let times = received.iter().map(|r| r[j]);
+        (times.clone().min(), times.max())
+    };
+    let mut j = 0;
+    let mut lat: Vec<f64> = Vec::new();
+    for (k, &at) in sent.iter().enumerate() {
+        while j < rounds && round(j).0.is_some_and(|first| first < at) {
+            j += 1;
+        }
+        if j == rounds {
+            break;
+        }
+        if k >= 10 {
+            let last = round(j).1.unwrap_or(at);
+            lat.push(last.saturating_duration_since(at).as_secs_f64());
+        }
+    }
     if lat.is_empty() {
         return Err(LoadError::NoAnswer(format!(
             "{} frames sent, {} command rounds received, {} ticks ({:?}), station stats {:?}",
@@ -225,6 +241,7 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
         on_time,
         tick_p50_s: outcome.stats.tick_p50,
         tick_p99_s: outcome.stats.tick_p99,
+        skipped_frames: outcome.stats.skipped_frames,
         peak_rss_kb: peak_rss_kb(),
     })
 }

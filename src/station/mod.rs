@@ -63,8 +63,13 @@ pub struct StationStats {
     pub unknown_objects: u64,
     /// Datagrams of frames already handed out.
     pub late: u64,
-    /// Frames handed to the controller.
+    /// Frames decoded (each ticked, unless a newer one was waiting).
     pub frames: u64,
+    /// Frames not ticked because a newer one was already waiting (the
+    /// station was behind the stream).
+    pub skipped_frames: u64,
+    /// Ticks longer than `safety.tick_budget` of the frame period.
+    pub slow_ticks: u64,
     /// Controller ticks.
     pub ticks: u64,
     /// Command datagrams sent.
@@ -111,6 +116,10 @@ pub struct StationOutcome {
 
 /// Ticks kept for the tick-time percentiles.
 pub const TICK_WINDOW: usize = 10_000;
+
+/// At most this many waiting mocap datagrams are read in a row before the
+/// station looks at its other inputs (answers, watchdog, operator).
+pub const MAX_BACKLOG: usize = 256;
 
 /// How many times the stops are sent on the way out (UDP loses datagrams).
 pub const STOP_REPEATS: usize = 3;
@@ -164,12 +173,13 @@ impl Tape {
         }
     }
 
-    pub(crate) fn datagram(&self, t: f64, from: SocketAddr, bytes: &[u8]) {
+    pub(crate) fn datagram(&self, t: f64, from: SocketAddr, bytes: &[u8], queued: bool) {
         if let Some(r) = &self.rec {
             let msg = RawDatagram {
                 t,
                 source: from.to_string(),
                 data: encode_base64(bytes),
+                queued,
             };
             r.record(Topic::MocapRaw, t, &msg);
         }
@@ -298,6 +308,7 @@ async fn run_pipeline(
     let start = Instant::now();
     let now = || start.elapsed().as_secs_f64();
     let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
+    let mut next_buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
     let mut ctl_buf = [0u8; 256];
     let mut watchdog = tokio::time::interval(Duration::from_millis(20));
     let mut last_status = 0.0;
@@ -309,36 +320,56 @@ async fn run_pipeline(
     'run: loop {
         tokio::select! {
             r = mocap.recv_from(&mut buf) => {
-                let Ok((len, from)) = r else { continue };
-                let t = now();
-                tape.datagram(t, from, &buf[..len]);
-                let steps = match pipe.datagram(t, from, &buf[..len]) {
-                    Ok(s) => s,
-                    Err(e) => {
-                        tape.event(t, "fault", e.to_string());
-                        failure = Some(e);
-                        break 'run;
-                    }
-                };
-                for step in &steps {
-                    if in_blackout {
-                        in_blackout = false;
-                        tape.event(t, "stream-back", "mocap frames arrive again");
-                    }
-                    let Some(tick) = &step.tick else {
-                        tape.frame(step, pipe.stage());
-                        continue;
+                let Ok((mut len, mut from)) = r else { continue };
+                let mut t = now();
+                // Every datagram already waiting is read before any tick:
+                // its frames are observed, and only the newest is ticked.
+                let mut read = 1;
+                loop {
+                    let next = if read < MAX_BACKLOG {
+                        mocap.try_recv_from(&mut next_buf).ok()
+                    } else {
+                        None
                     };
-                    robots.send(&tick.commands, &mut pipe.stats).await;
-                    tape.frame(step, pipe.stage());
-                    for e in &tick.events {
-                        tape.event(e.t, e.kind, e.detail.clone());
+                    let queued = next.is_some();
+                    tape.datagram(t, from, &buf[..len], queued);
+                    let steps = if queued {
+                        Ok(pipe.datagram_queued(t, from, &buf[..len]))
+                    } else {
+                        pipe.datagram(t, from, &buf[..len])
+                    };
+                    let steps = match steps {
+                        Ok(s) => s,
+                        Err(e) => {
+                            tape.event(t, "fault", e.to_string());
+                            failure = Some(e);
+                            break 'run;
+                        }
+                    };
+                    for step in &steps {
+                        if in_blackout {
+                            in_blackout = false;
+                            tape.event(t, "stream-back", "mocap frames arrive again");
+                        }
+                        let Some(tick) = &step.tick else {
+                            tape.frame(step, pipe.stage());
+                            continue;
+                        };
+                        robots.send(&tick.commands, &mut pipe.stats).await;
+                        tape.frame(step, pipe.stage());
+                        for e in &tick.events {
+                            tape.event(e.t, e.kind, e.detail.clone());
+                        }
+                        if t - last_status >= 1.0 {
+                            last_status = t;
+                            let s = &pipe.stats;
+                            tracing::info!("t={t:.1}s {} frames {} ticks {} skipped {} drops {}", pipe.progress(), s.frames, s.ticks, s.skipped_frames, s.dropped_malformed + s.dropped_source);
+                        }
                     }
-                    if t - last_status >= 1.0 {
-                        last_status = t;
-                        let s = &pipe.stats;
-                        tracing::info!("t={t:.1}s {} frames {} ticks {} drops {}", pipe.progress(), s.frames, s.ticks, s.dropped_malformed + s.dropped_source);
-                    }
+                    let Some((l, f)) = next else { break };
+                    read += 1;
+                    std::mem::swap(&mut buf, &mut next_buf);
+                    (len, from, t) = (l, f, now());
                 }
                 if pipe.finished() {
                     break;
@@ -468,7 +499,7 @@ pub async fn record_mocap(
                 let Ok((len, from)) = r else { continue };
                 let t = start.elapsed().as_secs_f64();
                 stats.datagrams += 1;
-                tape.datagram(t, from, &buf[..len]);
+                tape.datagram(t, from, &buf[..len], false);
                 if !mocap_allowed(cfg, from.ip()) {
                     stats.dropped_source += 1;
                     continue;

@@ -79,6 +79,8 @@ pub struct Pipeline {
     sent: Vec<WheelCommand>,
     frame_times: VecDeque<f64>,
     tick_times: VecDeque<f64>,
+    /// The newest frame observed and not yet ticked (`tick_newest`).
+    newest: Option<FrameStep>,
     /// Counters of the run.
     pub stats: StationStats,
 }
@@ -109,6 +111,7 @@ impl Pipeline {
             sent: vec![WheelCommand::STOP; n],
             frame_times: VecDeque::new(),
             tick_times: VecDeque::with_capacity(TICK_WINDOW),
+            newest: None,
             stats: StationStats {
                 answers_per_robot: vec![0; n],
                 ..StationStats::default()
@@ -189,6 +192,18 @@ impl Pipeline {
         from: SocketAddr,
         bytes: &[u8],
     ) -> Result<Vec<FrameStep>, StationError> {
+        let mut steps = self.datagram_queued(t, from, bytes);
+        steps.extend(self.tick_newest()?);
+        Ok(steps)
+    }
+
+    /// One mocap datagram received at `t` while more were already waiting
+    /// (the station is behind): the frames it completes are observed (poses,
+    /// safety, frame rate) but not ticked. The newest waits for the next
+    /// [`tick_newest`](Self::tick_newest); the frames it supersedes are
+    /// returned without a tick and counted in `stats.skipped_frames`, so a
+    /// slow tick never makes the next one later still.
+    pub fn datagram_queued(&mut self, t: f64, from: SocketAddr, bytes: &[u8]) -> Vec<FrameStep> {
         self.stats.datagrams += 1;
         if !super::mocap_allowed(&self.cfg, from.ip()) {
             self.stats.dropped_source += 1;
@@ -198,7 +213,7 @@ impl Pipeline {
                     self.stats.dropped_source
                 );
             }
-            return Ok(Vec::new());
+            return Vec::new();
         }
         let d = match vicon::decode(bytes) {
             Ok(d) => d,
@@ -210,19 +225,32 @@ impl Pipeline {
                         self.stats.dropped_malformed
                     );
                 }
-                return Ok(Vec::new());
+                return Vec::new();
             }
         };
-        let mut steps = Vec::new();
+        let mut superseded = Vec::new();
         for frame in self.assembler.push(d) {
-            steps.push(self.frame(t, frame)?);
+            let step = self.observe(t, frame);
+            if let Some(old) = self.newest.replace(step) {
+                self.stats.skipped_frames += 1;
+                superseded.push(old);
+            }
         }
         self.stats.late = self.assembler.late;
-        Ok(steps)
+        superseded
     }
 
-    fn frame(&mut self, t: f64, frame: vicon::AssembledFrame) -> Result<FrameStep, StationError> {
-        let n = self.len();
+    /// Ticks the controller (or the sweep) on the newest frame observed and
+    /// not yet ticked, if there is one.
+    pub fn tick_newest(&mut self) -> Result<Option<FrameStep>, StationError> {
+        match self.newest.take() {
+            Some(step) => self.tick(step).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// A frame's poses into the safety supervisor and the frame rate.
+    fn observe(&mut self, t: f64, frame: vicon::AssembledFrame) -> FrameStep {
         self.stats.frames += 1;
         let (poses, unknown) = self.assembler.poses(&frame);
         self.stats.unknown_objects += unknown;
@@ -231,13 +259,19 @@ impl Pipeline {
         while self.frame_times.front().is_some_and(|f| t - f > 1.0) {
             self.frame_times.pop_front();
         }
-        let mut step = FrameStep {
+        FrameStep {
             t,
             frame_number: frame.frame_number,
             complete: frame.complete,
             poses,
             tick: None,
-        };
+        }
+    }
+
+    /// The decisions on one observed frame: the mission's tick (built once
+    /// every robot has been seen), or the sweep's.
+    fn tick(&mut self, mut step: FrameStep) -> Result<FrameStep, StationError> {
+        let (n, t) = (self.len(), step.t);
         if self.sweep.is_some() {
             self.sweep_tick(&mut step);
             return Ok(step);
@@ -284,10 +318,6 @@ impl Pipeline {
         Supervisor::apply(&holds, &mut commands);
         self.sent.clone_from(&commands);
         let tick_time_s = t0.elapsed().as_secs_f64();
-        if self.tick_times.len() == TICK_WINDOW {
-            self.tick_times.pop_front();
-        }
-        self.tick_times.push_back(tick_time_s);
         self.stats.ticks += 1;
         self.stats.qp_fallbacks = m
             .controller()
@@ -315,6 +345,7 @@ impl Pipeline {
                 tracing::info!("{}", e.detail);
             }
         }
+        self.tick_took(tick_time_s);
         step.tick = Some(TickStep {
             commands,
             holds,
@@ -324,6 +355,40 @@ impl Pipeline {
             tick_time_s,
         });
         Ok(step)
+    }
+
+    /// Keeps a tick's wall time for the percentiles, and counts (and warns
+    /// at powers of two) a tick longer than `safety.tick_budget` of the
+    /// frame period measured over the last second.
+    fn tick_took(&mut self, tick_time_s: f64) {
+        if self.tick_times.len() == TICK_WINDOW {
+            self.tick_times.pop_front();
+        }
+        self.tick_times.push_back(tick_time_s);
+        if let Some(period) = self.frame_period() {
+            let budget = self.cfg.safety.tick_budget * period;
+            if tick_time_s > budget {
+                self.stats.slow_ticks += 1;
+                if self.stats.slow_ticks.is_power_of_two() {
+                    tracing::warn!(
+                        "a tick took {:.2} ms, over safety.tick_budget ({:.0} % of the {:.2} ms frame period): the station skips frames to keep up ({} slow ticks, {} frames skipped so far)",
+                        tick_time_s * 1e3,
+                        self.cfg.safety.tick_budget * 100.0,
+                        period * 1e3,
+                        self.stats.slow_ticks,
+                        self.stats.skipped_frames
+                    );
+                }
+            }
+        }
+    }
+
+    /// The mean frame period over the last second, s (`None` before two
+    /// frames).
+    fn frame_period(&self) -> Option<f64> {
+        let (first, last) = (self.frame_times.front()?, self.frame_times.back()?);
+        let gaps = self.frame_times.len().checked_sub(1).filter(|&g| g > 0)?;
+        Some((last - first) / gaps as f64).filter(|p| *p > 0.0)
     }
 
     /// One frame of the calibration sweep: the swept robot's command, stops
@@ -481,6 +546,8 @@ impl Pipeline {
             "tick_p50_s": percentile(&sorted, 0.5).unwrap_or(0.0),
             "tick_p99_s": percentile(&sorted, 0.99).unwrap_or(0.0),
             "qp_fallbacks": self.stats.qp_fallbacks,
+            "skipped_frames": self.stats.skipped_frames,
+            "slow_ticks": self.stats.slow_ticks,
             "dropped_datagrams": self.stats.dropped_malformed + self.stats.dropped_source,
             "robots": robots,
         })
@@ -510,5 +577,90 @@ impl Pipeline {
             stats,
             recording: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LAB: &str = r#"
+[goal]
+shape = "line:2"
+
+[[robot]]
+name = "p11"
+kind = "non-pilot"
+address = "127.0.0.11:47000"
+
+[[robot]]
+name = "p12"
+kind = "non-pilot"
+address = "127.0.0.12:47000"
+"#;
+
+    fn pipeline() -> Pipeline {
+        Pipeline::new(&LabConfig::from_toml(LAB).unwrap()).unwrap()
+    }
+
+    /// Frame `n`'s datagram: the two robots apart (not at the origin: an
+    /// all-zero translation is occluded), p12 drifting in x.
+    fn frame(n: u32) -> Vec<u8> {
+        let poses = [
+            ("p11", Pose::new(0.05, 0.02, 0.0)),
+            ("p12", Pose::new(0.3 + 0.002 * n as f64, 0.1, 1.0)),
+        ];
+        let objects: Vec<vicon::ViconObject> = poses
+            .iter()
+            .map(|(name, p)| vicon::ViconObject::from_pose(name, p))
+            .collect();
+        vicon::encode_frame(n, &objects).remove(0)
+    }
+
+    const FROM: SocketAddr = SocketAddr::V4(std::net::SocketAddrV4::new(
+        std::net::Ipv4Addr::LOCALHOST,
+        51001,
+    ));
+
+    #[test]
+    fn a_station_behind_ticks_only_on_the_newest_frame() {
+        let mut behind = pipeline();
+        let first = behind.datagram(0.01, FROM, &frame(1)).unwrap();
+        assert!(first[0].tick.is_some(), "{first:?} {:?}", behind.stats);
+        // frames 2 and 3 were already waiting when frame 4 was read
+        assert!(behind.datagram_queued(0.02, FROM, &frame(2)).is_empty());
+        let superseded = behind.datagram_queued(0.03, FROM, &frame(3));
+        assert_eq!(superseded.len(), 1);
+        assert_eq!(superseded[0].frame_number, 2);
+        assert!(superseded[0].tick.is_none());
+        let last = behind.datagram(0.04, FROM, &frame(4)).unwrap();
+        let numbers: Vec<u32> = last.iter().map(|s| s.frame_number).collect();
+        assert_eq!(numbers, [3, 4]);
+        assert!(last[0].tick.is_none() && last[1].tick.is_some());
+        assert_eq!(
+            (
+                behind.stats.frames,
+                behind.stats.ticks,
+                behind.stats.skipped_frames
+            ),
+            (4, 2, 2)
+        );
+
+        // The tick on frame 4 is the one a station that never saw frames 2
+        // and 3 makes: a skipped frame changes no decision.
+        let mut direct = pipeline();
+        direct.datagram(0.01, FROM, &frame(1)).unwrap();
+        let only = direct.datagram(0.04, FROM, &frame(4)).unwrap();
+        let commands = |s: &FrameStep| s.tick.as_ref().unwrap().commands.clone();
+        assert_eq!(commands(&last[1]), commands(&only[0]));
+        assert_ne!(commands(&last[1]), vec![WheelCommand::STOP; 2]);
+    }
+
+    #[test]
+    fn a_queued_datagram_completing_nothing_leaves_nothing_to_tick() {
+        let mut pipe = pipeline();
+        assert!(pipe.datagram_queued(0.01, FROM, b"not vicon").is_empty());
+        assert!(pipe.tick_newest().unwrap().is_none());
+        assert_eq!(pipe.stats.dropped_malformed, 1);
     }
 }

@@ -140,10 +140,11 @@ fn latency(a: LatencyArgs) -> Result<()> {
     let mut rows = Vec::new();
     if !a.json {
         println!(
-            "{:>6} {:>6} {:>8} {:>9} {:>9} {:>9} {:>8} {:>10} {:>10} {:>9}",
+            "{:>6} {:>6} {:>8} {:>8} {:>9} {:>9} {:>9} {:>8} {:>10} {:>10} {:>9}",
             "robots",
             "Hz",
             "frames",
+            "skipped",
             "p50 µs",
             "p99 µs",
             "max µs",
@@ -158,10 +159,11 @@ fn latency(a: LatencyArgs) -> Result<()> {
             let row = rt.block_on(puzzleswarm::sim::loadgen::run_latency(n, r, a.seconds))?;
             if !a.json {
                 println!(
-                    "{:>6} {:>6} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>7.1}% {:>8.0}µs {:>8.0}µs {:>9.1}",
+                    "{:>6} {:>6} {:>8} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>7.1}% {:>8.0}µs {:>8.0}µs {:>9.1}",
                     row.robots,
                     row.rate_hz,
                     row.frames_measured,
+                    row.skipped_frames,
                     row.p50_s * 1e6,
                     row.p99_s * 1e6,
                     row.max_s * 1e6,
