@@ -2,7 +2,7 @@
 //! 100 Hz, no physics): random non-overlapping starts in a 0.35 m square with
 //! uniform headings, 120 s limit. `cargo run --release --example
 //! kinematic_formation [SEEDS]`. The physics-based `bench formation` will
-//! supersede it. `PS_STAGING=M` sets `staging_distance`.
+//! supersede it.
 
 use puzzleswarm::control::{ConfigurationController, ControlParams};
 use puzzleswarm::geometry::RobotBody;
@@ -14,14 +14,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let seeds: u64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(20);
     let body = RobotBody::default();
-    // PS_STAGING=m overrides `staging_distance`, to compare staging rules
-    let mut params = ControlParams::default();
-    if let Some(v) = std::env::var("PS_STAGING")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        params.staging_distance = v;
-    }
+    let params = ControlParams::default();
     for (spec, pilots) in [
         ("line:2", 0),
         ("line:4", 0),

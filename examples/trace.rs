@@ -5,8 +5,9 @@
 //! see).
 //!
 //! Usage: `cargo run --release --example trace -- GOAL PILOTS SEED
-//! [nominal] [ROBOT_A,ROBOT_B]`; with two robot indices it also prints
-//! their relative pose every 0.1 s.
+//! [nominal] [ROBOT_A,ROBOT_B] [control=FILE]`; with two robot indices it
+//! also prints their relative pose every 0.1 s; `control=FILE` takes the
+//! gains of FILE's `[control]` table (as `bench formation --control`).
 use puzzleswarm::control::PairPhase;
 use puzzleswarm::sim::runner::run_formation_observed;
 use puzzleswarm::sim::{FormationCase, PlantChoice, PlantDraw, World};
@@ -14,7 +15,7 @@ use puzzleswarm::sim::{FormationCase, PlantChoice, PlantDraw, World};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     if a.len() < 4 {
-        eprintln!("usage: trace GOAL PILOTS SEED [nominal] [A,B]");
+        eprintln!("usage: trace GOAL PILOTS SEED [nominal] [A,B] [control=FILE]");
         std::process::exit(2);
     }
     let mut case = FormationCase::new(
@@ -26,6 +27,12 @@ fn main() {
     for extra in &a[4..] {
         if extra == "nominal" {
             case.plant = PlantChoice::Nominal;
+        } else if let Some(file) = extra.strip_prefix("control=") {
+            case.control = puzzleswarm::config::LabConfig::control_from_file(file.as_ref())
+                .unwrap_or_else(|e| {
+                    eprintln!("trace: {e}");
+                    std::process::exit(2)
+                });
         } else if let Some((x, y)) = extra.split_once(',') {
             pair = Some((x.parse().expect("A"), y.parse().expect("B")));
         }

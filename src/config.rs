@@ -38,6 +38,56 @@ pub enum ConfigError {
     },
 }
 
+/// `[control]` keys of earlier builds, removed since: features that were
+/// off by default and lost on the formation bench. A lab file naming one
+/// is refused; a recording's configuration reads without it.
+pub const REMOVED_CONTROL_KEYS: &[&str] = &[
+    "avoid_margin",
+    "avoid_horizon",
+    "side_press",
+    "staging_distance",
+];
+
+/// Why a removed key is refused.
+const REMOVED: &str = "was removed: it was off by default and lost on the formation bench \
+                       (docs/decisions/006-fewer-knobs.md); delete it";
+
+/// The `[control]` table and every mission stage's `control` table, each
+/// with its key path (`control`, `mission.stage[i].control`).
+fn control_tables(table: &mut toml::Table) -> Vec<(String, &mut toml::Table)> {
+    let mut out = Vec::new();
+    for (name, value) in table.iter_mut() {
+        match (name.as_str(), value) {
+            ("control", toml::Value::Table(t)) => out.push(("control".to_string(), t)),
+            ("mission", toml::Value::Table(m)) => {
+                if let Some(toml::Value::Array(stages)) = m.get_mut("stage") {
+                    for (i, stage) in stages.iter_mut().enumerate() {
+                        if let Some(toml::Value::Table(c)) = stage.get_mut("control") {
+                            out.push((format!("mission.stage[{i}].control"), c));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// The removed keys `table` names, with their key paths.
+fn removed_keys(table: &toml::Table) -> Vec<String> {
+    let mut table = table.clone();
+    let mut out = Vec::new();
+    for (path, control) in control_tables(&mut table) {
+        for key in REMOVED_CONTROL_KEYS {
+            if control.contains_key(*key) {
+                out.push(format!("{path}.{key}"));
+            }
+        }
+    }
+    out
+}
+
 /// The error for a bad value at `key`.
 pub(crate) fn invalid(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
     ConfigError::Invalid {
@@ -198,7 +248,28 @@ impl LabConfig {
 
     /// Parses TOML text (no validation beyond types and known keys).
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        if let Ok(table) = toml::from_str::<toml::Table>(text) {
+            if let Some(key) = removed_keys(&table).into_iter().next() {
+                return Err(invalid(key, REMOVED));
+            }
+        }
         toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))
+    }
+
+    /// Parses the configuration a recording holds: as [`from_toml`](Self::from_toml),
+    /// except that keys since removed ([`REMOVED_CONTROL_KEYS`]) are dropped,
+    /// so recordings of earlier builds still read and replay.
+    pub fn from_recorded_toml(text: &str) -> Result<Self, ConfigError> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        for (_, control) in control_tables(&mut table) {
+            for key in REMOVED_CONTROL_KEYS {
+                control.remove(*key);
+            }
+        }
+        table
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse(e.to_string()))
     }
 
     /// Reads and validates a file.
@@ -210,6 +281,33 @@ impl LabConfig {
         let cfg = Self::from_toml(&text)?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The `[control]` table of the TOML file at `path` (a lab's
+    /// configuration, or a file holding only `[control]`) over the
+    /// defaults, validated: how `bench formation --control` and the
+    /// examples take gains to try.
+    pub fn control_from_file(path: &std::path::Path) -> Result<ControlParams, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        if let Some(key) = removed_keys(&table).into_iter().next() {
+            return Err(invalid(key, REMOVED));
+        }
+        let control = table.remove("control").ok_or_else(|| {
+            invalid(
+                "control",
+                format!("{} has no [control] table", path.display()),
+            )
+        })?;
+        let params: ControlParams = control
+            .try_into()
+            .map_err(|e: toml::de::Error| invalid("control", e.to_string()))?;
+        params.validate().map_err(|m| invalid("control", m))?;
+        Ok(params)
     }
 
     /// The effective configuration as TOML.
@@ -482,5 +580,54 @@ address = "127.0.0.12:47000"
             err(&MINIMAL.replace("kind = \"pilot\"", "kind = \"pirate\""))
                 .contains("unknown variant `pirate`")
         );
+    }
+
+    /// A key removed since an earlier build: a lab file naming it is
+    /// refused with the key, a recording's configuration reads without it.
+    #[test]
+    fn removed_keys_are_refused_in_a_lab_file_and_dropped_from_a_recording() {
+        let old = format!("{MINIMAL}\n[control]\nside_press = 0.05\nk_rho = 2.0\n");
+        match LabConfig::from_toml(&old) {
+            Err(ConfigError::Invalid { key, message }) => {
+                assert_eq!(key, "control.side_press");
+                assert!(message.contains("removed"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let staged = old.replace("side_press = 0.05", "")
+            + "[[mission.stage]]\nkind = \"form\"\ncontrol = { staging_distance = 0.02 }\n";
+        match LabConfig::from_toml(&staged) {
+            Err(ConfigError::Invalid { key, .. }) => {
+                assert_eq!(key, "mission.stage[0].control.staging_distance")
+            }
+            other => panic!("{other:?}"),
+        }
+        let cfg = LabConfig::from_recorded_toml(&old).unwrap();
+        assert_eq!(cfg.control.k_rho, 2.0, "the other keys are kept");
+        assert!(LabConfig::from_recorded_toml(&staged).is_ok());
+    }
+
+    #[test]
+    fn gains_to_try_come_from_a_control_table() {
+        let dir = std::env::temp_dir().join(format!("puzzleswarm-control-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("good.toml");
+        std::fs::write(&good, "[control]\nk_rho = 3.0\n").unwrap();
+        let p = LabConfig::control_from_file(&good).unwrap();
+        assert_eq!(p.k_rho, 3.0);
+        assert_eq!(p.k_alpha, ControlParams::default().k_alpha);
+        let none = dir.join("none.toml");
+        std::fs::write(&none, "[goal]\nshape = \"line:2\"\n").unwrap();
+        assert!(LabConfig::control_from_file(&none)
+            .unwrap_err()
+            .to_string()
+            .contains("no [control] table"));
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, "[control]\nk_rhoo = 3.0\n").unwrap();
+        assert!(LabConfig::control_from_file(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("k_rhoo"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

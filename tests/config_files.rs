@@ -82,7 +82,7 @@ fn check_config_prints_the_effective_configuration() {
     );
     let text = String::from_utf8(out.stdout).unwrap();
     // every default is filled in, e.g. a control key the file leaves out
-    assert!(text.contains("staging_distance"));
+    assert!(text.contains("graze_gap"));
     let back = puzzleswarm::config::LabConfig::from_toml(&text).unwrap();
     back.validate().unwrap();
 

@@ -255,12 +255,9 @@ impl Approach {
     }
 
     /// Tells the approach on which side of the target a robot touches it
-    /// side on (+1 left, −1 right, 0 none or both). Within four insert
-    /// lengths of the target the insert phase then aims its heading
-    /// `side_press` rad towards that neighbour, so that the robot arrives
-    /// pressing its knobs in sideways. (A lateral offset into the neighbour
-    /// would not do: blocked by the face, a tilted body's centre sits further
-    /// out, which the path law answers with more tilt.)
+    /// side on (+1 left, −1 right, 0 none or both): the insert phase grazes
+    /// that neighbour's face (`graze_speed`) while its lateral aim holds it
+    /// off the axis.
     pub fn set_neighbour_side(&mut self, side: f64) {
         // not `signum`: it gives +1 for 0, which pressed every robot left
         self.neighbour_side = if side > 0.0 {
@@ -415,13 +412,8 @@ impl Approach {
                     v = min_speed.copysign(v);
                 }
                 let l = g.insert_length;
-                let press = if along < 4.0 * l {
-                    g.side_press * self.neighbour_side
-                } else {
-                    0.0
-                };
                 let e_y = e.y - self.lateral_aim;
-                let mut omega = -v * e_y / (l * l) - 2.0 * v.abs() * (heading_err - press) / l;
+                let mut omega = -v * e_y / (l * l) - 2.0 * v.abs() * heading_err / l;
                 // Beside a neighbour's face, offset from the axis: close on
                 // the face no faster than `graze_speed` (a heading limit
                 // towards it), or the knobs press in where they line up.
@@ -608,24 +600,6 @@ mod tests {
             assert!(p.distance(&target) < 2e-3, "{start:?} -> {p:?}");
             assert!(wrap_half(p.theta).abs() < 0.05, "{start:?} -> {p:?}");
         }
-    }
-
-    #[test]
-    fn side_press_only_towards_a_neighbour() {
-        let g = ControlParams {
-            side_press: 0.05,
-            ..approach_gains()
-        };
-        let target = Pose::new(0.0, 0.0, 0.0);
-        let robot = Pose::new(-0.01, 0.0, 0.0); // on the axis, inserting
-        let omega = |side: f64| {
-            let mut a = Approach::new(-1.0);
-            a.set_neighbour_side(side);
-            a.command(&robot, &target, false, 0.0, &g)[1]
-        };
-        assert_eq!(omega(0.0), 0.0, "no neighbour: no press");
-        assert!(omega(1.0) > 0.0 && omega(-1.0) < 0.0);
-        assert_eq!(omega(0.3), omega(1.0));
     }
 
     /// An insert held short of its target (its nose on a tail at an angle

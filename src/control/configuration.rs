@@ -21,14 +21,12 @@
 //!   satisfies the pilot rule for a pilot root.
 //! - **Busy assemblies.** A pair starts only if no robot of either assembly
 //!   is busy, so an assembly follows one target at a time.
-//! - **Staging.** A rigid assembly of differential-drive robots with parallel
-//!   axles can only translate along its heading. A column that will later
-//!   join another side by side therefore forms at a staging pose: its parent
-//!   robot first drives to its slot (relative to the root) shifted
-//!   `staging_distance` back along the goal's x axis per staging level, and
-//!   only then does the column form behind it; the column later joins by
-//!   driving straight ahead.
-//! - **Nose-to-tail parents wait.** Only the head of a staged column is
+//! - **Column heads.** A rigid assembly of differential-drive robots with
+//!   parallel axles can only translate along its heading, so a column that
+//!   joins another side by side grows in place: its head drives to its
+//!   slot beside the root's assembly (turned by `staging_tilt`), and the
+//!   column docks to it robot by robot.
+//! - **Nose-to-tail parents wait.** Only the head of a column is
 //!   pre-positioned; a parent that joins nose to tail waits to be docked,
 //!   or it would close the way into the empty slots between it and the
 //!   root (lines grow from the root outwards).
@@ -40,9 +38,9 @@
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
 
-use super::align::{jacobian_pinv, pure_pursuit, Approach, ApproachPhase};
+use super::align::{jacobian_pinv, pure_pursuit, Approach};
 use super::assembly::{member_commands, Member};
-use super::avoid::{closing_on, guard, path_clear, AvoidSettings};
+use super::avoid::closing_on;
 use super::coupling::{self, PairWindow};
 use super::give_way::{who_waits, GiveWaySettings, Mover};
 use super::make_way::{choose_way, ways_out, Corridor, TOUCH};
@@ -196,9 +194,6 @@ pub struct ConfigurationController {
     /// `[robot, robot whose slot it sits in]` (`control::reassign`), and
     /// since when (s).
     fits: std::collections::BTreeMap<[usize; 2], f64>,
-    /// Per robot: the side (+1 left, −1 right) the clearance guard last
-    /// turned to, so a robot keeps going round an obstacle the same way.
-    turn_pref: Vec<f64>,
     /// Per robot: the route it is following round other robots, if any.
     routes: Vec<Option<KeptRoute>>,
     /// Total QP fallbacks since the start.
@@ -263,15 +258,14 @@ struct KeptRoute {
     way: f64,
 }
 
-/// Where a moving robot is going this tick, for the clearance guard.
+/// Where a moving robot is going this tick (its route's carrot, and what
+/// the filters after the approach read).
 #[derive(Debug, Clone, Copy)]
 struct Heading {
     /// Its target pose.
     pose: Pose,
     /// The point its command steers towards.
     aim: [f64; 2],
-    /// Whether it is inserting into the target pose.
-    inserting: bool,
     /// Whether it is in the far field of its approach (free to be routed).
     far: bool,
 }
@@ -281,7 +275,6 @@ impl Heading {
         Heading {
             pose,
             aim: a.aim,
-            inserting: a.phase == ApproachPhase::Insert,
             far: a.far_field(),
         }
     }
@@ -357,7 +350,6 @@ impl ConfigurationController {
             touching: Default::default(),
             release_tries: Default::default(),
             fits: Default::default(),
-            turn_pref: vec![1.0; n],
             routes: vec![None; n],
             fallbacks: 0,
             pop_outs: 0,
@@ -534,10 +526,8 @@ impl ConfigurationController {
         } else {
             let head = plan.slot_poses[plan.robot_slot[plan.stage_anchor[robot]]];
             let tilt = plan.stage_side[robot] * staging_tilt;
-            let back = depth * self.params.staging_distance;
-            // the head's staged pose: back along the tilted heading, tilted
-            let head_staged =
-                head.compose(&Pose::new(-back * tilt.cos(), -back * tilt.sin(), tilt));
+            // the head turned about its slot's centre
+            let head_staged = head.compose(&Pose::new(0.0, 0.0, tilt));
             head_staged.compose(&head.relative(&g))
         };
         poses[root].compose(&g_root.relative(&staged))
@@ -751,8 +741,7 @@ impl ConfigurationController {
                 // counted the pair.
                 // The tilt is only the way in: a head whose knobs latched on
                 // the way, turning it straight, is placed as well.
-                let staged = prm.staging_distance > 0.0 && self.plan.stage_depth[parent] > 0;
-                let axial = if staged { 4.0 } else { 2.0 } * prm.place_distance;
+                let axial = 2.0 * prm.place_distance;
                 let placed_within = |target: Pose, f: f64| {
                     let e = target.relative(&poses[parent]);
                     e.y.abs() < f * prm.place_distance
@@ -947,9 +936,6 @@ impl ConfigurationController {
         };
         if prm.give_way_margin > 0.0 {
             self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
-        }
-        if prm.avoid_margin > 0.0 {
-            self.keep_clear(&mut target, &heading_for, &comp, poses);
         }
         if prm.slow_distance > 0.0 {
             self.slow_near_others(&mut target, &leader, &comp, poses);
@@ -1290,7 +1276,6 @@ impl ConfigurationController {
             heading_for[r] = Some(Heading {
                 pose: exit,
                 aim: exit.position(),
-                inserting: false,
                 far: false,
             });
         }
@@ -1552,66 +1537,6 @@ impl ConfigurationController {
         }
     }
 
-    /// The clearance guard (`control::avoid`) on every moving robot: a single
-    /// robot steers round robots in its way; an assembly, which cannot
-    /// steer, waits while its path is blocked. While inserting into its
-    /// target pose, the assemblies that pose touches are no obstacle.
-    fn keep_clear(
-        &mut self,
-        target: &mut [[f64; 2]],
-        heading_for: &[Option<Heading>],
-        comp: &[usize],
-        poses: &[Pose],
-    ) {
-        let prm = self.params;
-        let side = self.plan.body.side;
-        let n = poses.len();
-        for r in 0..n {
-            let Some(h) = heading_for[r] else { continue };
-            let mut excluded = vec![false; n];
-            if h.inserting {
-                for j in 0..n {
-                    if separation(side, &h.pose, &poses[j]) < 2.0 * prm.avoid_margin {
-                        excluded[comp[j]] = true;
-                    }
-                }
-            }
-            excluded[comp[r]] = true;
-            let members: Vec<usize> = (0..n).filter(|&m| comp[m] == comp[r]).collect();
-            let aim = h.aim;
-            let reach = 2.0 * side + self.robots[r].region.v_max * prm.avoid_horizon;
-            let obstacles: Vec<Pose> = (0..n)
-                .filter(|&j| !excluded[comp[j]] && poses[j].distance(&poses[r]) < reach)
-                .map(|j| poses[j])
-                .collect();
-            if obstacles.is_empty() {
-                continue;
-            }
-            let settings = AvoidSettings {
-                side,
-                horizon: prm.avoid_horizon,
-                margin: prm.avoid_margin,
-                min_speed: self.min_speed(r),
-            };
-            if members.len() == 1 {
-                target[r] = guard(
-                    &poses[r],
-                    target[r],
-                    aim,
-                    &obstacles,
-                    &self.robots[r].region,
-                    &settings,
-                    &mut self.turn_pref[r],
-                );
-            } else if members
-                .iter()
-                .any(|&m| !path_clear(&poses[m], target[r], &obstacles, &settings))
-            {
-                target[r] = [0.0, 0.0];
-            }
-        }
-    }
-
     /// Caps at `slow_speed` (or the robot's slowest real speed, if higher)
     /// the speed of every robot or assembly that moves by its own command
     /// (not one that mimics its busy partner) and is within `slow_distance`
@@ -1689,8 +1614,7 @@ impl ConfigurationController {
         let side = self.plan.body.side;
         let s = RouteSettings {
             side,
-            clearance: side * std::f64::consts::FRAC_1_SQRT_2
-                + self.params.avoid_margin.max(ROUTE_MARGIN),
+            clearance: side * std::f64::consts::FRAC_1_SQRT_2 + ROUTE_MARGIN,
             cell: ROUTE_CELL,
         };
         // A robot on a route leaves it for the straight way only once that

@@ -55,22 +55,12 @@ pub struct ControlParams {
     /// Docking: along-axis distance that counts as "at the target" (m), and
     /// the progress that restarts the `settle_ticks` count.
     pub settle_distance: f64,
-    /// How far (m) behind its slot, per staging level, a robot of a column
-    /// that will later join the root's assembly side by side is
-    /// pre-positioned.
-    pub staging_distance: f64,
-    /// A staged column is turned by this much (rad) towards the column it
-    /// will join, so that it presses in sideways at the end of its drive
-    /// (with `staging_distance` 0: the column's head, placing itself beside
-    /// the other column, presses its knobs in). A head that latched on the
-    /// way, and so stands straight, counts as placed too.
+    /// A column head placing itself beside the column it will join is
+    /// turned by this much (rad) towards it about its slot's centre, so
+    /// that it presses its knobs in sideways at the end of its drive. A
+    /// head that latched on the way, and so stands straight, counts as
+    /// placed too.
     pub staging_tilt: f64,
-    /// A robot docking into a pose that touches another robot side on aims
-    /// its heading this much (rad) towards that robot over its last few
-    /// insert lengths, so that it ends pressing its knobs in sideways.
-    /// Off (0) by default: in the simulator it did not raise the formation
-    /// rate (`docs/decisions/001-formation-on-the-nominal-plant.md`).
-    pub side_press: f64,
     /// A robot docking nose to tail into a pose that touches another robot
     /// side on steers onto a line this far (m) off the target's axis, away
     /// from that robot, so that its corner does not catch the neighbour's
@@ -85,13 +75,6 @@ pub struct ControlParams {
     pub graze_speed: f64,
     /// See `graze_speed` (m).
     pub graze_gap: f64,
-    /// Clearance (m) a moving robot keeps to robots it is not docking with;
-    /// 0 switches the guard off (see `control::avoid`). Off by default:
-    /// in the simulator it cut hard collisions and helped lines form but
-    /// lowered the `mesh:2,2` rate (`docs/decisions/001-formation-on-the-nominal-plant.md`); 0.006 turns it on.
-    pub avoid_margin: f64,
-    /// How far ahead (s) the guard predicts a moving robot's path.
-    pub avoid_horizon: f64,
     /// Two lone robots moving at once whose paths, predicted under their
     /// commands for `give_way_horizon`, would bring them within this (m) of
     /// each other: the one further from its target waits (see
@@ -172,14 +155,10 @@ impl Default for ControlParams {
             corridor_heading: 0.25,
             settle_ticks: 100,
             settle_distance: 0.0005,
-            staging_distance: 0.0,
             staging_tilt: 0.04,
-            side_press: 0.0,
             neighbour_clearance: 0.003,
             graze_speed: 0.0007,
             graze_gap: 0.006,
-            avoid_margin: 0.0,
-            avoid_horizon: 0.3,
             give_way_margin: 0.01,
             give_way_horizon: 0.6,
             slow_distance: 0.03,
@@ -225,7 +204,6 @@ impl ControlParams {
             ("corridor_heading", self.corridor_heading),
             ("settle_distance", self.settle_distance),
             ("place_heading", self.place_heading),
-            ("avoid_horizon", self.avoid_horizon),
             ("give_way_horizon", self.give_way_horizon),
             ("slow_speed", self.slow_speed),
             ("release_after", self.release_after),
@@ -245,12 +223,9 @@ impl ControlParams {
             }
         }
         let non_negative = [
-            ("staging_distance", self.staging_distance),
             ("slack_linear", self.slack_linear),
             ("corridor_slope", self.corridor_slope),
             ("staging_tilt", self.staging_tilt),
-            ("avoid_margin", self.avoid_margin),
-            ("side_press", self.side_press),
             ("neighbour_clearance", self.neighbour_clearance),
             ("graze_speed", self.graze_speed),
             ("graze_gap", self.graze_gap),

@@ -1,9 +1,8 @@
 //! Routes round other robots for a moving robot (our addition; the paper
 //! has none).
 //!
-//! The clearance guard (`control::avoid`) only looks a fraction of a second
-//! ahead, so a robot whose target lies behind another robot stops in front
-//! of it. When the straight segment to where the approach is heading passes
+//! Eq. 2 steers straight at the aim, so a robot whose target lies behind
+//! another robot drives into it. When the straight segment to where the approach is heading passes
 //! too close to another robot, the controller asks for a route: A* on a grid
 //! over the floor (cells of `cell` m, 8-connected) in which cells closer
 //! than `clearance` to a robot's body cost many times their length (they are

@@ -183,7 +183,7 @@ impl Recording {
                 self.path.display()
             ))
         })?;
-        LabConfig::from_toml(text).map_err(|e| {
+        LabConfig::from_recorded_toml(text).map_err(|e| {
             RecordError::Missing(format!(
                 "{}: the recorded configuration is not valid here ({e}); pass --config",
                 self.path.display()

@@ -38,6 +38,10 @@ pub struct FormationArgs {
     /// plant).
     #[arg(long, default_value = "random")]
     plant: puzzleswarm::sim::PlantChoice,
+    /// Gains to try: the `[control]` table of FILE (a lab configuration or
+    /// a file holding only `[control]`) over the defaults, for every run.
+    #[arg(long, value_name = "FILE")]
+    control: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     threads: Option<u64>,
@@ -85,11 +89,18 @@ fn formation(a: FormationArgs) -> Result<()> {
         .threads
         .map(|n| n as usize)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let control = match &a.control {
+        Some(path) => Some(puzzleswarm::config::LabConfig::control_from_file(path)?),
+        None => None,
+    };
     let (time_limit, spread, plant, json) = (a.time_limit, a.spread, a.plant, a.json);
     let configure = move |c: &mut puzzleswarm::sim::FormationCase| {
         c.time_limit = time_limit;
         c.spread = spread;
         c.plant = plant;
+        if let Some(p) = control {
+            c.control = p;
+        }
     };
     if let Some(path) = a.mission {
         let m = load_mission(path.as_deref())?;
