@@ -1,0 +1,305 @@
+//! The filters after the approaches: idle robots make way
+//! (`control::make_way`), lone movers give way (`control::give_way`),
+//! movers slow near others (`control::avoid`), unplanned couplings are
+//! pulled apart (`control::release`).
+
+use super::*;
+
+impl ConfigurationController {
+    /// Step 4a (`control::make_way`): every idle lone non-pilot (or child
+    /// standing by for its parent) that stands in the corridor of an
+    /// executing pair's mover drives straight out of it, not into a
+    /// structure it touches (`make_way::choose_way`).
+    pub(super) fn make_way(
+        &mut self,
+        pairs: &[GoalPair],
+        poses: &[Pose],
+        comp_size: &[usize],
+        comp: &[usize],
+        target: &mut [[f64; 2]],
+        heading_for: &mut [Option<Heading>],
+    ) {
+        let prm = self.params;
+        let side = self.plan.body.side;
+        // Idle lone non-pilots, and children standing by until their parent
+        // is placed; most ticks there are none, and then no corridor is
+        // built.
+        let idle: Vec<usize> = (0..poses.len())
+            .filter(|&r| {
+                (!self.busy[r] || heading_for[r].is_none())
+                    && !self.placed[r]
+                    && comp_size[comp[r]] == 1
+                    && self.robots[r].kind == RobotKind::NonPilot
+            })
+            .collect();
+        if idle.is_empty() {
+            self.make_way_dir.fill(None);
+            return;
+        }
+        let corridors: Vec<Corridor> = (0..pairs.len())
+            .filter(|&k| self.phase[k] == PairPhase::Executing)
+            .map(|k| {
+                let [parent, _] = pairs[k].robots;
+                if self.placed[parent] {
+                    let goal = poses[parent].compose(&pairs[k].relative);
+                    let a = &self.approach[k];
+                    Corridor::new(&goal, a.side, a.predock_distance(&prm))
+                } else {
+                    let a = &self.pre_approach[k];
+                    let tp = self.staged_target(parent, poses, a.side);
+                    Corridor::new(&tp, a.side, a.predock_distance(&prm))
+                }
+            })
+            .collect();
+        if corridors.is_empty() {
+            self.make_way_dir.fill(None);
+            return;
+        }
+        let mut kept = vec![None; poses.len()];
+        for r in idle {
+            let Some(exits) = ways_out(side, &poses[r], &corridors, prm.make_way_margin) else {
+                continue;
+            };
+            let speed = 1.2 * self.min_speed(r);
+            // the structures (assemblies) it touches, which do not give
+            // when pushed; lone robots are left out: turned round from the
+            // braked lone root, a robot on its tail backed down the whole
+            // corridor into the robot docking there, where pushing on
+            // it, it slid off sideways
+            let touching: Vec<Pose> = (0..poses.len())
+                .filter(|&j| {
+                    comp_size[comp[j]] > 1 && separation(side, &poses[r], &poses[j]) < TOUCH
+                })
+                .map(|j| poses[j])
+                .collect();
+            let pushing = |dir: f64| {
+                closing_on(
+                    side,
+                    &[poses[r]],
+                    poses[r].theta,
+                    dir * speed,
+                    &touching,
+                    TOUCH,
+                )
+            };
+            let Some((dir, d, keep)) = choose_way(exits, self.make_way_dir[r], pushing) else {
+                continue;
+            };
+            if keep {
+                kept[r] = Some(dir);
+            }
+            target[r] = [dir * speed, 0.0];
+            let exit = poses[r].compose(&Pose::new(dir * d, 0.0, 0.0));
+            heading_for[r] = Some(Heading {
+                pose: exit,
+                aim: exit.position(),
+                far: false,
+            });
+        }
+        self.make_way_dir = kept;
+    }
+
+    /// Step 4b (`control::release`): finds unplanned couplings that have
+    /// lasted `release_after`, starts a release for the leader of one
+    /// driven side (the other side holds still while it lasts), and
+    /// replaces the target of every releasing leader by its straight
+    /// pull-out; a finished release restarts the leader's docking
+    /// approaches. Returns the releases started.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn release_unplanned(
+        &mut self,
+        now: f64,
+        pairs: &[GoalPair],
+        poses: &[Pose],
+        comp: &[usize],
+        leader: &[usize],
+        target: &mut [[f64; 2]],
+        heading_for: &mut [Option<Heading>],
+    ) -> Vec<[usize; 2]> {
+        let prm = self.params;
+        let n = poses.len();
+        let body = self.plan.body;
+        let slot = |r: usize| &self.plan.slot_poses[self.plan.robot_slot[r]];
+        // A coupling as in the goal is accepted once one of its robots is in
+        // place (it latched early, into its slot); between two robots not
+        // in place it is premature: coupled, they can only translate, and
+        // cannot steer into their slots.
+        let premature = |a: usize, b: usize| !self.placed[a] && !self.placed[b];
+        // Unplanned touches, and how long each has lasted.
+        let mut touching = std::collections::BTreeMap::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                if comp[a] == comp[b]
+                    || engaged(&body, &poses[a], &poses[b], prm.release_distance).is_none()
+                    || (as_in_goal(&poses[a], &poses[b], slot(a), slot(b)) && !premature(a, b))
+                {
+                    continue;
+                }
+                let since = self.touching.get(&[a, b]).copied().unwrap_or(now);
+                touching.insert([a, b], since);
+            }
+        }
+        self.touching = touching;
+        let mut started = Vec::new();
+        let releasing = |release: &[Option<Release>], c: usize| {
+            (0..n).any(|l| comp[l] == c && release[l].is_some())
+        };
+        for (&[a, b], &since) in &self.touching {
+            if now - since < prm.release_after {
+                continue;
+            }
+            // One side pulls out, the other holds still: two driven sides
+            // that both pulled out moved their coupled pair as one and never
+            // came apart (and drove off the arena that way).
+            if releasing(&self.release, comp[a]) || releasing(&self.release, comp[b]) {
+                continue;
+            }
+            // Each release that did not separate the pair is followed by a
+            // harder, longer one; from the third on, the two sides take
+            // turns pulling.
+            let effort = self.release_tries.get(&[a, b]).copied().unwrap_or(0);
+            let sides = if effort >= 2 && effort % 2 == 1 {
+                [(b, a), (a, b)]
+            } else {
+                [(a, b), (b, a)]
+            };
+            for (me, other) in sides {
+                let l = leader[comp[me]];
+                if l == usize::MAX || target[l] == [0.0, 0.0] {
+                    continue;
+                }
+                self.release[l] = Some(
+                    Release::new(
+                        &poses[l],
+                        me,
+                        &poses[me],
+                        other,
+                        &poses[other],
+                        target[l][0],
+                        now,
+                    )
+                    .escalated(effort),
+                );
+                self.releases += 1;
+                started.push([me, other]);
+                break;
+            }
+        }
+        for l in 0..n {
+            let Some(r) = self.release[l] else { continue };
+            let clear = 2.0 * prm.release_distance;
+            if leader[comp[l]] != l || r.finished(&body, poses, clear, now) {
+                let key = [r.member.min(r.other), r.member.max(r.other)];
+                if r.separated(&body, poses, clear) {
+                    self.release_tries.remove(&key);
+                } else {
+                    *self.release_tries.entry(key).or_insert(0) += 1;
+                }
+                self.release[l] = None;
+                self.restart_approaches(pairs, l);
+                continue;
+            }
+            let speed = r.speed(
+                prm.release_speed,
+                1.2 * self.min_speed(l),
+                self.top_speed(l),
+            );
+            target[l] = r.command(speed);
+            heading_for[l] = None;
+            // The other side holds still (braked) while this one pulls out.
+            let held = match leader[comp[r.other]] {
+                usize::MAX => r.other, // idle, perhaps making way
+                h => h,
+            };
+            if self.release[held].is_none() {
+                target[held] = [0.0, 0.0];
+                heading_for[held] = None;
+            }
+        }
+        started
+    }
+
+    /// Step 4c (`control::give_way`): of two lone robots whose paths would
+    /// meet, the one further from its target stands still this tick.
+    pub(super) fn give_way(
+        &self,
+        target: &mut [[f64; 2]],
+        heading_for: &[Option<Heading>],
+        comp_size: &[usize],
+        comp: &[usize],
+        poses: &[Pose],
+    ) {
+        let (robots, movers): (Vec<usize>, Vec<Mover>) = (0..poses.len())
+            .filter_map(|r| {
+                let h = heading_for[r]?;
+                let moving = comp_size[comp[r]] == 1 && target[r] != [0.0, 0.0];
+                moving.then(|| {
+                    let m = Mover {
+                        pose: poses[r],
+                        twist: target[r],
+                        to_go: poses[r].distance(&h.pose),
+                    };
+                    (r, m)
+                })
+            })
+            .unzip();
+        let settings = GiveWaySettings {
+            side: self.plan.body.side,
+            horizon: self.params.give_way_horizon,
+            margin: self.params.give_way_margin,
+        };
+        for m in who_waits(&movers, &settings) {
+            target[robots[m]] = [0.0, 0.0];
+        }
+    }
+
+    /// Caps at `slow_speed` (or the robot's slowest real speed, if higher)
+    /// the speed of every robot or assembly that moves by its own command
+    /// (not one that mimics its busy partner) and is within `slow_distance`
+    /// of another robot and closing on it (our addition). In the far field
+    /// Eq. 2 drives at up to the feasibility region's v_max, and a robot
+    /// that backed at 0.1 m/s into one that had just stopped in its way
+    /// counted as a hard collision.
+    /// The turn rate scales with the speed, so the path keeps its
+    /// curvature.
+    pub(super) fn slow_near_others(
+        &self,
+        target: &mut [[f64; 2]],
+        leader: &[usize],
+        comp: &[usize],
+        poses: &[Pose],
+    ) {
+        let prm = &self.params;
+        let n = poses.len();
+        let side = self.plan.body.side;
+        for r in 0..n {
+            let [v, omega] = target[r];
+            let l = leader[comp[r]];
+            // never below what the robot really drives (a pilot starts at
+            // about 0.1 m/s): the wheel mapping would round it to a stop
+            let cap = prm.slow_speed.max(self.min_speed(r));
+            if v.abs() <= cap || (l != usize::MAX && l != r) {
+                continue;
+            }
+            let members: Vec<Pose> = (0..n)
+                .filter(|&m| comp[m] == comp[r])
+                .map(|m| poses[m])
+                .collect();
+            let others: Vec<Pose> = (0..n)
+                .filter(|&j| comp[j] != comp[r])
+                .map(|j| poses[j])
+                .collect();
+            if closing_on(
+                side,
+                &members,
+                poses[r].theta,
+                v,
+                &others,
+                prm.slow_distance,
+            ) {
+                let k = cap / v.abs();
+                target[r] = [v * k, omega * k];
+            }
+        }
+    }
+}

@@ -1,0 +1,508 @@
+//! The per-tick steps of Alg. 3 (`tick`, `maintain`) and the bookkeeping
+//! before and after them (`begin`: pose checks, pair windows, pop-outs;
+//! `finish`: the maintenance QP, Eq. 5–8, and the report).
+
+use super::*;
+
+impl ConfigurationController {
+    /// One control tick at time `now_s` (s, any epoch) with one pose per robot.
+    pub fn tick(&mut self, now_s: f64, poses: &[Pose]) -> Result<TickOutput, ControlError> {
+        let (dt, mut pairs, broken) = self.begin(now_s, poses)?;
+        let n = self.robots.len();
+        let prm = self.params;
+
+        // Assemblies under the connected pairs; placement spreads through them.
+        let mut comp = assemblies(n, &pairs, &self.phase);
+        self.placed[self.plan.root] = true;
+        self.spread_placement(&comp);
+        let reassigned = self.reassign_early_latches(now_s, &mut pairs, poses, &comp);
+        self.orient_towards_placed(&mut pairs);
+
+        // Alg. 3 lines 3–4 for every goal pair: a pending pair whose robots
+        // sit flush as in the goal, one of them in place, latched early and
+        // is connected whatever its turn (releasing it would only undo a
+        // coupling the goal wants).
+        let mut completed = Vec::new();
+        for k in 0..pairs.len() {
+            let [a, b] = pairs[k].robots;
+            if self.phase[k] == PairPhase::Pending
+                && (self.placed[a] || self.placed[b])
+                && self.pair_coupled(k, &pairs[k])
+            {
+                self.phase[k] = PairPhase::Connected;
+                completed.push(k);
+            }
+        }
+        if !completed.is_empty() {
+            comp = assemblies(n, &pairs, &self.phase);
+            self.spread_placement(&comp);
+        }
+
+        // 2. Completions (and pre-positioned parents reaching their pose).
+        let mut stopped = vec![false; n];
+        let members = assembly_sizes(&comp);
+        for k in 0..pairs.len() {
+            if self.phase[k] != PairPhase::Executing {
+                continue;
+            }
+            let [parent, child] = pairs[k].robots;
+            let placed_by_itself = self.placed[parent]
+                && members[comp[parent]] == 1
+                && self.side_on_partner(&pairs, parent).is_some();
+            if placed_by_itself || !self.placed[parent] {
+                // Lateral and heading errors stay with the column for good.
+                // A staged column takes up an error along its axis when it
+                // drives in; a head placed at its slot never does, and 2.3
+                // mm short of a staggered partner it touched less than half
+                // a face, so its knobs never engaged while the controller
+                // counted the pair.
+                // The tilt is only the way in: a head whose knobs latched on
+                // the way, turning it straight, is placed as well.
+                let axial = 2.0 * prm.place_distance;
+                let placed_within = |target: Pose, f: f64| {
+                    let e = target.relative(&poses[parent]);
+                    e.y.abs() < f * prm.place_distance
+                        && e.x.abs() < f * axial
+                        && wrap_angle(e.theta).abs() < f * prm.place_heading
+                };
+                let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
+                let straight = self.staged_target_tilted(parent, poses, 0.0);
+                if placed_by_itself
+                    && !placed_within(tilted, DISPLACED)
+                    && !placed_within(straight, DISPLACED)
+                {
+                    // A head not latched to anything is as light as the
+                    // robot docking to it, which pushed it off its place
+                    // by centimetres, and the column it then headed could
+                    // not join; it places itself again, and its child
+                    // waits.
+                    self.placed[parent] = false;
+                    self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+                }
+                if !self.placed[parent]
+                    && (placed_within(tilted, 1.0) || placed_within(straight, 1.0))
+                {
+                    self.placed[parent] = true;
+                    stopped[parent] = true;
+                }
+            }
+            if self.placed[parent] && self.pair_coupled(k, &pairs[k]) {
+                self.phase[k] = PairPhase::Connected;
+                self.busy[parent] = false;
+                self.busy[child] = false;
+                stopped[parent] = true;
+                stopped[child] = true;
+                completed.push(k);
+            }
+        }
+        if !completed.is_empty() {
+            comp = assemblies(n, &pairs, &self.phase);
+            self.spread_placement(&comp);
+        }
+
+        // 3. Start pending pairs (convex first, one target per assembly).
+        let mut started = Vec::new();
+        let mut comp_busy = vec![false; n];
+        for r in 0..n {
+            if self.busy[r] {
+                comp_busy[comp[r]] = true;
+            }
+        }
+        for k in 0..pairs.len() {
+            if self.phase[k] != PairPhase::Pending {
+                continue;
+            }
+            if !pairs[k]
+                .depends_on
+                .iter()
+                .all(|&q| self.phase[q] == PairPhase::Connected)
+            {
+                continue;
+            }
+            let [parent, child] = pairs[k].robots;
+            if comp_busy[comp[parent]] || comp_busy[comp[child]] {
+                continue;
+            }
+            if !self.placed[parent] {
+                match self.side_on_partner(&pairs, parent) {
+                    // Pre-positioned on its slot, a parent that later joins
+                    // nose to tail would close the way into the slots
+                    // between it and the structure: it waits to be docked
+                    // itself.
+                    None => continue,
+                    // A column head places itself only beside a partner in
+                    // place: placed before it, its knobs find nothing to
+                    // latch to, and once its column has grown behind it the
+                    // column cannot steer in sideways.
+                    Some(partner) if !self.placed[partner] => continue,
+                    Some(_) => {}
+                }
+            }
+            self.phase[k] = PairPhase::Executing;
+            // Come in from the side of the target away from the parent
+            // unless the other side's corridor is clearer.
+            let parent_seen_from_target = pairs[k].relative.inverse();
+            let goal = poses[parent].compose(&pairs[k].relative);
+            let default = -parent_seen_from_target.x.signum();
+            let side = self.approach_side(&goal, child, Some(parent), poses, default, [0, 0]);
+            self.approach[k] = Approach::new(side);
+            let staged = self.staged_target_tilted(parent, poses, 0.0);
+            let side = self.approach_side(&staged, parent, None, poses, -1.0, [0, 0]);
+            self.pre_approach[k] = Approach::new(side);
+            self.busy[parent] = true;
+            self.busy[child] = true;
+            comp_busy[comp[parent]] = true;
+            comp_busy[comp[child]] = true;
+            started.push(k);
+        }
+
+        // 4. Target inputs û.
+        let comp_size = assembly_sizes(&comp);
+        let mut target = vec![[0.0f64; 2]; n];
+        let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
+        let mut heading_for: Vec<Option<Heading>> = vec![None; n];
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] != PairPhase::Executing {
+                continue;
+            }
+            let [parent, child] = p.robots;
+            if self.placed[parent] {
+                let goal = poses[parent].compose(&p.relative);
+                let can_steer = comp_size[comp[child]] == 1;
+                let min_speed = self.min_speed(child);
+                if self.approach[k].far_field() {
+                    let a = self.approach[k];
+                    let (side, predock) = self.way_in(&goal, child, Some(parent), poses, &a);
+                    self.approach[k].set_side(side);
+                    self.approach[k].set_predock(predock);
+                }
+                let side = if can_steer {
+                    self.neighbour_side(&goal, child, &comp, poses)
+                } else {
+                    0.0
+                };
+                self.approach[k].set_neighbour_side(side);
+                // nose to tail: keep clear of the side neighbour's face
+                let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
+                let aim = if nose_to_tail {
+                    -side * prm.neighbour_clearance
+                } else {
+                    0.0
+                };
+                self.approach[k].set_lateral_aim(aim);
+                target[child] =
+                    self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
+                heading_for[child] = Some(Heading::of(goal, &self.approach[k]));
+            } else {
+                // The parent first drives to its staging pose; the child waits.
+                let min_speed = self.min_speed(parent);
+                if self.pre_approach[k].far_field() {
+                    let straight = self.staged_target_tilted(parent, poses, 0.0);
+                    let a = self.pre_approach[k];
+                    let (side, predock) = self.way_in(&straight, parent, None, poses, &a);
+                    self.pre_approach[k].set_side(side);
+                    self.pre_approach[k].set_predock(predock);
+                }
+                let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
+                // No side press here: a placement must end in its pose.
+                self.pre_approach[k].set_neighbour_side(0.0);
+                target[parent] =
+                    self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
+                heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));
+            }
+            leader[comp[parent]] = parent;
+            leader[comp[child]] = child;
+        }
+        // Steering commands keep their path but slow to what the region allows.
+        for r in 0..n {
+            if self.busy[r] {
+                let region = &self.robots[r].region;
+                target[r] = region.fit_curvature(target[r], region.v_max);
+            }
+        }
+        self.detour_far_field(
+            now_s,
+            &mut target,
+            &mut heading_for,
+            &comp_size,
+            &comp,
+            poses,
+        );
+        if prm.make_way_margin > 0.0 {
+            self.make_way(
+                &pairs,
+                poses,
+                &comp_size,
+                &comp,
+                &mut target,
+                &mut heading_for,
+            );
+        }
+        let released = if prm.release_distance > 0.0 {
+            self.release_unplanned(
+                now_s,
+                &pairs,
+                poses,
+                &comp,
+                &leader,
+                &mut target,
+                &mut heading_for,
+            )
+        } else {
+            Vec::new()
+        };
+        if prm.give_way_margin > 0.0 {
+            self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
+        }
+        if prm.slow_distance > 0.0 {
+            self.slow_near_others(&mut target, &leader, &comp, poses);
+        }
+        // Alg. 3 line 10, as one twist: every member of an assembly moves
+        // with its leader's (v, ω) read as the assembly's rigid motion,
+        // raised to what its slowest member drives (`control::assembly`).
+        for l in 0..n {
+            if leader[comp[l]] != l || comp_size[comp[l]] < 2 {
+                continue;
+            }
+            let members: Vec<usize> = (0..n).filter(|&m| comp[m] == comp[l]).collect();
+            let spec: Vec<Member> = members
+                .iter()
+                .map(|&m| Member {
+                    pose: poses[m],
+                    min_speed: self.min_speed(m),
+                    max_speed: self.top_speed(m),
+                })
+                .collect();
+            let cmds = member_commands(&poses[l], target[l], &spec);
+            for (&m, c) in members.iter().zip(cmds) {
+                target[m] = c;
+            }
+        }
+        let steps = Steps {
+            completed,
+            started,
+            broken,
+            released,
+            reassigned,
+            bias_added: false,
+        };
+        Ok(self.finish(dt, pairs, poses, target, stopped, steps))
+    }
+
+    /// Missions (`drive`, `hold`): keeps every connected pair together (Alg. 3
+    /// steps 1 and 5, the connection bias of line 11 and the pilot rule)
+    /// while each robot follows `targets` (v, ω); pending pairs stay pending
+    /// and pairs that break are reported, not executed again (pending pairs
+    /// whose robots are coupled again count as connected). The bias is
+    /// added to the targets rather than blended with them, so that the
+    /// assembly keeps the commanded speed.
+    pub fn maintain(
+        &mut self,
+        now_s: f64,
+        poses: &[Pose],
+        targets: &[[f64; 2]],
+    ) -> Result<TickOutput, ControlError> {
+        let (dt, pairs, broken) = self.begin(now_s, poses)?;
+        let n = self.robots.len();
+        if targets.len() != n {
+            self.plan.pairs = pairs;
+            return Err(ControlError::WrongPoseCount {
+                expected: n,
+                got: targets.len(),
+            });
+        }
+        // A pair that came apart in the poses but is together again (a
+        // glitch in the poses) is maintained again.
+        let mut completed = Vec::new();
+        for k in 0..pairs.len() {
+            if self.phase[k] == PairPhase::Pending && self.pair_coupled(k, &pairs[k]) {
+                self.phase[k] = PairPhase::Connected;
+                completed.push(k);
+            }
+        }
+        let steps = Steps {
+            broken,
+            completed,
+            bias_added: true,
+            ..Steps::default()
+        };
+        Ok(self.finish(dt, pairs, poses, targets.to_vec(), vec![false; n], steps))
+    }
+
+    /// Δt of this tick, the goal pairs borrowed out of the plan (`finish`
+    /// puts them back) and step 1: connected pairs re-identified, those that
+    /// came apart dropped to pending.
+    pub(super) fn begin(
+        &mut self,
+        now_s: f64,
+        poses: &[Pose],
+    ) -> Result<(f64, Vec<GoalPair>, Vec<usize>), ControlError> {
+        self.check_poses(poses)?;
+        let prm = self.params;
+        let dt = match self.last_now {
+            Some(t) if (now_s - t).is_finite() && now_s > t => {
+                (now_s - t).clamp(prm.dt_min, prm.dt_max)
+            }
+            _ => prm.nominal_dt,
+        };
+        self.last_now = Some(now_s);
+        let pairs = std::mem::take(&mut self.plan.pairs);
+        for (w, p) in self.windows.iter_mut().zip(&pairs) {
+            let [a, b] = p.robots;
+            w.push(now_s, poses[a].relative(&poses[b]), prm.connect_window);
+        }
+        let mut broken = Vec::new();
+        for k in 0..pairs.len() {
+            if self.phase[k] == PairPhase::Connected {
+                let (d, h) = self
+                    .mean_errors(k, &pairs[k])
+                    .unwrap_or_else(|| Self::pair_errors(&pairs[k], poses));
+                if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
+                    self.phase[k] = PairPhase::Pending;
+                    broken.push(k);
+                    self.pop_outs += 1;
+                }
+            }
+        }
+        Ok((dt, pairs, broken))
+    }
+
+    /// Alg. 3 lines 11–12 on the target inputs: connection bias, the pilot
+    /// rule, robots in `stopped` held still, the maintenance QP; then the
+    /// report. Puts `pairs` back into the plan.
+    pub(super) fn finish(
+        &mut self,
+        dt: f64,
+        pairs: Vec<GoalPair>,
+        poses: &[Pose],
+        mut target: Vec<[f64; 2]>,
+        stopped: Vec<bool>,
+        steps: Steps,
+    ) -> TickOutput {
+        let n = self.robots.len();
+        let prm = self.params;
+        let comp = assemblies(n, &pairs, &self.phase);
+        // Alg. 3 line 11: connection bias on robots with connected pairs.
+        let mut bias = vec![[0.0f64; 2]; n];
+        let mut has_bias = vec![false; n];
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] != PairPhase::Connected {
+                continue;
+            }
+            let [a, b] = p.robots;
+            let want_b = poses[a].compose(&p.relative);
+            let want_a = poses[b].compose(&p.relative.inverse());
+            for (r, want) in [(a, want_a), (b, want_b)] {
+                let d = [
+                    want.x - poses[r].x,
+                    want.y - poses[r].y,
+                    wrap_angle(want.theta - poses[r].theta),
+                ];
+                let u = jacobian_pinv(poses[r].theta, d);
+                bias[r][0] += u[0];
+                bias[r][1] += u[1];
+                has_bias[r] = true;
+            }
+        }
+        let keep = if steps.bias_added {
+            1.0
+        } else {
+            1.0 - prm.k_bias
+        };
+        for r in 0..n {
+            if has_bias[r] {
+                for c in 0..2 {
+                    target[r][c] = keep * target[r][c] + prm.k_bias * bias[r][c];
+                }
+            }
+        }
+        // The pilot rule: a pilot not coupled with a non-pilot gets no velocity.
+        let mut comp_has_nonpilot = vec![false; n];
+        for r in 0..n {
+            if self.robots[r].kind == RobotKind::NonPilot {
+                comp_has_nonpilot[comp[r]] = true;
+            }
+        }
+        let mut locked = stopped;
+        for r in 0..n {
+            if self.robots[r].kind == RobotKind::Pilot && !comp_has_nonpilot[comp[r]] {
+                locked[r] = true;
+            }
+            if locked[r] {
+                target[r] = [0.0, 0.0];
+            }
+        }
+
+        // 5. The maintenance QP.
+        let maintained: Vec<MaintainedPair> = (0..pairs.len())
+            .filter(|&k| self.phase[k] == PairPhase::Connected)
+            .flat_map(|k| self.maintained_points(&pairs[k], poses))
+            .collect();
+        let qp_robots: Vec<QpRobot> = (0..n)
+            .map(|r| QpRobot {
+                pose: poses[r],
+                region: self.robots[r].region,
+                target: target[r],
+                locked: locked[r],
+            })
+            .collect();
+        let settings = QpSettings {
+            epsilon: prm.epsilon,
+            weight_v: prm.weight_v,
+            weight_omega: prm.weight_omega,
+            slack_quadratic: prm.slack_quadratic,
+            slack_linear: prm.slack_linear,
+            max_iter: prm.qp_max_iter,
+        };
+        let out: QpOutcome = self.qp.solve(&qp_robots, &maintained, dt, &settings);
+        if out.fallback {
+            self.fallbacks += 1;
+        }
+        let mut commands = out.u.clone();
+        for r in 0..n {
+            if locked[r] {
+                commands[r] = [0.0, 0.0];
+            }
+        }
+
+        let reports = (0..pairs.len())
+            .map(|k| {
+                let (d, h) = Self::pair_errors(&pairs[k], poses);
+                let a = if self.placed[pairs[k].robots[0]] {
+                    &self.approach[k]
+                } else {
+                    &self.pre_approach[k]
+                };
+                PairReport {
+                    robots: pairs[k].robots,
+                    phase: self.phase[k],
+                    contact_error: d,
+                    heading_error: h,
+                    approach: (self.phase[k] == PairPhase::Executing).then_some(a.phase),
+                    retries: a.retries,
+                }
+            })
+            .collect();
+        self.plan.pairs = pairs;
+        TickOutput {
+            commands,
+            report: TickReport {
+                dt,
+                pairs: reports,
+                busy: self.busy.clone(),
+                completed: steps.completed,
+                started: steps.started,
+                broken: steps.broken,
+                released: steps.released,
+                reassigned: steps.reassigned,
+                qp_status: out.status,
+                qp_fallback: out.fallback,
+                qp_iterations: out.iterations,
+                qp_solve_time_s: out.solve_time_s,
+                maintained: maintained.len(),
+                maintained_violations: out.pair_satisfied.iter().filter(|s| !**s).count(),
+                formed: self.formed(),
+            },
+        }
+    }
+}
