@@ -21,6 +21,7 @@
 //! - [`drive`]: Eq. 10 PWM mapping.
 //! - [`safety`]: stale poses, arena, blackouts, operator stop → explicit stops.
 //! - [`dryrun`]: the `plan` command's input and output formats.
+//! - [`events`]: the kinds of event a run records, typed.
 //! - [`sim`]: physics world, mocap model, in-process closed loop.
 //! - [`wire`]: Vicon UDP Object Stream and firmware command line, sans-IO.
 //! - [`station`]: the daemon's sockets and clock around the pure core.
@@ -40,6 +41,7 @@ pub mod control;
 pub mod demo;
 pub mod drive;
 pub mod dryrun;
+pub mod events;
 pub mod geometry;
 pub mod mission;
 pub mod plan;

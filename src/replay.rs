@@ -9,7 +9,7 @@
 
 use crate::config::LabConfig;
 use crate::drive::WheelCommand;
-use crate::record::channels::{Answer, CommandCause, Commands, Event, RawDatagram};
+use crate::record::channels::{Answer, CommandCause, Commands, Event, EventKind, RawDatagram};
 use crate::record::reader::decode_base64;
 use crate::record::{RecordError, Recording, Topic};
 use crate::station::pipeline::Pipeline;
@@ -181,9 +181,9 @@ pub fn replay(
             }
             Topic::Event => {
                 let e: Event = Recording::decode(m)?;
-                match e.kind.as_str() {
-                    "operator-stop" => pipe.set_operator_stop(true),
-                    "operator-resume" => pipe.set_operator_stop(false),
+                match e.kind {
+                    EventKind::OperatorStop => pipe.set_operator_stop(true),
+                    EventKind::OperatorResume => pipe.set_operator_stop(false),
                     _ => {}
                 }
             }

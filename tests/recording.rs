@@ -3,7 +3,7 @@
 //! station's pipeline, a recording process killed with SIGKILL and read
 //! back, and a recording's failures.
 
-use puzzleswarm::record::channels::{CommandCause, Commands, Event};
+use puzzleswarm::record::channels::{CommandCause, Commands, Event, EventKind};
 use puzzleswarm::record::{Recording, Topic};
 use puzzleswarm::replay::{replay, Pace};
 use std::path::{Path, PathBuf};
@@ -33,12 +33,12 @@ fn assert_stops_during_the_blackout(rec: &Recording) -> (f64, f64) {
         .collect();
     let start = events
         .iter()
-        .find(|e| e.kind == "blackout")
+        .find(|e| e.kind == EventKind::Blackout)
         .expect("blackout event")
         .t;
     let back = events
         .iter()
-        .find(|e| e.kind == "stream-back")
+        .find(|e| e.kind == EventKind::StreamBack)
         .expect("stream-back event")
         .t;
     assert!(

@@ -15,11 +15,12 @@
 //!    area that holds every point with |v| ≥ 10 % of the fastest (turning
 //!    on the spot lies outside every such region: REFERENCE §2).
 
-use super::sweep::{event, PlanRecord, StepRecord, SweepConfig, SweepPart, SweepStep};
+use super::sweep::{PlanRecord, StepRecord, SweepConfig, SweepPart, SweepStep};
 use super::{CalibrateError, SWEEP_COMMAND};
 use crate::drive::WheelCommand;
+use crate::events::{Event, EventKind};
 use crate::geometry::wrap_angle;
-use crate::record::channels::{Event, PoseFrame};
+use crate::record::channels::PoseFrame;
 use crate::record::{Recording, Topic};
 use crate::robot::{Calibration, FeasibilityRegion, RobotKind, FIRMWARE_PWM_LIMIT};
 use crate::stats::{percentile, sorted};
@@ -96,7 +97,7 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
         .collect();
     let plan: Option<PlanRecord> = events
         .iter()
-        .find(|e| e.kind == event::PLAN)
+        .find(|e| e.kind == EventKind::CalibratePlan)
         .and_then(|e| serde_json::from_str(&e.detail).ok());
     let Some(plan) = plan else {
         return match (command == SWEEP_COMMAND, rec.run.get("robot")) {
@@ -119,17 +120,17 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
     let name = plan.robot.clone();
     let records: Vec<StepRecord> = events
         .iter()
-        .filter(|e| e.kind == event::STEP)
+        .filter(|e| e.kind == EventKind::CalibrateStep)
         .filter_map(|e| serde_json::from_str(&e.detail).ok())
         .collect();
-    let done = events.iter().any(|e| e.kind == event::DONE);
+    let done = events.iter().any(|e| e.kind == EventKind::CalibrateDone);
     if !done || records.len() < plan.steps {
         let why = match (
             &rec.unfinished,
             events
                 .iter()
                 .rev()
-                .find(|e| e.kind == "shutdown" || e.kind == "time-limit"),
+                .find(|e| matches!(e.kind, EventKind::Shutdown | EventKind::TimeLimit)),
         ) {
             (Some(u), _) => format!("the recording is unfinished: {u}"),
             (None, Some(e)) => format!("the station stopped: {} {}", e.kind, e.detail),

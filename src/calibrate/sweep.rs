@@ -23,8 +23,8 @@
 
 use super::fit::predict;
 use crate::drive::WheelCommand;
+use crate::events::{Event as MissionEvent, EventKind};
 use crate::geometry::Pose;
-use crate::mission::MissionEvent;
 use crate::robot::{Calibration, FIRMWARE_PWM_LIMIT};
 use crate::safety::HoldReason;
 use serde::{Deserialize, Serialize};
@@ -210,18 +210,6 @@ pub struct PlanRecord {
 }
 
 /// Event kinds the sweep emits (in `/events`).
-pub mod event {
-    /// At the first frame that shows the robot: [`super::PlanRecord`] as JSON.
-    pub const PLAN: &str = "calibrate-plan";
-    /// A step completed: [`super::StepRecord`] as JSON.
-    pub const STEP: &str = "calibrate-step";
-    /// A step was interrupted (it is driven again later).
-    pub const ABORTED: &str = "calibrate-aborted";
-    /// Waiting for the operator (`ctl resume`).
-    pub const PAUSED: &str = "calibrate-paused";
-    /// Every step completed.
-    pub const DONE: &str = "calibrate-done";
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -372,7 +360,7 @@ impl Sweep {
         })
     }
 
-    fn event(t: f64, kind: &'static str, detail: String) -> MissionEvent {
+    fn event(t: f64, kind: EventKind, detail: String) -> MissionEvent {
         MissionEvent { t, kind, detail }
     }
 
@@ -405,7 +393,7 @@ impl Sweep {
             };
             events.push(Self::event(
                 t,
-                event::PLAN,
+                EventKind::CalibratePlan,
                 serde_json::to_string(&plan).unwrap_or_default(),
             ));
             tracing::info!(
@@ -429,7 +417,7 @@ impl Sweep {
                 let step = self.steps[self.next];
                 events.push(Self::event(
                     t,
-                    event::ABORTED,
+                    EventKind::CalibrateAborted,
                     format!(
                         "step {} ({},{}) interrupted: {why}",
                         step.index, step.command.left, step.command.right
@@ -460,14 +448,14 @@ impl Sweep {
                     };
                     events.push(Self::event(
                         t,
-                        event::STEP,
+                        EventKind::CalibrateStep,
                         serde_json::to_string(&rec).unwrap_or_default(),
                     ));
                     self.next += 1;
                     self.phase = if self.next == self.steps.len() {
                         events.push(Self::event(
                             t,
-                            event::DONE,
+                            EventKind::CalibrateDone,
                             format!("{}: {} steps", self.name(), self.steps.len()),
                         ));
                         Phase::Done
@@ -517,7 +505,7 @@ impl Sweep {
             self.name()
         );
         tracing::warn!("{msg}");
-        events.push(Self::event(t, event::PAUSED, msg));
+        events.push(Self::event(t, EventKind::CalibratePaused, msg));
         self.resume_requested = false;
         self.phase = Phase::Paused;
     }
@@ -578,7 +566,7 @@ mod tests {
         out
     }
 
-    fn kinds(ticks: &[SweepTick]) -> Vec<&'static str> {
+    fn kinds(ticks: &[SweepTick]) -> Vec<EventKind> {
         ticks
             .iter()
             .flat_map(|k| k.events.iter().map(|e| e.kind))
@@ -620,9 +608,12 @@ mod tests {
         let ticks = run(&mut s, &mut t, 8.0, Pose::default(), None);
         assert!(s.finished());
         let k = kinds(&ticks);
-        assert_eq!(k.first(), Some(&event::PLAN));
-        assert_eq!(k.iter().filter(|e| **e == event::STEP).count(), 8);
-        assert_eq!(k.last(), Some(&event::DONE));
+        assert_eq!(k.first(), Some(&EventKind::CalibratePlan));
+        assert_eq!(
+            k.iter().filter(|e| **e == EventKind::CalibrateStep).count(),
+            8
+        );
+        assert_eq!(k.last(), Some(&EventKind::CalibrateDone));
         // each step's command is sent for its hold time, with stops between
         let sent: Vec<WheelCommand> = ticks.iter().map(|k| k.command).collect();
         let first_drive = sent.iter().position(|c| !c.is_stop()).unwrap();
@@ -637,7 +628,7 @@ mod tests {
             &ticks
                 .iter()
                 .flat_map(|k| &k.events)
-                .find(|e| e.kind == event::STEP)
+                .find(|e| e.kind == EventKind::CalibrateStep)
                 .unwrap()
                 .detail,
         )
@@ -667,12 +658,15 @@ mod tests {
         let edge = Pose::new(0.95, 0.0, 0.0);
         let ticks = run(&mut s, &mut t, 1.0, edge, None);
         assert!(ticks.iter().all(|k| k.command.is_stop()));
-        assert_eq!(kinds(&ticks), [event::ABORTED, event::PAUSED]);
+        assert_eq!(
+            kinds(&ticks),
+            [EventKind::CalibrateAborted, EventKind::CalibratePaused]
+        );
         assert_eq!(s.stage_name(), "paused");
         // resumed while still outside: stays paused and says so
         s.resume();
         let again = run(&mut s, &mut t, 0.5, edge, None);
-        assert_eq!(kinds(&again), [event::PAUSED]);
+        assert_eq!(kinds(&again), [EventKind::CalibratePaused]);
         // re-centred and resumed: the interrupted step is driven again
         s.resume();
         let back = run(&mut s, &mut t, 0.5, Pose::default(), None);
@@ -697,7 +691,7 @@ mod tests {
             Some(HoldReason::Stale),
         );
         assert!(lost.iter().all(|k| k.command.is_stop()));
-        assert_eq!(kinds(&lost), [event::ABORTED]);
+        assert_eq!(kinds(&lost), [EventKind::CalibrateAborted]);
         run(&mut s, &mut t, 8.0, Pose::default(), None);
         assert!(s.finished(), "resumes by itself once seen again");
     }
@@ -731,7 +725,7 @@ mod tests {
         let mut s = Sweep::new(names(), 0, small(), cal, tiny);
         let ticks = run(&mut s, &mut t, 0.5, Pose::default(), None);
         assert!(ticks.iter().all(|k| k.command.is_stop()));
-        assert!(kinds(&ticks).contains(&event::PAUSED));
+        assert!(kinds(&ticks).contains(&EventKind::CalibratePaused));
     }
 
     #[test]
@@ -763,9 +757,9 @@ mod tests {
         let k = s.tick(t, Some(Pose::default()), None, &near);
         assert!(k.command.is_stop());
         assert!(
-            k.events
-                .iter()
-                .any(|e| e.kind == event::PAUSED && e.detail.contains("100 mm from p9")),
+            k.events.iter().any(
+                |e| e.kind == EventKind::CalibratePaused && e.detail.contains("100 mm from p9")
+            ),
             "{:?}",
             k.events
         );

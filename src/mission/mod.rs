@@ -23,6 +23,7 @@ pub use config::{MissionConfig, StageConfig, StageKind};
 
 use crate::control::align::Approach;
 use crate::control::{ConfigurationController, ControlError, ControlParams, PairPhase, TickReport};
+use crate::events::EventKind;
 use crate::geometry::{Pose, RobotBody};
 use crate::plan::{Goal, GoalHeading, PilotPins};
 use crate::robot::RobotSpec;
@@ -65,17 +66,9 @@ pub struct StageResult {
     pub broken_pairs: u64,
 }
 
-/// A stage starting, finishing or failing.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MissionEvent {
-    /// Station time, s.
-    pub t: f64,
-    /// `stage-started`, `stage-warning`, `stage-done`, `stage-failed`,
-    /// `mission-done`.
-    pub kind: &'static str,
-    /// Human-readable detail (names the stage).
-    pub detail: String,
-}
+/// A stage starting, finishing or failing (`EventKind::Stage*`,
+/// `MissionDone`).
+pub use crate::events::Event as MissionEvent;
 
 /// What one mission tick decided.
 #[derive(Debug, Clone, PartialEq)]
@@ -293,7 +286,7 @@ impl Mission {
         self.ctl.as_ref().map(|c| c.links()).unwrap_or_default()
     }
 
-    fn event(&self, t: f64, kind: &'static str, detail: String) -> MissionEvent {
+    fn event(&self, t: f64, kind: EventKind, detail: String) -> MissionEvent {
         MissionEvent { t, kind, detail }
     }
 
@@ -313,7 +306,7 @@ impl Mission {
         r.detail = detail.clone();
         self.status = StageStatus::Failed;
         self.active = None;
-        events.push(self.event(t, "stage-failed", detail));
+        events.push(self.event(t, EventKind::StageFailed, detail));
     }
 
     fn done(&mut self, t: f64, detail: String, events: &mut Vec<MissionEvent>) {
@@ -322,12 +315,16 @@ impl Mission {
         r.status = StageStatus::Done;
         r.ended_at = Some(t);
         r.detail = detail.clone();
-        events.push(self.event(t, "stage-done", format!("{label}: {detail}")));
+        events.push(self.event(t, EventKind::StageDone, format!("{label}: {detail}")));
         self.active = None;
         self.index += 1;
         if self.index == self.cfg.stages.len() {
             self.status = StageStatus::Done;
-            events.push(self.event(t, "mission-done", format!("all {} stages done", self.index)));
+            events.push(self.event(
+                t,
+                EventKind::MissionDone,
+                format!("all {} stages done", self.index),
+            ));
         }
     }
 
@@ -426,9 +423,9 @@ impl Mission {
             match self.start(t, poses) {
                 Ok(a) => {
                     self.active = Some(a);
-                    events.push(self.event(t, "stage-started", self.stage_label()));
+                    events.push(self.event(t, EventKind::StageStarted, self.stage_label()));
                     for w in std::mem::take(&mut self.warnings) {
-                        events.push(self.event(t, "stage-warning", w));
+                        events.push(self.event(t, EventKind::StageWarning, w));
                     }
                 }
                 Err(reason) => {

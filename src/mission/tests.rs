@@ -44,7 +44,7 @@ fn a_form_stage_warns_of_a_pilot_that_cannot_reach_its_slot() {
         let out = m.tick(0.0, poses, &[true; 3], false).unwrap();
         out.events
             .into_iter()
-            .filter(|e| e.kind == "stage-warning")
+            .filter(|e| e.kind == EventKind::StageWarning)
             .map(|e| e.detail)
             .collect::<Vec<_>>()
     };
@@ -77,7 +77,7 @@ fn stages_run_in_order_and_hold_waits_for_resume() {
     assert_eq!(m.stage_name(), "hold");
     assert!(out.commands.iter().all(|c| *c == [0.0, 0.0]));
     let kinds: Vec<_> = out.events.iter().map(|e| e.kind).collect();
-    assert_eq!(kinds, ["stage-started", "stage-done"]);
+    assert_eq!(kinds, [EventKind::StageStarted, EventKind::StageDone]);
     assert_eq!(m.links(), vec![[0, 1]], "the assembly holds together");
     for k in 1..50 {
         m.tick(0.01 * k as f64, &poses, &fresh, false).unwrap();
@@ -86,7 +86,7 @@ fn stages_run_in_order_and_hold_waits_for_resume() {
     m.resume();
     let out = m.tick(0.6, &poses, &fresh, false).unwrap();
     assert_eq!(m.status(), StageStatus::Done);
-    assert!(out.events.iter().any(|e| e.kind == "mission-done"));
+    assert!(out.events.iter().any(|e| e.kind == EventKind::MissionDone));
     assert!(m.results().iter().all(|r| r.status == StageStatus::Done));
 }
 

@@ -337,17 +337,8 @@ pub struct Answer {
     pub robot: String,
 }
 
-/// `/events`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Event {
-    /// Time, s.
-    pub t: f64,
-    /// `operator-stop`, `operator-resume`, `blackout`, `stream-back`,
-    /// `all-seen`, `formed`, `time-limit`, `shutdown`, `fault`.
-    pub kind: String,
-    /// Human-readable detail.
-    pub detail: String,
-}
+/// `/events`: the one event type of the crate.
+pub use crate::events::{Event, EventKind};
 
 /// The `foxglove.SceneUpdate` of one frame: each seen robot a cube of the
 /// body's size (pilots orange, non-pilots blue) with an arrow for its

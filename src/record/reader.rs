@@ -256,7 +256,7 @@ impl Recording {
                 Some(Topic::Commands) => info.command_rounds += 1,
                 Some(Topic::Event) => {
                     let e: Event = Self::decode(m)?;
-                    *info.events.entry(e.kind).or_default() += 1;
+                    *info.events.entry(e.kind.to_string()).or_default() += 1;
                 }
                 _ => {}
             }

@@ -2,7 +2,7 @@
 //! over time, stages, faults, tick and QP times, contact errors.
 
 use crate::geometry::Pose;
-use crate::record::channels::{Event, PoseFrame};
+use crate::record::channels::{Event, EventKind, PoseFrame};
 use crate::record::{RecordError, Recording, Topic};
 use crate::robot::RobotKind;
 use serde::Deserialize;
@@ -313,16 +313,14 @@ impl RunData {
         let mut summary = None;
         for m in rec.on(Topic::Event) {
             let e: Event = Recording::decode(m)?;
-            match e.kind.as_str() {
-                "summary" => summary = serde_json::from_str(&e.detail).ok(),
-                "blackout" | "stream-back" | "operator-stop" | "operator-resume"
-                | "stage-failed" | "fault" | "time-limit" | "disconnected" | "shutdown" => faults
-                    .push(Fault {
-                        t: e.t,
-                        kind: e.kind,
-                        detail: e.detail,
-                    }),
-                _ => {}
+            if e.kind == EventKind::Summary {
+                summary = serde_json::from_str(&e.detail).ok();
+            } else if e.kind.is_fault() {
+                faults.push(Fault {
+                    t: e.t,
+                    kind: e.kind.to_string(),
+                    detail: e.detail,
+                });
             }
         }
         let tick_count = ticks.len();

@@ -18,7 +18,8 @@ use crate::config::LabConfig;
 use crate::control::ControlError;
 use crate::drive::WheelCommand;
 use crate::record::channels::{
-    scene_update, Answer, CommandCause, Commands, Event, PoseFrame, RawDatagram, TickMessage,
+    scene_update, Answer, CommandCause, Commands, Event, EventKind, PoseFrame, RawDatagram,
+    TickMessage,
 };
 use crate::record::reader::encode_base64;
 use crate::record::{RecordSummary, Recorder, Topic};
@@ -243,14 +244,9 @@ impl Tape {
         }
     }
 
-    pub(crate) fn event(&self, t: f64, kind: &str, detail: impl Into<String>) {
+    pub(crate) fn event(&self, t: f64, kind: EventKind, detail: impl Into<String>) {
         if let Some(r) = &self.rec {
-            let e = Event {
-                t,
-                kind: kind.into(),
-                detail: detail.into(),
-            };
-            r.record(Topic::Event, t, &e);
+            r.record(Topic::Event, t, &Event::new(t, kind, detail));
         }
     }
 
@@ -341,7 +337,7 @@ async fn run_pipeline(
                     let steps = match steps {
                         Ok(s) => s,
                         Err(e) => {
-                            tape.event(t, "fault", e.to_string());
+                            tape.event(t, EventKind::Fault, e.to_string());
                             failure = Some(e);
                             break 'run;
                         }
@@ -349,7 +345,7 @@ async fn run_pipeline(
                     for step in &steps {
                         if in_blackout {
                             in_blackout = false;
-                            tape.event(t, "stream-back", "mocap frames arrive again");
+                            tape.event(t, EventKind::StreamBack, "mocap frames arrive again");
                         }
                         let Some(tick) = &step.tick else {
                             tape.frame(step, pipe.stage());
@@ -384,11 +380,11 @@ async fn run_pipeline(
                     }
                     links::LinkEvent::Connected(k) => {
                         tracing::info!("{} connected", names[k]);
-                        tape.event(now(), "connected", names[k].clone());
+                        tape.event(now(), EventKind::Connected, names[k].clone());
                     }
                     links::LinkEvent::Disconnected(k) => {
                         tracing::warn!("{} disconnected", names[k]);
-                        tape.event(now(), "disconnected", names[k].clone());
+                        tape.event(now(), EventKind::Disconnected, names[k].clone());
                     }
                     links::LinkEvent::Stranger(peer) => {
                         tracing::warn!("refused a robot connection from {peer}: no configured robot has that address")
@@ -401,7 +397,7 @@ async fn run_pipeline(
                     if !in_blackout && pipe.stage() != "waiting-for-mocap" {
                         in_blackout = true;
                         tracing::warn!("no mocap frame for {} ms: every robot stopped", (cfg.safety.stale_after * 1000.0).round());
-                        tape.event(t, "blackout", "no mocap frame for stale_ms: every robot stopped");
+                        tape.event(t, EventKind::Blackout, "no mocap frame for stale_ms: every robot stopped");
                     }
                     let stops = all_stop(n);
                     robots.send(&stops, &mut pipe.stats).await;
@@ -409,7 +405,7 @@ async fn run_pipeline(
                 }
                 if Instant::now() >= deadline {
                     tracing::warn!("time limit of {time_limit} s reached");
-                    tape.event(t, "time-limit", format!("{time_limit} s"));
+                    tape.event(t, EventKind::TimeLimit, format!("{time_limit} s"));
                     break;
                 }
             }
@@ -425,14 +421,14 @@ async fn run_pipeline(
                         pipe.set_operator_stop(true);
                         let stops = all_stop(n);
                         robots.send(&stops, &mut pipe.stats).await;
-                        tape.event(t, "operator-stop", format!("from {from}"));
+                        tape.event(t, EventKind::OperatorStop, format!("from {from}"));
                         tape.commands(t, CommandCause::Operator, &stops);
                         tracing::warn!("operator stop: every robot held until `ctl resume`");
                         serde_json::json!({"ok": true, "stopped": true})
                     }
                     "resume" => {
                         pipe.set_operator_stop(false);
-                        tape.event(t, "operator-resume", format!("from {from}"));
+                        tape.event(t, EventKind::OperatorResume, format!("from {from}"));
                         tracing::info!("operator resume");
                         serde_json::json!({"ok": true, "stopped": false})
                     }
@@ -444,7 +440,7 @@ async fn run_pipeline(
             changed = shutdown.changed() => {
                 if changed.is_err() || *shutdown.borrow() {
                     tracing::info!("shutting down");
-                    tape.event(now(), "shutdown", "signal");
+                    tape.event(now(), EventKind::Shutdown, "signal");
                     break;
                 }
             }
@@ -459,7 +455,7 @@ async fn run_pipeline(
     let mut outcome = pipe.outcome();
     tape.event(
         now(),
-        "summary",
+        EventKind::Summary,
         serde_json::to_string(&outcome).unwrap_or_default(),
     );
     outcome.recording = tape.finish();

@@ -12,6 +12,7 @@ use crate::calibrate::sweep::Sweep;
 use crate::config::LabConfig;
 use crate::control::{ConfigurationController, TickReport};
 use crate::drive::{wheel_commands, PwmWeights, StartupLearner, WheelCommand};
+use crate::events::EventKind;
 use crate::geometry::Pose;
 use crate::mission::{Mission, MissionEvent, StageStatus};
 use crate::robot::RobotSpec;
@@ -339,7 +340,7 @@ impl Pipeline {
             );
         }
         for e in &out.events {
-            if e.kind == "stage-warning" {
+            if e.kind == EventKind::StageWarning {
                 tracing::warn!("{}", e.detail);
             } else {
                 tracing::info!("{}", e.detail);
@@ -419,7 +420,7 @@ impl Pipeline {
         self.stats.ticks += 1;
         self.safety.commands_sent(t);
         for e in &out.events {
-            if e.kind == crate::calibrate::sweep::event::STEP {
+            if e.kind == EventKind::CalibrateStep {
                 tracing::debug!("{}: {}", e.kind, e.detail);
             } else {
                 tracing::info!("{}: {}", e.kind, e.detail);
