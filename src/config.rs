@@ -507,11 +507,10 @@ impl LabConfig {
     }
 }
 
+/// The smallest valid lab for unit tests: `line:2`, pilot `p11` and
+/// non-pilot `p12` on loopback.
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    const MINIMAL: &str = r#"
+pub(crate) const MINIMAL_LAB: &str = r#"
 [goal]
 shape = "line:2"
 
@@ -525,6 +524,12 @@ name = "p12"
 kind = "non-pilot"
 address = "127.0.0.12:47000"
 "#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = MINIMAL_LAB;
 
     #[test]
     fn minimal_file_gets_defaults() {

@@ -8,6 +8,8 @@ use puzzleswarm::record::{Recording, Topic};
 use puzzleswarm::replay::{replay, Pace};
 use std::path::{Path, PathBuf};
 
+mod common;
+
 #[path = "support/line2_blackout.rs"]
 mod line2_blackout;
 use line2_blackout::record_line2_with_blackout;
@@ -259,13 +261,7 @@ async fn record_mode_records_the_mocap_stream_and_sends_nothing() {
 async fn a_station_behind_the_stream_skips_frames_and_replays_exactly() {
     use puzzleswarm::geometry::Pose;
     use puzzleswarm::wire::vicon;
-    let port = || {
-        std::net::UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
-    };
+    let port = common::free_udp_port;
     let (mocap, control, robot_port) = (port(), port(), port());
     let cfg = puzzleswarm::config::LabConfig::from_toml(&format!(
         r#"

@@ -185,8 +185,9 @@ impl Pipeline {
 
     /// One mocap datagram received at `t` from `from`: dropped (counted,
     /// warned at powers of two) if it is from a source not allowed or is not
-    /// a valid Vicon datagram; otherwise the frames it completes, each with
-    /// its tick.
+    /// a valid Vicon datagram; otherwise the frames it completes (and one
+    /// left waiting by [`datagram_queued`](Self::datagram_queued)), the
+    /// newest with its tick and any older one without.
     pub fn datagram(
         &mut self,
         t: f64,
@@ -585,23 +586,8 @@ impl Pipeline {
 mod tests {
     use super::*;
 
-    const LAB: &str = r#"
-[goal]
-shape = "line:2"
-
-[[robot]]
-name = "p11"
-kind = "non-pilot"
-address = "127.0.0.11:47000"
-
-[[robot]]
-name = "p12"
-kind = "non-pilot"
-address = "127.0.0.12:47000"
-"#;
-
     fn pipeline() -> Pipeline {
-        Pipeline::new(&LabConfig::from_toml(LAB).unwrap()).unwrap()
+        Pipeline::new(&LabConfig::from_toml(crate::config::MINIMAL_LAB).unwrap()).unwrap()
     }
 
     /// Frame `n`'s datagram: the two robots apart (not at the origin: an
