@@ -41,7 +41,7 @@ fn main() {
     cfg.validate().unwrap();
     let names: Vec<String> = cfg.robots.iter().map(|r| r.name.clone()).collect();
     let path = std::env::temp_dir().join("puzzleswarm-long.mcap");
-    let rec = Recorder::create(&path, puzzleswarm::demo::run_metadata("run", &cfg, &[])).unwrap();
+    let rec = Recorder::create(&path, puzzleswarm::record::RunMetadata::new("run", &cfg)).unwrap();
     let frames = (minutes * 60.0 * 100.0) as usize;
     let t0 = Instant::now();
     for f in 0..frames {

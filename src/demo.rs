@@ -4,7 +4,7 @@
 use crate::config::{GoalConfig, LabConfig, RobotConfig};
 use crate::mission::MissionConfig;
 use crate::plan::GoalHeading;
-use crate::record::{RecordError, Recorder};
+use crate::record::{RecordError, Recorder, RunMetadata};
 use crate::sim::lab::{demo_robots, Lab, LabConfig as SimLabConfig, LabError, LabStats};
 use crate::sim::runner::random_starts;
 use crate::station::{run_recorded, StationError, StationOutcome};
@@ -168,15 +168,10 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     let recorder = match &opts.record {
         Some(path) => Some(Recorder::create(
             path,
-            run_metadata(
-                "demo",
-                &cfg,
-                &[
-                    ("seed", opts.seed.to_string()),
-                    ("goal", opts.goal.clone()),
-                    ("pilots", opts.pilots.to_string()),
-                ],
-            ),
+            RunMetadata::new("demo", &cfg)
+                .with("seed", opts.seed)
+                .with("goal", &opts.goal)
+                .with("pilots", opts.pilots),
         )?),
         None => None,
     };
@@ -211,20 +206,4 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
         lab,
         report,
     })
-}
-
-/// The `puzzleswarm.run` metadata of a recording: the command, the
-/// effective configuration as TOML (what `replay` runs with), and `extra`.
-pub fn run_metadata(
-    command: &str,
-    cfg: &LabConfig,
-    extra: &[(&str, String)],
-) -> std::collections::BTreeMap<String, String> {
-    let mut m = std::collections::BTreeMap::new();
-    m.insert("command".to_string(), command.to_string());
-    m.insert("config".to_string(), cfg.to_toml());
-    for (k, v) in extra {
-        m.insert(k.to_string(), v.clone());
-    }
-    m
 }

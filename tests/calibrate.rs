@@ -57,11 +57,8 @@ async fn sweep(
     cfg.calibrate = sweep;
     let robot = cfg.robots[0].name.clone();
     let path = out_path(name);
-    let meta = puzzleswarm::demo::run_metadata(
-        calibrate::SWEEP_COMMAND,
-        &cfg,
-        &[("robot", robot.clone())],
-    );
+    let meta =
+        puzzleswarm::record::RunMetadata::new(calibrate::SWEEP_COMMAND, &cfg).with_robot(&robot);
     let recorder = Recorder::create(&path, meta).unwrap();
     let (lab_stop, lab_rx) = tokio::sync::watch::channel(false);
     let lab_task = tokio::spawn(lab.run(lab_rx));

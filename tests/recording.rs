@@ -230,7 +230,7 @@ async fn record_mode_records_the_mocap_stream_and_sends_nothing() {
     let path = tmp("record-mode.mcap");
     let rec = puzzleswarm::record::Recorder::create(
         &path,
-        puzzleswarm::demo::run_metadata("record", &cfg, &[]),
+        puzzleswarm::record::RunMetadata::new("record", &cfg),
     )
     .unwrap();
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);
@@ -288,7 +288,7 @@ address = "127.0.0.12:{robot_port}"
     let path = tmp("behind.mcap");
     let rec = puzzleswarm::record::Recorder::create(
         &path,
-        puzzleswarm::demo::run_metadata("run", &cfg, &[]),
+        puzzleswarm::record::RunMetadata::new("run", &cfg),
     )
     .unwrap();
     let sender = tokio::spawn(async move {

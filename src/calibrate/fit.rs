@@ -90,7 +90,7 @@ const REGION_FLOOR: f64 = 0.1;
 /// Fits the sweep in `rec` (of `robot`, if given: it must be the robot swept).
 pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, CalibrateError> {
     let path = rec.path.display().to_string();
-    let command = rec.run.get("command").cloned().unwrap_or_default();
+    let command = rec.run.command.clone();
     let events: Vec<Event> = rec
         .on(Topic::Event)
         .filter_map(|m| Recording::decode::<Event>(m).ok())
@@ -100,7 +100,7 @@ pub fn fit(rec: &Recording, robot: Option<&str>) -> Result<CalibrationFit, Calib
         .find(|e| e.kind == EventKind::CalibratePlan)
         .and_then(|e| serde_json::from_str(&e.detail).ok());
     let Some(plan) = plan else {
-        return match (command == SWEEP_COMMAND, rec.run.get("robot")) {
+        return match (command == SWEEP_COMMAND, rec.run.robot.as_ref()) {
             (true, Some(r)) => Err(CalibrateError::NotSeen {
                 robot: r.clone(),
                 detail: "no frame of the recording showed it, so the sweep never started".into(),

@@ -6,10 +6,12 @@
 //! reads a file back, salvaging the readable prefix of an unfinished one.
 
 pub mod channels;
+pub mod metadata;
 pub mod reader;
 pub mod writer;
 
 pub use channels::Topic;
+pub use metadata::RunMetadata;
 pub use reader::{Recorded, Recording};
 pub use writer::{RecordSummary, Recorder};
 

@@ -31,7 +31,7 @@ pub struct Recording {
     /// The file.
     pub path: PathBuf,
     /// The `puzzleswarm.run` metadata (command, version, config, start).
-    pub run: BTreeMap<String, String>,
+    pub run: super::RunMetadata,
     /// Every message, in file order.
     pub messages: Vec<Recorded>,
     /// Why reading stopped before the file's end (an unfinished file), or
@@ -103,7 +103,7 @@ impl Recording {
         let mut topic_by_channel: HashMap<u16, String> = HashMap::new();
         let mut rec = Recording {
             path: path.to_path_buf(),
-            run: BTreeMap::new(),
+            run: super::RunMetadata::default(),
             messages: Vec::new(),
             unfinished: Some("the file has no footer".into()),
             schemas: HashMap::new(),
@@ -144,7 +144,9 @@ impl Recording {
                         data: data.into_owned(),
                     });
                 }
-                Record::Metadata(m) if m.name == RUN_METADATA => rec.run = m.metadata,
+                Record::Metadata(m) if m.name == RUN_METADATA => {
+                    rec.run = super::RunMetadata::from_map(m.metadata)
+                }
                 Record::Footer(_) => rec.unfinished = None,
                 _ => {}
             }
@@ -158,7 +160,7 @@ impl Recording {
     /// Whether the run's end is missing: the file is unfinished, or it was
     /// recovered from an unfinished one (`puzzleswarm recover`).
     pub fn cut_short(&self) -> bool {
-        self.unfinished.is_some() || self.run.contains_key("recovered")
+        self.unfinished.is_some() || self.run.recovered.is_some()
     }
 
     /// The messages on `topic`, in order.
@@ -177,7 +179,7 @@ impl Recording {
 
     /// The lab configuration the run used (from its metadata).
     pub fn config(&self) -> Result<LabConfig, RecordError> {
-        let text = self.run.get("config").ok_or_else(|| {
+        let text = self.run.config.as_deref().ok_or_else(|| {
             RecordError::Missing(format!(
                 "{} holds no configuration; pass --config",
                 self.path.display()
@@ -195,7 +197,7 @@ impl Recording {
     pub fn info(&self) -> Result<Info, RecordError> {
         let mut info = Info {
             path: self.path.clone(),
-            command: self.run.get("command").cloned().unwrap_or_default(),
+            command: self.run.command.clone(),
             finished: self.unfinished.is_none(),
             duration_s: 0.0,
             robots: Vec::new(),
@@ -309,11 +311,11 @@ impl Recording {
         if !self.run.is_empty() {
             let mut run = self.run.clone();
             if let Some(why) = &self.unfinished {
-                run.insert("recovered".into(), why.clone());
+                run.recovered = Some(why.clone());
             }
             w.write_metadata(&mcap::records::Metadata {
                 name: RUN_METADATA.into(),
-                metadata: run,
+                metadata: run.to_map(),
             })
             .map_err(|e| err(super::writer::describe(&e)))?;
         }

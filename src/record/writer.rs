@@ -94,7 +94,7 @@ impl Recorder {
     /// into the file's `puzzleswarm.run` metadata (command, version, the
     /// effective configuration). Fails now, before anything moves, if the
     /// file cannot be created or written.
-    pub fn create(path: &Path, run: BTreeMap<String, String>) -> Result<Self, RecordError> {
+    pub fn create(path: &Path, run: super::RunMetadata) -> Result<Self, RecordError> {
         let err = |reason: String| RecordError::Create {
             path: path.to_path_buf(),
             reason,
@@ -111,7 +111,7 @@ impl Recorder {
     pub fn with_writer<W: Write + Seek + Send + 'static>(
         w: W,
         path: &Path,
-        mut run: BTreeMap<String, String>,
+        mut run: super::RunMetadata,
     ) -> Result<Self, RecordError> {
         let err = |reason: String| RecordError::Create {
             path: path.to_path_buf(),
@@ -137,13 +137,13 @@ impl Recorder {
         }
         let start = SystemTime::now();
         let start_unix_ns = unix_ns(start);
-        run.insert("start_unix_ns".into(), start_unix_ns.to_string());
-        run.entry("version".into())
-            .or_insert_with(|| env!("CARGO_PKG_VERSION").into());
+        run.start_unix_ns = Some(start_unix_ns);
+        run.version
+            .get_or_insert_with(|| env!("CARGO_PKG_VERSION").into());
         writer
             .write_metadata(&mcap::records::Metadata {
                 name: RUN_METADATA.into(),
-                metadata: run,
+                metadata: run.to_map(),
             })
             .map_err(|e| err(describe(&e)))?;
         // Push the header out now: an unwritable target fails here, at start.
@@ -340,7 +340,7 @@ mod tests {
             inner: Cursor::new(Vec::new()),
             room: 20_000,
         };
-        let r = Recorder::with_writer(sink, Path::new("full.mcap"), BTreeMap::new()).unwrap();
+        let r = Recorder::with_writer(sink, Path::new("full.mcap"), Default::default()).unwrap();
         let big = serde_json::json!({"t": 0.0, "kind": "fault", "detail": "x".repeat(2_000)});
         let t0 = Instant::now();
         for k in 0..2_000 {
@@ -359,7 +359,7 @@ mod tests {
 
     #[test]
     fn an_unwritable_path_is_an_error_at_start() {
-        let e = Recorder::create(Path::new("/proc/puzzleswarm/x.mcap"), BTreeMap::new())
+        let e = Recorder::create(Path::new("/proc/puzzleswarm/x.mcap"), Default::default())
             .err()
             .expect("cannot create under /proc");
         assert!(
@@ -374,7 +374,7 @@ mod tests {
         let r = Recorder::with_writer(
             Cursor::new(Vec::new()),
             Path::new("m.mcap"),
-            BTreeMap::new(),
+            Default::default(),
         )
         .unwrap();
         assert_eq!(r.log_time(1.5) - r.log_time(0.0), 1_500_000_000);

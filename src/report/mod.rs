@@ -59,10 +59,7 @@ pub fn html(rec: &Recording) -> Result<String, ReportError> {
         ));
     };
     row("recording", rec.path.display().to_string());
-    row(
-        "command",
-        rec.run.get("command").cloned().unwrap_or_default(),
-    );
+    row("command", rec.run.command.clone());
     row(
         "robots",
         d.names

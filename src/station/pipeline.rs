@@ -159,11 +159,11 @@ impl Pipeline {
     /// The pipeline a recording was made with: the sweep for a
     /// `calibrate-sweep` recording (its `robot` metadata), else the mission.
     pub fn for_recording(
-        run: &std::collections::BTreeMap<String, String>,
+        run: &crate::record::RunMetadata,
         cfg: &LabConfig,
     ) -> Result<Self, StationError> {
-        match (run.get("command").map(String::as_str), run.get("robot")) {
-            (Some(crate::calibrate::SWEEP_COMMAND), Some(robot)) => Self::sweep(cfg, robot),
+        match (run.command.as_str(), run.robot.as_deref()) {
+            (crate::calibrate::SWEEP_COMMAND, Some(robot)) => Self::sweep(cfg, robot),
             _ => Self::new(cfg),
         }
     }

@@ -42,7 +42,7 @@ pub async fn record_line2_with_blackout(path: &Path) -> puzzleswarm::station::St
     });
     let rec = puzzleswarm::record::Recorder::create(
         path,
-        puzzleswarm::demo::run_metadata("run", &cfg, &[]),
+        puzzleswarm::record::RunMetadata::new("run", &cfg),
     )
     .unwrap();
     let (_stop, stop_rx) = tokio::sync::watch::channel(false);

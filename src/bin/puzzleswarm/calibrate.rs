@@ -78,11 +78,8 @@ fn sweep(a: SweepArgs) -> Result<()> {
     let path = a
         .out
         .unwrap_or_else(|| puzzleswarm::record::writer::default_path(calibrate::SWEEP_COMMAND));
-    let meta = puzzleswarm::demo::run_metadata(
-        calibrate::SWEEP_COMMAND,
-        &cfg,
-        &[("robot", a.robot.clone())],
-    );
+    let meta =
+        puzzleswarm::record::RunMetadata::new(calibrate::SWEEP_COMMAND, &cfg).with_robot(&a.robot);
     let recorder = Recorder::create(&path, meta).context("choose another file with --out FILE")?;
     tracing::info!("recording to {}", path.display());
     let robot = a.robot;

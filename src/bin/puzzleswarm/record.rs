@@ -25,7 +25,7 @@ pub fn run(a: Args) -> Result<()> {
     let path = a
         .out
         .unwrap_or_else(|| puzzleswarm::record::writer::default_path("record"));
-    let recorder = Recorder::create(&path, puzzleswarm::demo::run_metadata("record", &cfg, &[]))?;
+    let recorder = Recorder::create(&path, puzzleswarm::record::RunMetadata::new("record", &cfg))?;
     eprintln!(
         "recording the mocap stream on {} to {}; Ctrl-C stops",
         cfg.network.mocap_listen,

@@ -33,7 +33,7 @@ pub fn run(a: Args) -> Result<()> {
     cfg.validate()?;
     let recorder = match recording_path(a.record, a.no_record, "run") {
         Some(path) => {
-            let meta = puzzleswarm::demo::run_metadata("run", &cfg, &[]);
+            let meta = puzzleswarm::record::RunMetadata::new("run", &cfg);
             let r = Recorder::create(&path, meta)
                 .context("choose another file with --record FILE, or run with --no-record")?;
             tracing::info!("recording to {}", path.display());
