@@ -28,6 +28,11 @@ use serde::Serialize;
 /// tolerances, instead of disappearing below them.
 pub const OBJECTIVE_SCALE: f64 = 1e4;
 
+/// A clock the caller may lend the QP to time its solve with: seconds
+/// since any fixed epoch. The core reads no clock of its own; the time is
+/// reported only, and no decision depends on it.
+pub type Stopwatch = fn() -> f64;
+
 /// One robot's data for the QP.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QpRobot {
@@ -115,9 +120,10 @@ pub struct QpOutcome {
     pub fallback: bool,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// Time Clarabel spent solving this tick, s, from its own timers (the
-    /// core reads no clock; no time limit is set, so results never depend
-    /// on it). Set-up after a rebuild is not included.
+    /// Time the solve took this tick, s: by the caller's [`Stopwatch`]
+    /// around the solver call when one is lent (`set_stopwatch`), else by
+    /// Clarabel's own timers. No time limit is set, so results never
+    /// depend on it. Set-up after a rebuild is not included.
     pub solve_time_s: f64,
     /// Per maintained pair, the predicted contact error after Δt under `u`
     /// (max over x and y, m).
@@ -148,6 +154,7 @@ pub struct MaintenanceQp {
     nzval: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    stopwatch: Option<Stopwatch>,
 }
 
 impl std::fmt::Debug for MaintenanceQp {
@@ -180,6 +187,12 @@ impl MaintenanceQp {
     /// A QP with no solver built yet.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Times every solve with `stopwatch` (the station's clock) instead of
+    /// Clarabel's own timers, which count time outside the solve.
+    pub fn set_stopwatch(&mut self, stopwatch: Option<Stopwatch>) {
+        self.stopwatch = stopwatch;
     }
 
     /// Forgets the cached solver (next solve rebuilds it).
@@ -350,7 +363,9 @@ impl MaintenanceQp {
             }
         }
         let solver = self.solver.as_mut().unwrap();
+        let started = self.stopwatch.map(|now| now());
         solver.solve();
+        let timed = self.stopwatch.zip(started).map(|(now, t0)| now() - t0);
         let sol = &solver.solution;
         let status = match sol.status {
             SolverStatus::Solved => QpStatus::Solved,
@@ -363,7 +378,7 @@ impl MaintenanceQp {
             _ => QpStatus::NumericalError,
         };
         let iterations = sol.iterations;
-        let solve_time_s = sol.solve_time;
+        let solve_time_s = timed.unwrap_or(sol.solve_time);
         if !status.is_usable() || sol.x.iter().any(|x| !x.is_finite()) {
             let mut out = fallback(if status.is_usable() {
                 QpStatus::NumericalError
@@ -700,5 +715,25 @@ mod tests {
                 "{x:?} {y:?}"
             );
         }
+    }
+
+    /// A lent stopwatch times the solve (here a fake one that advances 1 s
+    /// a reading), and the commands are those of an untimed solve.
+    #[test]
+    fn a_lent_stopwatch_times_the_solve_and_changes_nothing_else() {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static READINGS: AtomicU64 = AtomicU64::new(0);
+        fn fake() -> f64 {
+            READINGS.fetch_add(1, Ordering::Relaxed) as f64
+        }
+        let mut rng = Pcg64::seed_from_u64(33);
+        let (robots, pairs) = random_case(&mut rng, 4);
+        let mut timed = MaintenanceQp::new();
+        timed.set_stopwatch(Some(fake));
+        let a = timed.solve(&robots, &pairs, 0.01, &settings());
+        let b = MaintenanceQp::new().solve(&robots, &pairs, 0.01, &settings());
+        assert_eq!(a.solve_time_s, 1.0);
+        assert_eq!(READINGS.load(Ordering::Relaxed), 2);
+        assert_eq!(a.u, b.u);
     }
 }

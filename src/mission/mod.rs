@@ -136,6 +136,8 @@ pub struct Mission {
     /// The last `form` stage's controller (its connected pairs are what
     /// `drive` keeps together) ...
     ctl: Option<ConfigurationController>,
+    /// Lent to every stage's controller (`set_stopwatch`).
+    stopwatch: Option<crate::control::qp::Stopwatch>,
     /// ... while the robots are coupled (until a `decouple` finishes).
     coupled: bool,
     results: Vec<StageResult>,
@@ -205,6 +207,7 @@ impl Mission {
             last_t: None,
             resume: false,
             ctl: None,
+            stopwatch: None,
             coupled: false,
             warnings: Vec::new(),
             results,
@@ -259,6 +262,15 @@ impl Mission {
     /// report of the pairs as they last stood).
     pub fn controller(&self) -> Option<&ConfigurationController> {
         self.ctl.as_ref()
+    }
+
+    /// Times the QP's solves with the caller's clock, in this stage's
+    /// controller and every later one (`MaintenanceQp::set_stopwatch`).
+    pub fn set_stopwatch(&mut self, stopwatch: Option<crate::control::qp::Stopwatch>) {
+        self.stopwatch = stopwatch;
+        if let Some(c) = self.ctl.as_mut() {
+            c.set_stopwatch(stopwatch);
+        }
     }
 
     /// Every robot's start-up PWM (M_min) as learned online
@@ -339,7 +351,7 @@ impl Mission {
                     .goal
                     .goal(f.shape.as_deref())
                     .map_err(|e| e.to_string())?;
-                let ctl = ConfigurationController::for_goal(
+                let mut ctl = ConfigurationController::for_goal(
                     &goal,
                     self.specs.clone(),
                     poses,
@@ -362,6 +374,7 @@ impl Mission {
                         names.join(", ")
                     ));
                 }
+                ctl.set_stopwatch(self.stopwatch);
                 self.ctl = Some(ctl);
                 self.coupled = true;
                 Active::Form

@@ -60,6 +60,16 @@ pub struct TickStep {
     pub tick_time_s: f64,
 }
 
+/// The station's clock, lent to the QP to time its solves
+/// (`qp::Stopwatch`): seconds since its first reading.
+fn station_clock() -> f64 {
+    static EPOCH: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    EPOCH
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_secs_f64()
+}
+
 /// The station's state between events.
 pub struct Pipeline {
     cfg: LabConfig,
@@ -279,12 +289,14 @@ impl Pipeline {
             return Ok(step);
         }
         if self.mission.is_none() && (0..n).all(|k| self.safety.age(k, t).is_finite()) {
-            self.mission = Some(Mission::new(
+            let mut mission = Mission::new(
                 self.cfg.mission.clone(),
                 self.cfg.goal_settings()?,
                 self.specs.clone(),
                 self.cfg.control,
-            ));
+            );
+            mission.set_stopwatch(Some(station_clock));
+            self.mission = Some(mission);
             self.first_frame = Some(t);
             tracing::info!(
                 "all {n} robots seen; mission of {} stage(s)",

@@ -402,6 +402,12 @@ impl ConfigurationController {
         Ok(())
     }
 
+    /// Times the maintenance QP's solves with `stopwatch` (see
+    /// `MaintenanceQp::set_stopwatch`).
+    pub fn set_stopwatch(&mut self, stopwatch: Option<super::qp::Stopwatch>) {
+        self.qp.set_stopwatch(stopwatch);
+    }
+
     /// Every robot's start-up PWM (M_min), as learned online
     /// (`drive::startup`); the slowest speeds the controller asks for follow
     /// it.
