@@ -8,6 +8,13 @@ pub fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
     Some(sorted[k.min(last)])
 }
 
+/// The median and 99th percentile of `v` (any order), as every tick-time
+/// and latency summary reports them; zeros when `v` is empty.
+pub fn p50_p99(v: Vec<f64>) -> [f64; 2] {
+    let v = sorted(v);
+    [0.5, 0.99].map(|q| percentile(&v, q).unwrap_or(0.0))
+}
+
 /// `v` sorted ascending (total order: NaN last).
 pub fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v.sort_by(|a, b| a.total_cmp(b));
@@ -68,6 +75,8 @@ mod tests {
         assert_eq!(percentile(&v, 0.5), Some(3.0));
         assert_eq!(percentile(&v, 0.99), Some(5.0));
         assert_eq!(percentile(&[], 0.5), None);
+        assert_eq!(p50_p99(vec![3.0, 1.0, 2.0]), [2.0, 3.0]);
+        assert_eq!(p50_p99(Vec::new()), [0.0, 0.0]);
     }
 
     #[test]

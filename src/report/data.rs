@@ -162,11 +162,6 @@ pub fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
     out
 }
 
-fn percentiles(v: Vec<f64>) -> [f64; 2] {
-    let v = crate::stats::sorted(v);
-    [0.5, 0.99].map(|q| crate::stats::percentile(&v, q).unwrap_or(0.0))
-}
-
 /// Closes an open span at `t`.
 fn close(open: &mut Option<f64>, spans: &mut Vec<[f64; 2]>, t: f64) {
     if let Some(s) = open.take() {
@@ -341,8 +336,8 @@ impl RunData {
             stages,
             holds,
             faults,
-            tick_percentiles: percentiles(tick_times),
-            qp_percentiles: percentiles(qp_times),
+            tick_percentiles: crate::stats::p50_p99(tick_times),
+            qp_percentiles: crate::stats::p50_p99(qp_times),
             ticks: thin(&ticks, MAX_POINTS),
             frame_rate,
             span,

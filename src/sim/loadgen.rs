@@ -198,21 +198,19 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
         r.retain(|t| *t >= began);
     }
     let rounds = received.iter().map(Vec::len).min().unwrap_or(0);
-    let round = |j: usize| {
-        let times = received.iter().map(|r| r[j]);
-        (times.clone().min(), times.max())
-    };
-    let mut j = 0;
+    // per command round: when its first and its last robot got it
+    let round_spans: Vec<(Instant, Instant)> = (0..rounds)
+        .filter_map(|j| {
+            let times = received.iter().map(|r| r[j]);
+            Some((times.clone().min()?, times.max()?))
+        })
+        .collect();
+    let mut spans = round_spans.iter().peekable();
     let mut lat: Vec<f64> = Vec::new();
     for (k, &at) in sent.iter().enumerate() {
-        while j < rounds && round(j).0.is_some_and(|first| first < at) {
-            j += 1;
-        }
-        if j == rounds {
-            break;
-        }
+        while spans.next_if(|(first, _)| *first < at).is_some() {}
+        let Some((_, last)) = spans.peek() else { break };
         if k >= 10 {
-            let last = round(j).1.unwrap_or(at);
             lat.push(last.saturating_duration_since(at).as_secs_f64());
         }
     }
@@ -228,16 +226,17 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
     }
     let period = 1.0 / rate_hz;
     let on_time = lat.iter().filter(|l| **l < period).count() as f64 / lat.len() as f64;
-    lat.sort_by(|a, b| a.total_cmp(b));
+    let [p50_s, p99_s] = crate::stats::p50_p99(lat.clone());
+    let max_s = lat.iter().copied().fold(0.0, f64::max);
     Ok(LatencyResult {
         robots: n,
         rate_hz,
         goal: shape,
         frames_sent: sent.len(),
         frames_measured: lat.len(),
-        p50_s: crate::stats::percentile(&lat, 0.5).unwrap_or(0.0),
-        p99_s: crate::stats::percentile(&lat, 0.99).unwrap_or(0.0),
-        max_s: lat[lat.len() - 1],
+        p50_s,
+        p99_s,
+        max_s,
         on_time,
         tick_p50_s: outcome.stats.tick_p50,
         tick_p99_s: outcome.stats.tick_p99,

@@ -17,7 +17,7 @@ use crate::geometry::Pose;
 use crate::mission::{Mission, MissionEvent, StageStatus};
 use crate::robot::RobotSpec;
 use crate::safety::{HoldReason, Supervisor};
-use crate::stats::percentile;
+use crate::stats::p50_p99;
 use crate::wire::vicon;
 use std::collections::VecDeque;
 use std::net::SocketAddr;
@@ -534,8 +534,7 @@ impl Pipeline {
 
     /// The answer to `ctl status` at `t`.
     pub fn status(&self, t: f64) -> serde_json::Value {
-        let mut sorted: Vec<f64> = self.tick_times.iter().copied().collect();
-        sorted.sort_by(|a, b| a.total_cmp(b));
+        let [tick_p50, tick_p99] = p50_p99(self.tick_times.iter().copied().collect());
         let (connected, total) = self.pairs();
         let robots: Vec<serde_json::Value> = (0..self.len())
             .map(|k| {
@@ -557,8 +556,8 @@ impl Pipeline {
             "pairs_connected": connected,
             "pairs_total": total,
             "frame_rate_hz": self.frame_times.len(),
-            "tick_p50_s": percentile(&sorted, 0.5).unwrap_or(0.0),
-            "tick_p99_s": percentile(&sorted, 0.99).unwrap_or(0.0),
+            "tick_p50_s": tick_p50,
+            "tick_p99_s": tick_p99,
             "qp_fallbacks": self.stats.qp_fallbacks,
             "skipped_frames": self.stats.skipped_frames,
             "slow_ticks": self.stats.slow_ticks,
@@ -569,11 +568,10 @@ impl Pipeline {
 
     /// How the run ended.
     pub fn outcome(&self) -> StationOutcome {
-        let mut sorted: Vec<f64> = self.tick_times.iter().copied().collect();
-        sorted.sort_by(|a, b| a.total_cmp(b));
+        let [tick_p50, tick_p99] = p50_p99(self.tick_times.iter().copied().collect());
         let mut stats = self.stats.clone();
-        stats.tick_p50 = percentile(&sorted, 0.5).unwrap_or(0.0);
-        stats.tick_p99 = percentile(&sorted, 0.99).unwrap_or(0.0);
+        stats.tick_p50 = tick_p50;
+        stats.tick_p99 = tick_p99;
         let m = self.mission.as_ref();
         let formed_at = m.and_then(Mission::first_formed_at);
         StationOutcome {

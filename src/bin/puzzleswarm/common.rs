@@ -85,8 +85,8 @@ pub fn positive(s: &str) -> Result<f64, String> {
 /// Clap value parser: a positive duration in seconds, as a number (`90`,
 /// `2.5`) or with units (`90s`, `2m`, `1h 30m`, humantime's syntax).
 pub fn seconds(s: &str) -> Result<f64, String> {
-    if let Ok(x) = s.trim().parse::<f64>() {
-        return positive(s).map(|_| x);
+    if s.trim().parse::<f64>().is_ok() {
+        return positive(s);
     }
     match humantime::parse_duration(s.trim()) {
         Ok(d) if !d.is_zero() => Ok(d.as_secs_f64()),
