@@ -74,18 +74,25 @@ fn control_tables(table: &mut toml::Table) -> Vec<(String, &mut toml::Table)> {
     out
 }
 
-/// The removed keys `table` names, with their key paths.
-fn removed_keys(table: &toml::Table) -> Vec<String> {
-    let mut table = table.clone();
-    let mut out = Vec::new();
-    for (path, control) in control_tables(&mut table) {
-        for key in REMOVED_CONTROL_KEYS {
-            if control.contains_key(*key) {
-                out.push(format!("{path}.{key}"));
-            }
+/// Refuses a table that names a removed key, naming its key path.
+fn refuse_removed(table: &mut toml::Table) -> Result<(), ConfigError> {
+    for (path, control) in control_tables(table) {
+        if let Some(key) = REMOVED_CONTROL_KEYS
+            .iter()
+            .find(|k| control.contains_key(**k))
+        {
+            return Err(invalid(format!("{path}.{key}"), REMOVED));
         }
     }
-    out
+    Ok(())
+}
+
+/// The text of the file at `path`.
+fn read(path: &std::path::Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 /// The error for a bad value at `key`.
@@ -248,10 +255,8 @@ impl LabConfig {
 
     /// Parses TOML text (no validation beyond types and known keys).
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        if let Ok(table) = toml::from_str::<toml::Table>(text) {
-            if let Some(key) = removed_keys(&table).into_iter().next() {
-                return Err(invalid(key, REMOVED));
-            }
+        if let Ok(mut table) = toml::from_str::<toml::Table>(text) {
+            refuse_removed(&mut table)?;
         }
         toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))
     }
@@ -274,11 +279,7 @@ impl LabConfig {
 
     /// Reads and validates a file.
     pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let cfg = Self::from_toml(&text)?;
+        let cfg = Self::from_toml(&read(path)?)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -288,15 +289,9 @@ impl LabConfig {
     /// defaults, validated: how `bench formation --control` and the
     /// examples take gains to try.
     pub fn control_from_file(path: &std::path::Path) -> Result<ControlParams, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
         let mut table: toml::Table =
-            toml::from_str(&text).map_err(|e| ConfigError::Parse(e.to_string()))?;
-        if let Some(key) = removed_keys(&table).into_iter().next() {
-            return Err(invalid(key, REMOVED));
-        }
+            toml::from_str(&read(path)?).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        refuse_removed(&mut table)?;
         let control = table.remove("control").ok_or_else(|| {
             invalid(
                 "control",
