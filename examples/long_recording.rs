@@ -63,6 +63,7 @@ fn main() {
                 source: "127.0.0.1:40000".into(),
                 data: puzzleswarm::record::reader::encode_base64(&d),
                 queued: false,
+                mocap: Default::default(),
             };
             rec.record(Topic::MocapRaw, t, &raw);
         }

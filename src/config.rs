@@ -115,11 +115,40 @@ pub enum Transport {
     TcpLegacy,
 }
 
+/// `[network.natnet]`: where Motive is and how it streams (used when
+/// `network.mocap = "natnet"`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NatNetConfig {
+    /// Motive's command port (NAT_CONNECT, model definitions, keep-alives
+    /// are sent there); default `127.0.0.1:1510`.
+    pub server: SocketAddr,
+    /// The multicast group to join on `mocap_listen` when Motive streams
+    /// multicast (its default is 239.255.42.99); unset: unicast.
+    pub multicast_group: Option<std::net::Ipv4Addr>,
+    /// Motive's "Up Axis" streaming setting: `y` (its default) or `z`.
+    pub up_axis: crate::wire::natnet::UpAxis,
+}
+
+impl Default for NatNetConfig {
+    fn default() -> Self {
+        NatNetConfig {
+            server: SocketAddr::from(([127, 0, 0, 1], 1510)),
+            multicast_group: None,
+            up_axis: Default::default(),
+        }
+    }
+}
+
 /// `[network]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Network {
-    /// Where the Vicon UDP Object Stream arrives.
+    /// Which motion capture streams: `vicon-udp` (Vicon Tracker's UDP
+    /// Object Stream, the default) or `natnet` (OptiTrack Motive).
+    pub mocap: crate::wire::mocap::MocapKind,
+    /// Where the mocap stream arrives (Vicon: Tracker's target port; NatNet:
+    /// Motive's data port, 1511 unless changed).
     pub mocap_listen: SocketAddr,
     /// Source IPs allowed to send mocap datagrams; empty accepts any (with a
     /// warning at start-up).
@@ -130,16 +159,20 @@ pub struct Network {
     pub tcp_listen: SocketAddr,
     /// The control socket of `puzzleswarm ctl` (keep it on localhost).
     pub control_socket: SocketAddr,
+    /// Motive's address and streaming settings (NatNet only).
+    pub natnet: NatNetConfig,
 }
 
 impl Default for Network {
     fn default() -> Self {
         Network {
+            mocap: Default::default(),
             mocap_listen: SocketAddr::from(([0, 0, 0, 0], 51001)),
             mocap_allow: Vec::new(),
             transport: Transport::Udp,
             tcp_listen: SocketAddr::from(([0, 0, 0, 0], 8080)),
             control_socket: SocketAddr::from(([127, 0, 0, 1], 51050)),
+            natnet: NatNetConfig::default(),
         }
     }
 }

@@ -8,6 +8,7 @@ use crate::record::{RecordError, Recorder, RunMetadata};
 use crate::sim::lab::{demo_robots, Lab, LabConfig as SimLabConfig, LabError, LabStats};
 use crate::sim::runner::random_starts;
 use crate::station::{run_recorded, StationError, StationOutcome};
+use crate::wire::mocap::MocapKind;
 use rand::SeedableRng;
 use serde::Serialize;
 use std::net::SocketAddr;
@@ -61,6 +62,9 @@ pub struct DemoOptions {
     pub record: Option<std::path::PathBuf>,
     /// The stages to run (default [`fig6_mission`]).
     pub mission: MissionConfig,
+    /// The protocol the sim lab streams and the station reads: Vicon's UDP
+    /// Object Stream (the default) or NatNet 4.1.
+    pub mocap: MocapKind,
 }
 
 impl Default for DemoOptions {
@@ -74,6 +78,7 @@ impl Default for DemoOptions {
             time_limit: 120.0,
             record: None,
             mission: fig6_mission(),
+            mocap: MocapKind::ViconUdp,
         }
     }
 }
@@ -99,8 +104,9 @@ fn free_port() -> Result<u16, DemoError> {
 }
 
 /// A station configuration that drives `lab`: its robots at the addresses
-/// they listen on, mocap from the lab's stream (allow-listed), defaults for
-/// the gains and safety rules.
+/// they listen on, mocap from the lab's stream (allow-listed; NatNet with
+/// the lab's command address when it streams NatNet), defaults for the
+/// gains and safety rules.
 pub fn station_config(lab: &Lab, goal: GoalConfig, control_socket: SocketAddr) -> LabConfig {
     let robots = lab
         .config()
@@ -115,7 +121,13 @@ pub fn station_config(lab: &Lab, goal: GoalConfig, control_socket: SocketAddr) -
             region: None,
         })
         .collect();
-    LabConfig::local(lab.config().mocap_to, control_socket, goal, robots)
+    let mut cfg = LabConfig::local(lab.config().mocap_to, control_socket, goal, robots);
+    if let (Some(server), Some(n)) = (lab.natnet_command(), lab.config().natnet) {
+        cfg.network.mocap = MocapKind::Natnet;
+        cfg.network.natnet.server = server;
+        cfg.network.natnet.up_axis = n.up_axis;
+    }
+    cfg
 }
 
 /// What a demo did: the station's outcome and the sim lab's account.
@@ -139,6 +151,12 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     let mocap: SocketAddr = SocketAddr::from(([127, 0, 0, 1], free_port()?));
     let robots = demo_robots(&starts, opts.pilots, 0);
     let mut lab_cfg = SimLabConfig::loopback(mocap, opts.seed, robots);
+    if opts.mocap == MocapKind::Natnet {
+        lab_cfg.natnet = Some(crate::sim::lab::LabNatNet {
+            command: SocketAddr::from(([127, 0, 0, 1], free_port()?)),
+            ..Default::default()
+        });
+    }
     // the motors come from the stream after the starts, as in-process runs
     // draw them, so `bench formation`'s seed S is the demo's seed S
     let plant = lab_cfg.draw_plant(opts.plant, opts.seed, &mut rng);

@@ -148,6 +148,18 @@ pub fn replay(
                     .source
                     .parse()
                     .unwrap_or_else(|_| SocketAddr::from(([0, 0, 0, 0], 0)));
+                if d.mocap != pipe.mocap_kind() {
+                    return Err(RecordError::BadMessage {
+                        topic: m.topic_name.clone(),
+                        log_time: m.log_time,
+                        reason: format!(
+                            "a {} datagram in a recording whose configuration streams {}",
+                            d.mocap.name(),
+                            pipe.mocap_kind().name()
+                        ),
+                    }
+                    .into());
+                }
                 let bytes = decode_base64(&d.data).ok_or_else(|| RecordError::BadMessage {
                     topic: m.topic_name.clone(),
                     log_time: m.log_time,

@@ -94,6 +94,7 @@ impl Topic {
                     "source": {"type": "string", "description": "sender, ip:port"},
                     "data": {"type": "string", "contentEncoding": "base64", "description": "the datagram's bytes"},
                     "queued": {"type": "boolean", "description": "more datagrams were waiting: its frames were observed, not ticked (absent: false)"},
+                    "mocap": {"type": "string", "enum": ["vicon-udp", "natnet"], "description": "the protocol (absent: vicon-udp)"},
                 }),
                 &["t", "source", "data"],
             ),
@@ -175,6 +176,10 @@ pub struct RawDatagram {
     /// only on the newest). Absent (false) in older recordings.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub queued: bool,
+    /// The protocol: `vicon-udp` or `natnet` (absent in older recordings:
+    /// Vicon).
+    #[serde(default)]
+    pub mocap: crate::wire::mocap::MocapKind,
 }
 
 /// A pose in `/mocap/frame`, m and rad.

@@ -58,7 +58,8 @@ pub struct Info {
     pub messages: usize,
     /// Raw mocap datagrams.
     pub datagrams: usize,
-    /// Raw datagrams that are not valid Vicon datagrams.
+    /// Raw datagrams that are not well-formed for their protocol (Vicon:
+    /// decodes; NatNet: a known message header).
     pub malformed_datagrams: usize,
     /// Decoded pose frames.
     pub frames: usize,
@@ -229,7 +230,7 @@ impl Recording {
                     info.datagrams += 1;
                     let d: RawDatagram = Self::decode(m)?;
                     if decode_base64(&d.data)
-                        .is_none_or(|b| crate::wire::vicon::decode(&b).is_err())
+                        .is_none_or(|b| !crate::wire::mocap::well_formed(d.mocap, &b))
                     {
                         info.malformed_datagrams += 1;
                     }

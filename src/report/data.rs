@@ -156,7 +156,7 @@ pub fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
     }
     let step = v.len().div_ceil(max - 1);
     let mut out: Vec<T> = v.iter().step_by(step).cloned().collect();
-    if (v.len() - 1) % step != 0 {
+    if !(v.len() - 1).is_multiple_of(step) {
         out.push(v[v.len() - 1].clone());
     }
     out

@@ -3,7 +3,11 @@
 //! station) can drive simulated robots exactly as it would drive real ones.
 //!
 //! - Mocap out: each frame as Vicon Tracker UDP Object Stream datagrams
-//!   (several per frame, 256 bytes each) sent to `mocap_to`.
+//!   (several per frame, 256 bytes each) sent to `mocap_to`; or, with
+//!   `[natnet]`, as OptiTrack Motive does: a NatNet server answering
+//!   NAT_CONNECT and NAT_REQUEST_MODELDEF on its command address and
+//!   streaming frames of data (unicast) to `mocap_to`, every robot a rigid
+//!   body of its name, an occluded one present with tracking not valid.
 //! - Robots in: each simulated robot listens on its own UDP address for the
 //!   firmware's ASCII command line, applies it (holding it, like the
 //!   firmware, until the next one) and answers with the applied values.
@@ -17,6 +21,7 @@ use super::world::{Plant, SimRobot, World, WorldParams};
 use crate::drive::WheelCommand;
 use crate::geometry::Pose;
 use crate::robot::{Calibration, RobotKind};
+use crate::wire::natnet::{Bitstream, NatNetServer, UpAxis};
 use crate::wire::{command, vicon};
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
@@ -80,9 +85,34 @@ pub struct LabConfig {
     /// Mocap model.
     #[serde(default)]
     pub mocap: MocapParams,
+    /// Stream NatNet instead of Vicon (absent: Vicon).
+    #[serde(default)]
+    pub natnet: Option<LabNatNet>,
     /// The robots.
     #[serde(rename = "robot")]
     pub robots: Vec<LabRobot>,
+}
+
+/// `[natnet]` of the sim lab: a Motive-like NatNet server.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LabNatNet {
+    /// The bitstream version spoken: `"3.0"`, `"3.1"`, `"4.0"` or `"4.1"`.
+    pub version: Bitstream,
+    /// Where it answers commands (Motive's command port); loopback only.
+    pub command: SocketAddr,
+    /// Its up axis (Motive's default: `y`).
+    pub up_axis: UpAxis,
+}
+
+impl Default for LabNatNet {
+    fn default() -> Self {
+        LabNatNet {
+            version: Bitstream::V4_1,
+            command: SocketAddr::from(([127, 0, 0, 1], 1510)),
+            up_axis: UpAxis::Y,
+        }
+    }
 }
 
 fn default_physics_hz() -> f64 {
@@ -103,6 +133,7 @@ impl LabConfig {
             seed,
             world: WorldParams::default(),
             mocap: MocapParams::default(),
+            natnet: None,
             robots,
         }
     }
@@ -133,6 +164,11 @@ impl LabConfig {
     pub fn validate(&self) -> Result<(), LabError> {
         if !is_loopback(&self.mocap_to) {
             return Err(LabError::NotLoopback(self.mocap_to));
+        }
+        if let Some(n) = &self.natnet {
+            if !is_loopback(&n.command) {
+                return Err(LabError::NotLoopback(n.command));
+            }
         }
         for r in &self.robots {
             if !is_loopback(&r.address) {
@@ -211,7 +247,10 @@ pub struct Lab {
     cfg: LabConfig,
     world: World,
     mocap: Mocap,
+    /// Sends the stream; with NatNet, also Motive's command socket.
     mocap_socket: UdpSocket,
+    /// The NatNet server, when the lab streams NatNet.
+    natnet: Option<NatNetServer>,
     robot_sockets: Vec<UdpSocket>,
 }
 
@@ -229,10 +268,10 @@ impl Lab {
                 })?;
             robot_sockets.push(s);
         }
-        let from: SocketAddr = if cfg.mocap_to.is_ipv4() {
-            "127.0.0.1:0".parse().unwrap()
-        } else {
-            "[::1]:0".parse().unwrap()
+        let from: SocketAddr = match (&cfg.natnet, cfg.mocap_to.is_ipv4()) {
+            (Some(n), _) => n.command,
+            (None, true) => "127.0.0.1:0".parse().unwrap(),
+            (None, false) => "[::1]:0".parse().unwrap(),
         };
         let mocap_socket = UdpSocket::bind(from)
             .await
@@ -266,6 +305,12 @@ impl Lab {
             hidden: Default::default(),
             world: World::new(cfg.world, robots),
             mocap: Mocap::new(cfg.mocap, cfg.seed),
+            natnet: cfg.natnet.map(|n| NatNetServer {
+                version: n.version.version(),
+                up: n.up_axis,
+                names: cfg.robots.iter().map(|r| r.name.clone()).collect(),
+                data_port: cfg.mocap_to.port(),
+            }),
             cfg,
             mocap_socket,
             robot_sockets,
@@ -283,6 +328,13 @@ impl Lab {
     /// The lab's configuration.
     pub fn config(&self) -> &LabConfig {
         &self.cfg
+    }
+
+    /// Where the NatNet server answers commands (its bound address), when
+    /// the lab streams NatNet.
+    pub fn natnet_command(&self) -> Option<SocketAddr> {
+        self.natnet.as_ref()?;
+        self.mocap_socket.local_addr().ok()
     }
 
     /// The world, for inspection.
@@ -339,6 +391,9 @@ impl Lab {
                     }
                 }
             }
+            if let Some(server) = &self.natnet {
+                answer_natnet(server, &self.mocap_socket, &mut buf);
+            }
             // Catch the world up with the (scaled) wall clock.
             let due = start.elapsed().as_secs_f64() * self.cfg.speed;
             let hidden = self.hidden.lock().map(|h| h.clone()).unwrap_or_default();
@@ -349,18 +404,30 @@ impl Lab {
                 steps += 1;
                 let paused = self.mocap_paused.load(std::sync::atomic::Ordering::Relaxed);
                 if let Some(frame) = self.mocap.poll(&self.world).filter(|_| !paused) {
-                    let objects: Vec<vicon::ViconObject> = frame
-                        .poses
-                        .iter()
-                        .zip(&self.world.robots)
-                        .enumerate()
-                        .filter(|(k, _)| !hidden.contains(k))
-                        .filter_map(|(_, (p, r))| {
-                            p.map(|p| vicon::ViconObject::from_pose(&r.name, &p))
-                        })
-                        .collect();
-                    for d in vicon::encode_frame(frame.number, &objects) {
-                        let _ = self.mocap_socket.try_send_to(&d, self.cfg.mocap_to);
+                    if let Some(server) = &self.natnet {
+                        let poses: Vec<Option<Pose>> = frame
+                            .poses
+                            .iter()
+                            .enumerate()
+                            .map(|(k, p)| p.filter(|_| !hidden.contains(&k)))
+                            .collect();
+                        if let Ok(d) = server.frame(frame.number, self.world.time, &poses, false) {
+                            let _ = self.mocap_socket.try_send_to(&d, self.cfg.mocap_to);
+                        }
+                    } else {
+                        let objects: Vec<vicon::ViconObject> = frame
+                            .poses
+                            .iter()
+                            .zip(&self.world.robots)
+                            .enumerate()
+                            .filter(|(k, _)| !hidden.contains(k))
+                            .filter_map(|(_, (p, r))| {
+                                p.map(|p| vicon::ViconObject::from_pose(&r.name, &p))
+                            })
+                            .collect();
+                        for d in vicon::encode_frame(frame.number, &objects) {
+                            let _ = self.mocap_socket.try_send_to(&d, self.cfg.mocap_to);
+                        }
                     }
                     stats.frames += 1;
                 }
@@ -392,6 +459,26 @@ impl Lab {
             .collect();
         stats.final_poses = self.world.robots.iter().map(|r| r.pose).collect();
         stats
+    }
+}
+
+/// Answers the NatNet requests waiting on the server's command socket, as
+/// Motive does: SERVERINFO to NAT_CONNECT, MODELDEF to
+/// NAT_REQUEST_MODELDEF; keep-alives and anything else get no answer. Only
+/// loopback peers are answered.
+fn answer_natnet(server: &NatNetServer, socket: &UdpSocket, buf: &mut [u8]) {
+    while let Ok((len, from)) = socket.try_recv_from(buf) {
+        if !is_loopback(&from) || len < 2 {
+            continue;
+        }
+        let reply = match u16::from_le_bytes([buf[0], buf[1]]) {
+            natnet::NAT_CONNECT => server.server_info(),
+            natnet::NAT_REQUEST_MODELDEF => server.model_def(),
+            _ => continue,
+        };
+        if let Ok(r) = reply {
+            let _ = socket.try_send_to(&r, from);
+        }
     }
 }
 
@@ -431,6 +518,7 @@ mod tests {
                 occlusion: 0.0,
                 ..MocapParams::default()
             },
+            natnet: None,
             robots,
         }
     }

@@ -68,7 +68,7 @@ pub fn mid_formation_poses(goal: &Goal, seed: u64) -> Vec<Pose> {
 /// equal height that holds exactly `n`, or a line.
 pub fn goal_for(n: usize) -> String {
     let cols = (1..=n)
-        .filter(|c| n % c == 0 && *c <= n / c)
+        .filter(|c| n.is_multiple_of(*c) && *c <= n / c)
         .max()
         .unwrap_or(1);
     if cols < 2 {

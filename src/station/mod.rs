@@ -1,7 +1,7 @@
 //! The ground-station daemon's I/O: the only place with sockets and a clock.
 //!
 //! One task moves bytes and time between the wire and the pure core:
-//! Vicon datagrams → `wire::vicon` → `FrameAssembler` → `safety::Supervisor`
+//! Mocap datagrams (`mocap_io`) → `wire::mocap` → `safety::Supervisor`
 //! → `ConfigurationController::tick` → Eq. 10 → `wire::command` → robots.
 //! Between frames it watches for a mocap blackout (every robot stopped,
 //! repeatedly); on shutdown it sends stops to every robot several times.
@@ -12,6 +12,7 @@
 //! decouple, goto, hold), over UDP or the legacy TCP transport (`links`).
 
 pub mod links;
+mod mocap_io;
 pub mod pipeline;
 
 use crate::config::LabConfig;
@@ -23,6 +24,7 @@ use crate::record::channels::{
 };
 use crate::record::reader::encode_base64;
 use crate::record::{RecordSummary, Recorder, Topic};
+use crate::wire::mocap::MocapSource;
 use crate::wire::vicon;
 use pipeline::{FrameStep, Pipeline};
 use serde::Serialize;
@@ -56,8 +58,11 @@ pub enum StationError {
 pub struct StationStats {
     /// Mocap datagrams received.
     pub datagrams: u64,
-    /// Dropped: not a valid Vicon datagram.
+    /// Dropped: not a valid datagram of the configured mocap protocol.
     pub dropped_malformed: u64,
+    /// Dropped: NatNet frames before the server's bitstream version and
+    /// model definitions were known, or of an unsupported version.
+    pub dropped_unready: u64,
     /// Dropped: from a source not in `mocap_allow`.
     pub dropped_source: u64,
     /// Objects with names of no configured robot.
@@ -88,6 +93,14 @@ pub struct StationStats {
     pub tick_p50: f64,
     /// See `tick_p50`.
     pub tick_p99: f64,
+}
+
+impl StationStats {
+    /// Mocap datagrams dropped for any reason (malformed, source not
+    /// allowed, NatNet handshake not done).
+    pub fn dropped(&self) -> u64 {
+        self.dropped_malformed + self.dropped_source + self.dropped_unready
+    }
 }
 
 /// How a run ended.
@@ -156,6 +169,7 @@ pub(crate) struct Tape {
     names: Vec<String>,
     kinds: Vec<crate::robot::RobotKind>,
     body: crate::geometry::RobotBody,
+    mocap: crate::wire::mocap::MocapKind,
     last_scene: std::cell::Cell<f64>,
 }
 
@@ -170,6 +184,7 @@ impl Tape {
             names: cfg.robots.iter().map(|r| r.name.clone()).collect(),
             kinds: cfg.robots.iter().map(|r| r.kind).collect(),
             body: crate::geometry::RobotBody::new(cfg.goal.body_side),
+            mocap: cfg.network.mocap,
             last_scene: std::cell::Cell::new(f64::NEG_INFINITY),
         }
     }
@@ -181,6 +196,7 @@ impl Tape {
                 source: from.to_string(),
                 data: encode_base64(bytes),
                 queued,
+                mocap: self.mocap,
             };
             r.record(Topic::MocapRaw, t, &msg);
         }
@@ -297,7 +313,7 @@ async fn run_pipeline(
     let tape = Tape::new(recorder, cfg);
     let names = pipe.names().to_vec();
     let n = pipe.len();
-    let mocap = bind_udp(cfg.network.mocap_listen).await?;
+    let mocap = mocap_io::MocapSockets::open(cfg).await?;
     let mut robots = links::RobotLinks::open(cfg).await?;
     let control = bind_udp(cfg.network.control_socket).await?;
 
@@ -315,7 +331,7 @@ async fn run_pipeline(
     let mut failure: Option<StationError> = None;
     'run: loop {
         tokio::select! {
-            r = mocap.recv_from(&mut buf) => {
+            r = mocap.recv(&mut buf) => {
                 let Ok((mut len, mut from)) = r else { continue };
                 let mut t = now();
                 // Every datagram already waiting is read before any tick:
@@ -323,7 +339,7 @@ async fn run_pipeline(
                 let mut read = 1;
                 loop {
                     let next = if read < MAX_BACKLOG {
-                        mocap.try_recv_from(&mut next_buf).ok()
+                        mocap.try_recv(&mut next_buf)
                     } else {
                         None
                     };
@@ -359,7 +375,7 @@ async fn run_pipeline(
                         if t - last_status >= 1.0 {
                             last_status = t;
                             let s = &pipe.stats;
-                            tracing::info!("t={t:.1}s {} frames {} ticks {} skipped {} drops {}", pipe.progress(), s.frames, s.ticks, s.skipped_frames, s.dropped_malformed + s.dropped_source);
+                            tracing::info!("t={t:.1}s {} frames {} ticks {} skipped {} drops {}", pipe.progress(), s.frames, s.ticks, s.skipped_frames, s.dropped());
                         }
                     }
                     let Some((l, f)) = next else { break };
@@ -393,6 +409,7 @@ async fn run_pipeline(
             }
             _ = watchdog.tick() => {
                 let t = now();
+                mocap.send_requests(pipe.mocap_requests(t)).await;
                 if pipe.blackout_stop_due(t) {
                     if !in_blackout && pipe.stage() != "waiting-for-mocap" {
                         in_blackout = true;
@@ -477,11 +494,12 @@ pub async fn record_mocap(
     cfg.validate()?;
     let names: Vec<String> = cfg.robots.iter().map(|r| r.name.clone()).collect();
     let tape = Tape::new(Some(recorder), cfg);
-    let mocap = bind_udp(cfg.network.mocap_listen).await?;
-    let mut assembler = vicon::FrameAssembler::new(names.clone());
+    let mocap = mocap_io::MocapSockets::open(cfg).await?;
+    let mut source = MocapSource::new(cfg.network.mocap, names, cfg.network.natnet.up_axis);
     let mut stats = StationStats::default();
     let start = Instant::now();
     let mut buf = vec![0u8; vicon::MAX_DATAGRAM + 1];
+    let mut requests = tokio::time::interval(Duration::from_millis(100));
     let until = duration.map(|d| start + Duration::from_secs_f64(d.max(0.0)));
     loop {
         let sleep = async {
@@ -491,7 +509,7 @@ pub async fn record_mocap(
             }
         };
         tokio::select! {
-            r = mocap.recv_from(&mut buf) => {
+            r = mocap.recv(&mut buf) => {
                 let Ok((len, from)) = r else { continue };
                 let t = start.elapsed().as_secs_f64();
                 stats.datagrams += 1;
@@ -500,17 +518,29 @@ pub async fn record_mocap(
                     stats.dropped_source += 1;
                     continue;
                 }
-                let Ok(d) = vicon::decode(&buf[..len]) else {
-                    stats.dropped_malformed += 1;
-                    continue;
+                let input = match source.push(&buf[..len]) {
+                    Ok(i) => i,
+                    Err(e) if e.is_unready() => {
+                        stats.dropped_unready += 1;
+                        continue;
+                    }
+                    Err(_) => {
+                        stats.dropped_malformed += 1;
+                        continue;
+                    }
                 };
-                for frame in assembler.push(d) {
+                if let Some(n) = &input.notice {
+                    pipeline::log_notice(n, cfg.network.mocap_listen.port());
+                }
+                for frame in input.frames {
                     stats.frames += 1;
-                    let (poses, unknown) = assembler.poses(&frame);
-                    stats.unknown_objects += unknown;
-                    let step = FrameStep { t, frame_number: frame.frame_number, complete: frame.complete, poses, tick: None };
+                    stats.unknown_objects += frame.unknown_objects;
+                    let step = FrameStep { t, frame_number: frame.frame_number, complete: frame.complete, poses: frame.poses, tick: None };
                     tape.frame(&step, "record");
                 }
+            }
+            _ = requests.tick() => {
+                mocap.send_requests(source.due_requests(start.elapsed().as_secs_f64())).await;
             }
             _ = sleep => break,
             changed = shutdown.changed() => {
@@ -520,6 +550,6 @@ pub async fn record_mocap(
             }
         }
     }
-    stats.late = assembler.late;
+    stats.late = source.late();
     Ok((stats, tape.finish()))
 }

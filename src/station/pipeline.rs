@@ -2,7 +2,7 @@
 //! daemon and `replay` both run, so that the same datagrams at the same
 //! times give the same wheel commands.
 //!
-//! Vicon bytes → `wire::vicon::decode` → `FrameAssembler` → `Supervisor`
+//! Mocap bytes → `wire::mocap::MocapSource` (Vicon or NatNet) → `Supervisor`
 //! → `Mission::tick` (Alg. 3 and the other stages) → Eq. 10 → held robots
 //! stopped.
 //! Time comes in as seconds since the station started.
@@ -18,7 +18,8 @@ use crate::mission::{Mission, MissionEvent, StageStatus};
 use crate::robot::RobotSpec;
 use crate::safety::{HoldReason, Supervisor};
 use crate::stats::p50_p99;
-use crate::wire::vicon;
+use crate::wire::mocap::{MocapError, MocapFrame, MocapNotice, MocapSource};
+use crate::wire::natnet::NatNetError;
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 
@@ -32,7 +33,7 @@ const OTHERS_SEEN_WITHIN: f64 = 1.0;
 pub struct FrameStep {
     /// Station time the frame completed, s.
     pub t: f64,
-    /// Vicon FrameNumber.
+    /// The mocap's frame number.
     pub frame_number: u32,
     /// Whether every configured robot's datagram arrived.
     pub complete: bool,
@@ -60,6 +61,10 @@ pub struct TickStep {
     pub tick_time_s: f64,
 }
 
+/// NatNet frames dropped while the handshake is under way before the drops
+/// are warned about (about a second of a 120 Hz stream).
+const UNREADY_QUIET: u64 = 128;
+
 /// The station's clock, lent to the QP to time its solves
 /// (`qp::Stopwatch`): seconds since its first reading.
 fn station_clock() -> f64 {
@@ -70,6 +75,38 @@ fn station_clock() -> f64 {
         .as_secs_f64()
 }
 
+/// A mocap source's news in the log: which NatNet server answered (with a
+/// warning when it streams to another port than the station listens on),
+/// and which robots its model definitions lack.
+pub(crate) fn log_notice(n: &MocapNotice, listen_port: u16) {
+    match n {
+        MocapNotice::Server {
+            server,
+            version,
+            data_port,
+        } => {
+            tracing::info!(
+                "NatNet server `{server}` speaks bitstream {version}, streams to port {data_port}"
+            );
+            if *data_port != listen_port {
+                tracing::warn!("the NatNet server streams to port {data_port} but network.mocap_listen is on port {listen_port}");
+            }
+        }
+        MocapNotice::Models {
+            rigid_bodies,
+            missing,
+        } => {
+            if missing.is_empty() {
+                tracing::info!(
+                    "NatNet model definitions: {rigid_bodies} rigid bodies, every robot among them"
+                );
+            } else {
+                tracing::warn!("NatNet model definitions ({rigid_bodies} rigid bodies) have no rigid body named {}", missing.join(", "));
+            }
+        }
+    }
+}
+
 /// The station's state between events.
 pub struct Pipeline {
     cfg: LabConfig,
@@ -77,7 +114,9 @@ pub struct Pipeline {
     specs: Vec<RobotSpec>,
     weights: PwmWeights,
     safety: Supervisor,
-    assembler: vicon::FrameAssembler,
+    mocap: MocapSource,
+    /// An unsupported NatNet version was logged (once per run).
+    version_refused: bool,
     /// Built when every robot has been seen once.
     mission: Option<Mission>,
     /// Instead of the mission: the calibration sweep of one robot (its
@@ -110,7 +149,8 @@ impl Pipeline {
                 mu_omega: cfg.control.mu_omega,
             },
             safety: Supervisor::new(cfg.safety, vec![Pose::default(); n]),
-            assembler: vicon::FrameAssembler::new(names.clone()),
+            mocap: MocapSource::new(cfg.network.mocap, names.clone(), cfg.network.natnet.up_axis),
+            version_refused: false,
             mission: None,
             sweep: None,
             first_frame: None,
@@ -227,28 +267,25 @@ impl Pipeline {
             }
             return Vec::new();
         }
-        let d = match vicon::decode(bytes) {
-            Ok(d) => d,
+        let input = match self.mocap.push(bytes) {
+            Ok(i) => i,
             Err(e) => {
-                self.stats.dropped_malformed += 1;
-                if self.stats.dropped_malformed.is_power_of_two() {
-                    tracing::warn!(
-                        "dropped a mocap datagram from {from}: {e} ({} so far)",
-                        self.stats.dropped_malformed
-                    );
-                }
+                self.drop_datagram(from, &e);
                 return Vec::new();
             }
         };
+        if let Some(n) = &input.notice {
+            log_notice(n, self.cfg.network.mocap_listen.port());
+        }
         let mut superseded = Vec::new();
-        for frame in self.assembler.push(d) {
+        for frame in input.frames {
             let step = self.observe(t, frame);
             if let Some(old) = self.newest.replace(step) {
                 self.stats.skipped_frames += 1;
                 superseded.push(old);
             }
         }
-        self.stats.late = self.assembler.late;
+        self.stats.late = self.mocap.late();
         superseded
     }
 
@@ -261,11 +298,52 @@ impl Pipeline {
         }
     }
 
+    /// A datagram that gave nothing, counted and warned at powers of two:
+    /// a protocol's refusal (an unsupported NatNet version) is logged at
+    /// once, the first time.
+    fn drop_datagram(&mut self, from: SocketAddr, e: &MocapError) {
+        let count = if e.is_unready() {
+            &mut self.stats.dropped_unready
+        } else {
+            &mut self.stats.dropped_malformed
+        };
+        *count += 1;
+        if let MocapError::NatNet(NatNetError::UnsupportedVersion { .. }) = e {
+            if !self.version_refused {
+                self.version_refused = true;
+                tracing::error!("{e}: its frames are dropped until it speaks one of them");
+            }
+        } else if count.is_power_of_two() {
+            if !e.is_unready() {
+                tracing::warn!("dropped a mocap datagram from {from}: {e} ({count} so far)");
+            } else if *count < UNREADY_QUIET {
+                // the handshake takes a few frames
+                tracing::debug!("dropped a mocap datagram from {from}: {e} ({count} so far)");
+            } else {
+                tracing::warn!(
+                    "dropped a mocap datagram from {from}: {e} ({count} so far): does Motive answer on network.natnet.server ({})?",
+                    self.cfg.network.natnet.server
+                );
+            }
+        }
+    }
+
+    /// The mocap protocol this pipeline decodes.
+    pub fn mocap_kind(&self) -> crate::wire::mocap::MocapKind {
+        self.mocap.kind()
+    }
+
+    /// The requests the mocap source needs sent to its server at `t`
+    /// (NatNet's handshake and keep-alive; none for Vicon).
+    pub fn mocap_requests(&mut self, t: f64) -> Vec<Vec<u8>> {
+        self.mocap.due_requests(t)
+    }
+
     /// A frame's poses into the safety supervisor and the frame rate.
-    fn observe(&mut self, t: f64, frame: vicon::AssembledFrame) -> FrameStep {
+    fn observe(&mut self, t: f64, frame: MocapFrame) -> FrameStep {
         self.stats.frames += 1;
-        let (poses, unknown) = self.assembler.poses(&frame);
-        self.stats.unknown_objects += unknown;
+        let poses = frame.poses;
+        self.stats.unknown_objects += frame.unknown_objects;
         self.safety.observe(t, &poses);
         self.frame_times.push_back(t);
         while self.frame_times.front().is_some_and(|f| t - f > 1.0) {
@@ -561,7 +639,7 @@ impl Pipeline {
             "qp_fallbacks": self.stats.qp_fallbacks,
             "skipped_frames": self.stats.skipped_frames,
             "slow_ticks": self.stats.slow_ticks,
-            "dropped_datagrams": self.stats.dropped_malformed + self.stats.dropped_source,
+            "dropped_datagrams": self.stats.dropped(),
             "robots": robots,
         })
     }
@@ -595,6 +673,7 @@ impl Pipeline {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::vicon;
 
     fn pipeline() -> Pipeline {
         Pipeline::new(&LabConfig::from_toml(crate::config::MINIMAL_LAB).unwrap()).unwrap()
@@ -659,5 +738,63 @@ mod tests {
         assert!(pipe.datagram_queued(0.01, FROM, b"not vicon").is_empty());
         assert!(pipe.tick_newest().unwrap().is_none());
         assert_eq!(pipe.stats.dropped_malformed, 1);
+    }
+
+    /// NatNet through the same pipeline: frames before the handshake are
+    /// counted as unready, an unsupported server is refused, and after
+    /// SERVERINFO and MODELDEF the frames tick like Vicon's.
+    #[test]
+    fn natnet_frames_tick_once_the_server_and_its_names_are_known() {
+        use crate::wire::natnet::{NatNetServer, UpAxis};
+        let mut cfg = LabConfig::from_toml(crate::config::MINIMAL_LAB).unwrap();
+        cfg.network.mocap = crate::wire::mocap::MocapKind::Natnet;
+        let mut pipe = Pipeline::new(&cfg).unwrap();
+        let server = |major, minor| NatNetServer {
+            version: natnet::Version::new(major, minor, 0, 0),
+            up: UpAxis::Y,
+            names: vec!["p12".into(), "p11".into(), "wand".into()],
+            data_port: 51001,
+        };
+        let poses = [
+            Some(Pose::new(0.3, 0.1, 1.0)),
+            Some(Pose::new(0.05, 0.02, 0.0)),
+            None,
+        ];
+        let s = server(4, 1);
+        let f = |n| s.frame(n, 0.01 * n as f64, &poses, false).unwrap();
+        // before anything: the station asks to connect
+        assert_eq!(pipe.mocap_requests(0.0)[0][..2], [0, 0], "NAT_CONNECT");
+        assert!(pipe.datagram(0.01, FROM, &f(1)).unwrap().is_empty());
+        // a server too old is refused; its frames stay unready
+        let old = server(2, 10);
+        assert!(pipe
+            .datagram(0.02, FROM, &old.server_info().unwrap())
+            .unwrap()
+            .is_empty());
+        assert!(pipe.datagram(0.03, FROM, &f(2)).unwrap().is_empty());
+        pipe.datagram(0.04, FROM, &s.server_info().unwrap())
+            .unwrap();
+        assert!(
+            pipe.datagram(0.05, FROM, &f(3)).unwrap().is_empty(),
+            "no names yet"
+        );
+        assert_eq!(
+            pipe.mocap_requests(0.05)[0][..2],
+            [4, 0],
+            "NAT_REQUEST_MODELDEF"
+        );
+        pipe.datagram(0.06, FROM, &s.model_def().unwrap()).unwrap();
+        assert_eq!(pipe.stats.dropped_unready, 4);
+        assert_eq!(pipe.stats.dropped_malformed, 0);
+        let step = pipe.datagram(0.07, FROM, &f(4)).unwrap().remove(0);
+        assert_eq!(step.frame_number, 4);
+        assert!(step.complete && step.tick.is_some());
+        // configuration order (p11, p12), whatever Motive's ids
+        let p11 = step.poses[0].unwrap();
+        let p12 = step.poses[1].unwrap();
+        assert!((p11.x - 0.05).abs() < 1e-6 && (p11.y - 0.02).abs() < 1e-6);
+        assert!((p12.theta - 1.0).abs() < 1e-6);
+        assert_eq!(pipe.stats.unknown_objects, 1, "the wand");
+        assert_eq!(pipe.mocap_kind(), crate::wire::mocap::MocapKind::Natnet);
     }
 }

@@ -32,6 +32,10 @@ pub struct Args {
     /// Do not record the run.
     #[arg(long)]
     no_record: bool,
+    /// The motion-capture protocol between the simulated lab and the
+    /// station: `vicon-udp` or `natnet` (OptiTrack NatNet 4.1).
+    #[arg(long, default_value = "vicon-udp")]
+    mocap: puzzleswarm::wire::mocap::MocapKind,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -43,6 +47,7 @@ pub fn run(a: Args) -> Result<()> {
         plant: a.plant,
         time_limit: a.time_limit,
         record: recording_path(a.record, a.no_record, "demo"),
+        mocap: a.mocap,
         ..Default::default()
     };
     let demo = runtime()?

@@ -18,6 +18,15 @@ pub struct Args {
     /// `seed`).
     #[arg(long)]
     seed: Option<u64>,
+    /// Stream `natnet` (a Motive-like NatNet server, answering on the
+    /// file's `[natnet] command` address, 127.0.0.1:1510 by default) or
+    /// `vicon-udp`; without it, as the file says.
+    #[arg(long)]
+    mocap: Option<puzzleswarm::wire::mocap::MocapKind>,
+    /// The NatNet bitstream version to speak: 3.0, 3.1, 4.0 or 4.1
+    /// (default: the file's, else 4.1). Implies `--mocap natnet`.
+    #[arg(long, value_name = "MAJOR.MINOR")]
+    natnet_version: Option<puzzleswarm::wire::natnet::Bitstream>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -25,6 +34,20 @@ pub fn run(a: Args) -> Result<()> {
         .with_context(|| format!("cannot read {}", a.config.display()))?;
     let mut cfg: puzzleswarm::sim::lab::LabConfig =
         toml::from_str(&text).with_context(|| format!("in {}", a.config.display()))?;
+    use puzzleswarm::wire::mocap::MocapKind;
+    match (a.mocap, a.natnet_version) {
+        (Some(MocapKind::ViconUdp), Some(_)) => {
+            anyhow::bail!("--natnet-version needs --mocap natnet (or no --mocap)")
+        }
+        (Some(MocapKind::ViconUdp), None) => cfg.natnet = None,
+        (Some(MocapKind::Natnet), _) | (None, Some(_)) => {
+            let n = cfg.natnet.get_or_insert_with(Default::default);
+            if let Some(v) = a.natnet_version {
+                n.version = v;
+            }
+        }
+        (None, None) => {}
+    }
     let seed = a.seed.unwrap_or(cfg.seed);
     cfg.seed = seed;
     if let Some(choice) = a.plant {
@@ -37,8 +60,12 @@ pub fn run(a: Args) -> Result<()> {
     }
     let stats = runtime()?.block_on(async move {
         let lab = puzzleswarm::sim::lab::Lab::bind(cfg.clone()).await?;
+        let stream = match (&cfg.natnet, lab.natnet_command()) {
+            (Some(n), Some(at)) => format!("NatNet {} (commands on {at})", n.version),
+            _ => "Vicon UDP".into(),
+        };
         eprintln!(
-            "sim lab: {} robots on {:?}, mocap to {}; Ctrl-C stops",
+            "sim lab: {} robots on {:?}, {stream} mocap to {}; Ctrl-C stops",
             cfg.robots.len(),
             lab.robot_addresses(),
             cfg.mocap_to
