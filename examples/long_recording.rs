@@ -75,7 +75,14 @@ fn main() {
         if f % 10 == 0 {
             let kinds = vec![puzzleswarm::robot::RobotKind::NonPilot; 9];
             let body = puzzleswarm::geometry::RobotBody::default();
-            let scene = scene_update(rec.log_time(t), &names, &kinds, &body, &poses);
+            let scene = scene_update(
+                rec.log_time(t),
+                &names,
+                &kinds,
+                &body,
+                &poses,
+                &Default::default(),
+            );
             rec.record(Topic::Scene, t, &scene);
         }
         let report = TickReport {

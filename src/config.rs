@@ -177,6 +177,18 @@ impl Default for Network {
     }
 }
 
+/// `[live]`: the run served live to Foxglove (`docs/live.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveConfig {
+    /// Where to serve Foxglove's WebSocket protocol, e.g.
+    /// `"127.0.0.1:8765"`; unset: no live view.
+    pub listen: Option<SocketAddr>,
+    /// Allow `listen` off loopback (any host that reaches it can watch the
+    /// run and stop the robots); default false.
+    pub allow_remote: bool,
+}
+
 /// `[[robot]]`: one robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -254,6 +266,9 @@ pub struct LabConfig {
     /// `[calibrate]`: the grid and timing of `calibrate sweep`.
     #[serde(default)]
     pub calibrate: crate::calibrate::SweepConfig,
+    /// `[live]`: the Foxglove live view (off unless `listen` is set).
+    #[serde(default)]
+    pub live: LiveConfig,
     /// `[[robot]]`.
     #[serde(rename = "robot")]
     pub robots: Vec<RobotConfig>,
@@ -282,6 +297,7 @@ impl LabConfig {
             safety: Default::default(),
             mission: Default::default(),
             calibrate: Default::default(),
+            live: Default::default(),
             robots,
         }
     }
@@ -352,6 +368,14 @@ impl LabConfig {
 
     /// Checks everything that types alone cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(at) = self.live.listen {
+            if !at.ip().is_loopback() && !self.live.allow_remote {
+                return Err(invalid(
+                    "live.listen",
+                    format!("{at} is not on loopback: anyone reaching it could stop the robots; set live.allow_remote = true to mean it"),
+                ));
+            }
+        }
         if self.robots.is_empty() {
             return Err(invalid("robot", "at least one [[robot]] is needed"));
         }

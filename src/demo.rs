@@ -65,6 +65,8 @@ pub struct DemoOptions {
     /// The protocol the sim lab streams and the station reads: Vicon's UDP
     /// Object Stream (the default) or NatNet 4.1.
     pub mocap: MocapKind,
+    /// Serve the run live to Foxglove here (`[live] listen`; `None`: off).
+    pub live: Option<SocketAddr>,
 }
 
 impl Default for DemoOptions {
@@ -79,6 +81,7 @@ impl Default for DemoOptions {
             record: None,
             mission: fig6_mission(),
             mocap: MocapKind::ViconUdp,
+            live: None,
         }
     }
 }
@@ -175,6 +178,7 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     };
     let mut cfg = station_config(&lab, goal, SocketAddr::from(([127, 0, 0, 1], free_port()?)));
     cfg.mission = opts.mission.clone();
+    cfg.live.listen = opts.live;
     tracing::info!(
         "demo: {} robots ({} pilot(s)) at random starts (seed {}), goal {}; control socket {}",
         n,

@@ -43,6 +43,7 @@ pub mod drive;
 pub mod dryrun;
 pub mod events;
 pub mod geometry;
+pub mod live;
 pub mod mission;
 pub mod plan;
 pub mod record;

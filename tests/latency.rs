@@ -4,7 +4,7 @@
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_load_generator_matches_every_frame_to_its_commands() {
-    let r = puzzleswarm::sim::loadgen::run_latency(9, 100.0, 2.0)
+    let r = puzzleswarm::sim::loadgen::run_latency(9, 100.0, 2.0, false)
         .await
         .unwrap();
     assert_eq!(r.robots, 9);
@@ -23,4 +23,16 @@ async fn the_load_generator_matches_every_frame_to_its_commands() {
     if cfg!(target_os = "linux") {
         assert!(r.peak_rss_kb.unwrap() > 0);
     }
+}
+
+/// A live-view client that subscribes to everything, stalls and vanishes
+/// does not hold the station up: every frame is still answered.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_live_client_does_not_hold_the_station_up() {
+    let r = puzzleswarm::sim::loadgen::run_latency(9, 100.0, 2.0, true)
+        .await
+        .unwrap();
+    assert!(r.live_client);
+    assert_eq!(r.frames_sent, 200);
+    assert_eq!(r.frames_measured, 190, "{r:?}");
 }

@@ -15,5 +15,7 @@ pub mod reassign;
 pub mod release;
 pub mod route;
 
-pub use configuration::{ConfigurationController, ControlError, PairPhase, TickOutput, TickReport};
+pub use configuration::{
+    ConfigurationController, ControlError, PairPhase, PairReport, TickOutput, TickReport,
+};
 pub use params::ControlParams;

@@ -348,27 +348,65 @@ pub use crate::events::{Event, EventKind};
 /// The `foxglove.SceneUpdate` of one frame: each seen robot a cube of the
 /// body's size (pilots orange, non-pilots blue) with an arrow for its
 /// heading, in frame `world`.
+/// What the scene shows besides the robots: the arena, the goal pairs
+/// (coloured by phase) and which robots the safety supervisor holds.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SceneExtras<'a> {
+    /// `safety.arena`, drawn as its outline.
+    pub arena: Option<[[f64; 2]; 2]>,
+    /// The goal pairs of the tick: a line between the two robots, grey
+    /// while pending, amber while executing, green when connected.
+    pub pairs: &'a [crate::control::PairReport],
+    /// Per robot: held by the safety supervisor (drawn red).
+    pub held: Vec<bool>,
+}
+
+/// A Foxglove line strip through `points` (m, on the floor at height `z`).
+fn line_strip(
+    points: &[[f64; 2]],
+    z: f64,
+    thickness: f64,
+    color: serde_json::Value,
+) -> serde_json::Value {
+    let pts: Vec<serde_json::Value> = points
+        .iter()
+        .map(|p| json!({"x": micro(p[0]), "y": micro(p[1]), "z": z}))
+        .collect();
+    json!({
+        "type": 0,
+        "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "thickness": thickness, "scale_invariant": false,
+        "points": pts, "color": color, "colors": [], "indices": []
+    })
+}
+
+/// One `foxglove.SceneUpdate`: a cube, heading arrow and name per robot
+/// seen (pilots orange, non-pilots blue, held robots red), and the extras.
 pub fn scene_update(
     log_time_ns: u64,
     names: &[String],
     kinds: &[RobotKind],
     body: &RobotBody,
     poses: &[Option<Pose>],
+    extras: &SceneExtras<'_>,
 ) -> serde_json::Value {
     let stamp = json!({"sec": log_time_ns / 1_000_000_000, "nsec": log_time_ns % 1_000_000_000});
     let l = body.side;
-    let entities: Vec<serde_json::Value> = names
+    let mut entities: Vec<serde_json::Value> = names
         .iter()
         .zip(kinds)
         .zip(poses)
-        .filter_map(|((name, kind), p)| {
+        .enumerate()
+        .filter_map(|(k, ((name, kind), p))| {
             let p = (*p)?;
+            let held = extras.held.get(k).copied().unwrap_or(false);
             let (s, c) = (0.5 * p.theta).sin_cos();
             let orientation = json!({"x": 0.0, "y": 0.0, "z": micro(s), "w": micro(c)});
             let (x, y) = (micro(p.x), micro(p.y));
-            let color = match kind {
-                RobotKind::Pilot => json!({"r": 0.95, "g": 0.55, "b": 0.1, "a": 0.9}),
-                RobotKind::NonPilot => json!({"r": 0.2, "g": 0.45, "b": 0.9, "a": 0.9}),
+            let color = match (held, kind) {
+                (true, _) => json!({"r": 0.9, "g": 0.1, "b": 0.1, "a": 0.9}),
+                (false, RobotKind::Pilot) => json!({"r": 0.95, "g": 0.55, "b": 0.1, "a": 0.9}),
+                (false, RobotKind::NonPilot) => json!({"r": 0.2, "g": 0.45, "b": 0.9, "a": 0.9}),
             };
             Some(json!({
                 "timestamp": stamp,
@@ -376,7 +414,10 @@ pub fn scene_update(
                 "id": name,
                 "lifetime": {"sec": 0, "nsec": 0},
                 "frame_locked": false,
-                "metadata": [{"key": "kind", "value": match kind { RobotKind::Pilot => "pilot", RobotKind::NonPilot => "non-pilot" }}],
+                "metadata": [
+                    {"key": "kind", "value": match kind { RobotKind::Pilot => "pilot", RobotKind::NonPilot => "non-pilot" }},
+                    {"key": "held", "value": if held { "true" } else { "false" }}
+                ],
                 "arrows": [{
                     "pose": {"position": {"x": x, "y": y, "z": l}, "orientation": orientation},
                     "shaft_length": 0.6 * l, "shaft_diameter": 0.1 * l,
@@ -398,6 +439,48 @@ pub fn scene_update(
             }))
         })
         .collect();
+    let empty = |id: &str, lines: Vec<serde_json::Value>| {
+        json!({
+            "timestamp": stamp, "frame_id": "world", "id": id,
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": lines,
+            "triangles": [], "texts": [], "models": []
+        })
+    };
+    let pair_lines: Vec<serde_json::Value> = extras
+        .pairs
+        .iter()
+        .filter_map(|pr| {
+            let a = poses.get(pr.robots[0]).copied().flatten()?;
+            let b = poses.get(pr.robots[1]).copied().flatten()?;
+            let color = match pr.phase {
+                crate::control::PairPhase::Pending => {
+                    json!({"r": 0.6, "g": 0.6, "b": 0.6, "a": 0.6})
+                }
+                crate::control::PairPhase::Executing => {
+                    json!({"r": 1.0, "g": 0.75, "b": 0.0, "a": 0.9})
+                }
+                crate::control::PairPhase::Connected => {
+                    json!({"r": 0.1, "g": 0.8, "b": 0.2, "a": 0.9})
+                }
+            };
+            Some(line_strip(
+                &[[a.x, a.y], [b.x, b.y]],
+                1.2 * l,
+                0.1 * l,
+                color,
+            ))
+        })
+        .collect();
+    entities.push(empty("pairs", pair_lines));
+    if let Some([[x0, y0], [x1, y1]]) = extras.arena {
+        let outline = [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]];
+        let white = json!({"r": 1.0, "g": 1.0, "b": 1.0, "a": 0.5});
+        entities.push(empty(
+            "arena",
+            vec![line_strip(&outline, 0.0, 0.005, white)],
+        ));
+    }
     json!({"deletions": [], "entities": entities})
 }
 
@@ -429,7 +512,7 @@ fn scene_schema() -> serde_json::Value {
                     "cubes": {"type": "array", "items": {"type": "object", "properties": {"pose": pose, "size": vec3, "color": color}}},
                     "spheres": {"type": "array"},
                     "cylinders": {"type": "array"},
-                    "lines": {"type": "array"},
+                    "lines": {"type": "array", "items": {"type": "object", "properties": {"type": {"type": "integer"}, "pose": pose, "thickness": {"type": "number"}, "scale_invariant": {"type": "boolean"}, "points": {"type": "array", "items": vec3}, "color": color, "colors": {"type": "array"}, "indices": {"type": "array"}}}},
                     "triangles": {"type": "array"},
                     "texts": {"type": "array", "items": {"type": "object", "properties": {"pose": pose, "billboard": {"type": "boolean"}, "font_size": {"type": "number"}, "scale_invariant": {"type": "boolean"}, "color": color, "text": {"type": "string"}}}},
                     "models": {"type": "array"}

@@ -245,6 +245,16 @@ impl Recorder {
     /// Queues `msg` on `topic` at station time `t`; never blocks (a full
     /// queue drops the message, counted).
     pub fn record<T: Serialize>(&self, topic: Topic, t: f64, msg: &T) {
+        match serde_json::to_vec(msg) {
+            Ok(data) => self.record_json(topic, t, data),
+            Err(_) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Queues a message already serialised to JSON (see [`record`](Self::record)).
+    pub fn record_json(&self, topic: Topic, t: f64, data: Vec<u8>) {
         let Some(tx) = &self.tx else { return };
         let channel = self
             .channels
@@ -252,13 +262,6 @@ impl Recorder {
             .find(|(tp, _)| *tp == topic)
             .map(|(_, c)| *c)
             .unwrap_or(0);
-        let data = match serde_json::to_vec(msg) {
-            Ok(d) => d,
-            Err(_) => {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
-                return;
-            }
-        };
         let job = Job::Message {
             channel,
             log_time: self.log_time(t),

@@ -87,6 +87,9 @@ pub struct LatencyResult {
     pub rate_hz: f64,
     /// Goal the station formed (never reached: the robots do not move).
     pub goal: String,
+    /// A live-view client was attached (subscribed to everything, stalled,
+    /// then vanished).
+    pub live_client: bool,
     /// Frames sent.
     pub frames_sent: usize,
     /// Frames answered by a command round to every robot (the first 10
@@ -124,9 +127,66 @@ fn free_port() -> Result<u16, LoadError> {
     Ok(UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
+/// A Foxglove client of the live view at `port` that subscribes to every
+/// channel and then never reads (its queue fills, the server drops its
+/// oldest messages), for `stall`; then it vanishes without closing.
+async fn stalled_client(port: u16, stall: Duration) {
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::{client::IntoClientRequest, Message};
+    let Ok(mut req) = format!("ws://127.0.0.1:{port}").into_client_request() else {
+        return;
+    };
+    if let Ok(v) = "foxglove.sdk.v1".parse() {
+        req.headers_mut().insert("sec-websocket-protocol", v);
+    }
+    let mut ws = None;
+    for _ in 0..50 {
+        if let Ok((w, _)) = tokio_tungstenite::connect_async(req.clone()).await {
+            ws = Some(w);
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let Some(mut ws) = ws else { return };
+    let mut ids = Vec::new();
+    while ids.len() < crate::record::Topic::ALL.len() {
+        let Some(Ok(Message::Text(t))) = ws.next().await else {
+            return;
+        };
+        let Ok(m) = serde_json::from_str::<serde_json::Value>(&t) else {
+            continue;
+        };
+        if m["op"] == "advertise" {
+            ids.extend(
+                m["channels"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .map(|c| c["id"].clone()),
+            );
+        }
+    }
+    let subs: Vec<serde_json::Value> = ids
+        .iter()
+        .enumerate()
+        .map(|(k, id)| serde_json::json!({"id": k, "channelId": id}))
+        .collect();
+    let msg = serde_json::json!({"op": "subscribe", "subscriptions": subs});
+    let _ = ws.send(Message::Text(msg.to_string().into())).await;
+    tokio::time::sleep(stall).await;
+    std::mem::forget(ws); // vanish: no close frame, the socket left open
+}
+
 /// Runs the station against the generator for `seconds` at `rate_hz` with
-/// `n` robots (from inside a tokio runtime with time and I/O enabled).
-pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<LatencyResult, LoadError> {
+/// `n` robots (from inside a tokio runtime with time and I/O enabled);
+/// with `live_client`, the station serves its live view and a client
+/// subscribes to everything, stalls for half the run, then vanishes.
+pub async fn run_latency(
+    n: usize,
+    rate_hz: f64,
+    seconds: f64,
+    live_client: bool,
+) -> Result<LatencyResult, LoadError> {
     let body = RobotBody::default();
     let shape = goal_for(n);
     let goal = Goal::parse(&shape, &body)?;
@@ -157,7 +217,13 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
         })
         .collect::<Result<_, std::io::Error>>()?;
     let control = SocketAddr::from(([127, 0, 0, 1], free_port()?));
-    let cfg = LabConfig::local(mocap, control, goal_cfg, robot_cfgs);
+    let mut cfg = LabConfig::local(mocap, control, goal_cfg, robot_cfgs);
+    let live_port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    if live_client {
+        cfg.live.listen = Some(SocketAddr::from(([127, 0, 0, 1], live_port)));
+    }
     let received: Arc<Mutex<Vec<Vec<Instant>>>> = Arc::new(Mutex::new(vec![Vec::new(); n]));
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let robots = {
@@ -172,6 +238,12 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
             async move { crate::station::run(&station_cfg, seconds + 30.0, stop_rx).await },
         );
     tokio::time::sleep(Duration::from_millis(100)).await; // let it bind
+    let client = live_client.then(|| {
+        tokio::spawn(stalled_client(
+            live_port,
+            Duration::from_secs_f64(seconds / 2.0),
+        ))
+    });
     let objects: Vec<vicon::ViconObject> = names
         .iter()
         .zip(&poses)
@@ -184,6 +256,9 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
             .map_err(|e| LoadError::NoAnswer(e.to_string()))??;
     tokio::time::sleep(Duration::from_millis(300)).await;
     let _ = stop_tx.send(true);
+    if let Some(c) = client {
+        c.abort();
+    }
     let outcome = station
         .await
         .map_err(|e| LoadError::NoAnswer(e.to_string()))??;
@@ -232,6 +307,7 @@ pub async fn run_latency(n: usize, rate_hz: f64, seconds: f64) -> Result<Latency
         robots: n,
         rate_hz,
         goal: shape,
+        live_client,
         frames_sent: sent.len(),
         frames_measured: lat.len(),
         p50_s,

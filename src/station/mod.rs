@@ -14,22 +14,22 @@
 pub mod links;
 mod mocap_io;
 pub mod pipeline;
+mod tape;
 
 use crate::config::LabConfig;
 use crate::control::ControlError;
 use crate::drive::WheelCommand;
-use crate::record::channels::{
-    scene_update, Answer, CommandCause, Commands, Event, EventKind, PoseFrame, RawDatagram,
-    TickMessage,
-};
-use crate::record::reader::encode_base64;
-use crate::record::{RecordSummary, Recorder, Topic};
+use crate::live::OperatorRequest;
+use crate::record::channels::{CommandCause, EventKind};
+use crate::record::{RecordSummary, Recorder};
 use crate::wire::mocap::MocapSource;
 use crate::wire::vicon;
 use pipeline::{FrameStep, Pipeline};
 use serde::Serialize;
 use std::net::SocketAddr;
 use std::time::Duration;
+use tape::Tape;
+pub use tape::SCENE_PERIOD;
 use thiserror::Error;
 use tokio::net::UdpSocket;
 use tokio::time::Instant;
@@ -48,6 +48,9 @@ pub enum StationError {
     /// The configuration is invalid.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// The live view could not start.
+    #[error(transparent)]
+    Live(#[from] crate::live::LiveError),
     /// The controller rejected its input (should not happen: poses are checked).
     #[error(transparent)]
     Control(#[from] ControlError),
@@ -162,115 +165,6 @@ pub async fn calibrate_sweep(
     run_pipeline(pipe, cfg, time_limit, recorder, shutdown).await
 }
 
-/// What the station records, in one place so live runs and `record` write
-/// the same messages.
-pub(crate) struct Tape {
-    rec: Option<Recorder>,
-    names: Vec<String>,
-    kinds: Vec<crate::robot::RobotKind>,
-    body: crate::geometry::RobotBody,
-    mocap: crate::wire::mocap::MocapKind,
-    last_scene: std::cell::Cell<f64>,
-}
-
-/// The Foxglove scene is published at most this often, s (enough to watch;
-/// every frame's poses are in `/mocap/frame`).
-pub const SCENE_PERIOD: f64 = 0.1;
-
-impl Tape {
-    pub(crate) fn new(rec: Option<Recorder>, cfg: &LabConfig) -> Self {
-        Tape {
-            rec,
-            names: cfg.robots.iter().map(|r| r.name.clone()).collect(),
-            kinds: cfg.robots.iter().map(|r| r.kind).collect(),
-            body: crate::geometry::RobotBody::new(cfg.goal.body_side),
-            mocap: cfg.network.mocap,
-            last_scene: std::cell::Cell::new(f64::NEG_INFINITY),
-        }
-    }
-
-    pub(crate) fn datagram(&self, t: f64, from: SocketAddr, bytes: &[u8], queued: bool) {
-        if let Some(r) = &self.rec {
-            let msg = RawDatagram {
-                t,
-                source: from.to_string(),
-                data: encode_base64(bytes),
-                queued,
-                mocap: self.mocap,
-            };
-            r.record(Topic::MocapRaw, t, &msg);
-        }
-    }
-
-    pub(crate) fn frame(&self, step: &FrameStep, stage: &str) {
-        let Some(r) = &self.rec else { return };
-        let f = PoseFrame::new(
-            step.t,
-            step.frame_number,
-            step.complete,
-            &self.names,
-            &step.poses,
-        );
-        r.record(Topic::MocapFrame, step.t, &f);
-        if step.t - self.last_scene.get() >= SCENE_PERIOD - 1e-9 {
-            self.last_scene.set(step.t);
-            let scene = scene_update(
-                r.log_time(step.t),
-                &self.names,
-                &self.kinds,
-                &self.body,
-                &step.poses,
-            );
-            r.record(Topic::Scene, step.t, &scene);
-        }
-        if let Some(tick) = &step.tick {
-            let msg = TickMessage {
-                t: step.t,
-                stage,
-                tick_time_s: tick.tick_time_s,
-                holds: &tick.holds,
-                start_up_pwm: &tick.start_up_pwm,
-                report: &tick.report,
-            };
-            r.record(Topic::Tick, step.t, &msg);
-            self.commands(step.t, CommandCause::Tick, &tick.commands);
-        }
-    }
-
-    pub(crate) fn commands(&self, t: f64, cause: CommandCause, cmds: &[WheelCommand]) {
-        if let Some(r) = &self.rec {
-            r.record(
-                Topic::Commands,
-                t,
-                &Commands::new(t, cause, &self.names, cmds),
-            );
-        }
-    }
-
-    pub(crate) fn answer(&self, t: f64, robot: usize) {
-        if let (Some(r), Some(name)) = (&self.rec, self.names.get(robot)) {
-            r.record(
-                Topic::Answer,
-                t,
-                &Answer {
-                    t,
-                    robot: name.clone(),
-                },
-            );
-        }
-    }
-
-    pub(crate) fn event(&self, t: f64, kind: EventKind, detail: impl Into<String>) {
-        if let Some(r) = &self.rec {
-            r.record(Topic::Event, t, &Event::new(t, kind, detail));
-        }
-    }
-
-    pub(crate) fn finish(self) -> Option<RecordSummary> {
-        self.rec.map(Recorder::finish)
-    }
-}
-
 /// A UDP socket bound to `addr`, or the error naming it.
 async fn bind_udp(addr: SocketAddr) -> Result<UdpSocket, StationError> {
     UdpSocket::bind(addr)
@@ -310,7 +204,20 @@ async fn run_pipeline(
     for w in cfg.warnings() {
         tracing::warn!("{w}");
     }
-    let tape = Tape::new(recorder, cfg);
+    let (operator_tx, mut operator_rx) = tokio::sync::mpsc::unbounded_channel();
+    let live = match cfg.live.listen {
+        Some(at) => {
+            let config = serde_json::to_value(cfg).unwrap_or_default();
+            let live = crate::live::LiveView::start(at, &config, operator_tx).await?;
+            tracing::info!(
+                "live view on ws://{} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)",
+                live.address()
+            );
+            Some(live)
+        }
+        None => None,
+    };
+    let tape = Tape::new(recorder, live, cfg);
     let names = pipe.names().to_vec();
     let n = pipe.len();
     let mocap = mocap_io::MocapSockets::open(cfg).await?;
@@ -434,25 +341,15 @@ async fn run_pipeline(
                 let t = now();
                 let request = String::from_utf8_lossy(&ctl_buf[..len]).trim().to_string();
                 let reply = match request.as_str() {
-                    "stop" => {
-                        pipe.set_operator_stop(true);
-                        let stops = all_stop(n);
-                        robots.send(&stops, &mut pipe.stats).await;
-                        tape.event(t, EventKind::OperatorStop, format!("from {from}"));
-                        tape.commands(t, CommandCause::Operator, &stops);
-                        tracing::warn!("operator stop: every robot held until `ctl resume`");
-                        serde_json::json!({"ok": true, "stopped": true})
-                    }
-                    "resume" => {
-                        pipe.set_operator_stop(false);
-                        tape.event(t, EventKind::OperatorResume, format!("from {from}"));
-                        tracing::info!("operator resume");
-                        serde_json::json!({"ok": true, "stopped": false})
-                    }
+                    "stop" => operator(OperatorRequest::Stop, &format!("ctl from {from}"), t, &mut pipe, &mut robots, &tape).await,
+                    "resume" => operator(OperatorRequest::Resume, &format!("ctl from {from}"), t, &mut pipe, &mut robots, &tape).await,
                     "status" => pipe.status(t),
                     other => serde_json::json!({"ok": false, "error": format!("unknown request `{other}` (stop, resume, status)")}),
                 };
                 let _ = control.send_to(reply.to_string().as_bytes(), from).await;
+            }
+            Some(request) = operator_rx.recv() => {
+                operator(request, "the live view", now(), &mut pipe, &mut robots, &tape).await;
             }
             changed = shutdown.changed() => {
                 if changed.is_err() || *shutdown.borrow() {
@@ -475,11 +372,41 @@ async fn run_pipeline(
         EventKind::Summary,
         serde_json::to_string(&outcome).unwrap_or_default(),
     );
-    outcome.recording = tape.finish();
+    outcome.recording = tape.finish().await;
     if let Some(e) = failure {
         return Err(e);
     }
     Ok(outcome)
+}
+
+/// An operator's stop or resume (from `ctl` or the live view), by one
+/// path: a stop sends `0,0` to every robot at once and holds them until a
+/// resume. Returns the reply for the requester.
+async fn operator(
+    request: OperatorRequest,
+    from: &str,
+    t: f64,
+    pipe: &mut Pipeline,
+    robots: &mut links::RobotLinks,
+    tape: &Tape,
+) -> serde_json::Value {
+    match request {
+        OperatorRequest::Stop => {
+            pipe.set_operator_stop(true);
+            let stops = all_stop(pipe.len());
+            robots.send(&stops, &mut pipe.stats).await;
+            tape.event(t, EventKind::OperatorStop, format!("from {from}"));
+            tape.commands(t, CommandCause::Operator, &stops);
+            tracing::warn!("operator stop ({from}): every robot held until resumed");
+            serde_json::json!({"ok": true, "stopped": true})
+        }
+        OperatorRequest::Resume => {
+            pipe.set_operator_stop(false);
+            tape.event(t, EventKind::OperatorResume, format!("from {from}"));
+            tracing::info!("operator resume ({from})");
+            serde_json::json!({"ok": true, "stopped": false})
+        }
+    }
 }
 
 /// `puzzleswarm record`: records the mocap stream only (raw datagrams and
@@ -493,7 +420,7 @@ pub async fn record_mocap(
 ) -> Result<(StationStats, Option<RecordSummary>), StationError> {
     cfg.validate()?;
     let names: Vec<String> = cfg.robots.iter().map(|r| r.name.clone()).collect();
-    let tape = Tape::new(Some(recorder), cfg);
+    let tape = Tape::new(Some(recorder), None, cfg);
     let mocap = mocap_io::MocapSockets::open(cfg).await?;
     let mut source = MocapSource::new(cfg.network.mocap, names, cfg.network.natnet.up_axis);
     let mut stats = StationStats::default();
@@ -551,5 +478,5 @@ pub async fn record_mocap(
         }
     }
     stats.late = source.late();
-    Ok((stats, tape.finish()))
+    Ok((stats, tape.finish().await))
 }

@@ -68,6 +68,11 @@ pub struct LatencyArgs {
     /// Seconds per case (at least 1).
     #[arg(long, value_parser = seconds, default_value = "10")]
     seconds: f64,
+    /// Serve the live view and attach a Foxglove client that subscribes to
+    /// every channel, stops reading for half the run, then vanishes (the
+    /// worst client the station must not wait for).
+    #[arg(long)]
+    live_client: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -167,7 +172,12 @@ fn latency(a: LatencyArgs) -> Result<()> {
     }
     for &n in &robots {
         for &r in &a.rates {
-            let row = rt.block_on(puzzleswarm::sim::loadgen::run_latency(n, r, a.seconds))?;
+            let row = rt.block_on(puzzleswarm::sim::loadgen::run_latency(
+                n,
+                r,
+                a.seconds,
+                a.live_client,
+            ))?;
             if !a.json {
                 println!(
                     "{:>6} {:>6} {:>8} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>7.1}% {:>8.0}µs {:>8.0}µs {:>9.1}",

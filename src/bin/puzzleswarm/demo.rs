@@ -36,6 +36,18 @@ pub struct Args {
     /// station: `vicon-udp` or `natnet` (OptiTrack NatNet 4.1).
     #[arg(long, default_value = "vicon-udp")]
     mocap: puzzleswarm::wire::mocap::MocapKind,
+    /// Serve the run live to Foxglove at this address (Open connection →
+    /// Foxglove WebSocket, `ws://ADDR`; loopback only).
+    #[arg(
+        long,
+        value_name = "ADDR",
+        default_value = "127.0.0.1:8765",
+        conflicts_with = "no_live"
+    )]
+    live: std::net::SocketAddr,
+    /// Do not serve the live view.
+    #[arg(long)]
+    no_live: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -48,6 +60,7 @@ pub fn run(a: Args) -> Result<()> {
         time_limit: a.time_limit,
         record: recording_path(a.record, a.no_record, "demo"),
         mocap: a.mocap,
+        live: (!a.no_live).then_some(a.live),
         ..Default::default()
     };
     let demo = runtime()?
