@@ -99,6 +99,7 @@ fn main() {
                     heading_error: 0.0,
                     approach: None,
                     retries: 0,
+                    target: None,
                 })
                 .collect(),
             busy: vec![false; 9],

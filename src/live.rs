@@ -54,7 +54,8 @@ pub struct LiveError {
 pub struct LiveView {
     /// The channels' context: the server holds it weakly, so it lives here.
     _context: Arc<Context>,
-    handle: foxglove::WebSocketServerHandle,
+    /// Taken by [`stop`](Self::stop).
+    handle: std::sync::Mutex<Option<foxglove::WebSocketServerHandle>>,
     channels: Vec<(Topic, Arc<RawChannel>)>,
     addr: SocketAddr,
 }
@@ -188,7 +189,7 @@ impl LiveView {
         let addr = SocketAddr::new(addr.ip(), handle.port());
         Ok(LiveView {
             _context: ctx,
-            handle,
+            handle: std::sync::Mutex::new(Some(handle)),
             channels,
             addr,
         })
@@ -223,9 +224,14 @@ impl LiveView {
     /// Stops serving: connected clients are closed, waiting at most
     /// [`STOP_WAIT`] for them (a client that stopped reading never
     /// finishes its close; it is left behind).
-    pub async fn stop(self) {
-        let done = self.handle.stop().wait();
-        if tokio::time::timeout(STOP_WAIT, done).await.is_err() {
+    pub async fn stop(&self) {
+        let Some(handle) = self.handle.lock().ok().and_then(|mut h| h.take()) else {
+            return;
+        };
+        if tokio::time::timeout(STOP_WAIT, handle.stop().wait())
+            .await
+            .is_err()
+        {
             tracing::warn!("live view: a client did not close within {STOP_WAIT:?}; left behind");
         }
     }

@@ -81,6 +81,20 @@ pub fn replay(
     pace: Pace,
     check: bool,
 ) -> Result<ReplayOutcome, ReplayError> {
+    replay_live(rec, cfg, pace, check, None)
+}
+
+/// [`replay`], publishing what the replay computes to `live` as a live run
+/// would (frames, scene, ticks, commands, answers, events; best with
+/// `Pace::Speed(1.0)`). The live view's operator requests change nothing:
+/// a replay drives no robot.
+pub fn replay_live(
+    rec: &Recording,
+    cfg: Option<&LabConfig>,
+    pace: Pace,
+    check: bool,
+    live: Option<std::sync::Arc<crate::live::LiveView>>,
+) -> Result<ReplayOutcome, ReplayError> {
     let recorded_cfg;
     let cfg = match cfg {
         Some(c) => c,
@@ -90,6 +104,7 @@ pub fn replay(
         }
     };
     let mut pipe = Pipeline::for_recording(&rec.run, cfg)?;
+    let tape = crate::station::tape::Tape::new(None, live, cfg);
     let mut recorded_ticks: Vec<(f64, Vec<WheelCommand>)> = Vec::new();
     let mut replayed_ticks: Vec<(f64, Vec<WheelCommand>)> = Vec::new();
     let mut first_difference = None;
@@ -135,6 +150,8 @@ pub fn replay(
         while next_watchdog <= t {
             if pipe.blackout_stop_due(next_watchdog) {
                 blackout_times.push(next_watchdog);
+                let stops = vec![WheelCommand::STOP; pipe.len()];
+                tape.commands(next_watchdog, CommandCause::Blackout, &stops);
             }
             next_watchdog += WATCHDOG;
         }
@@ -165,12 +182,14 @@ pub fn replay(
                     log_time: m.log_time,
                     reason: "data is not base64".into(),
                 })?;
+                tape.datagram(t, from, &bytes, d.queued);
                 let steps = if d.queued {
                     pipe.datagram_queued(t, from, &bytes)
                 } else {
                     pipe.datagram(t, from, &bytes)?
                 };
                 for step in steps {
+                    tape.frame(&step, pipe.stage());
                     if let Some(tick) = step.tick {
                         replayed_ticks.push((t, tick.commands));
                     }
@@ -189,10 +208,12 @@ pub fn replay(
                 let a: Answer = Recording::decode(m)?;
                 if let Some(k) = pipe.names().iter().position(|n| *n == a.robot) {
                     pipe.answer(t, k);
+                    tape.answer(t, k);
                 }
             }
             Topic::Event => {
                 let e: Event = Recording::decode(m)?;
+                tape.event(t, e.kind, e.detail.clone());
                 match e.kind {
                     EventKind::OperatorStop => pipe.set_operator_stop(true),
                     EventKind::OperatorResume => pipe.set_operator_stop(false),

@@ -473,6 +473,35 @@ pub fn scene_update(
         })
         .collect();
     entities.push(empty("pairs", pair_lines));
+    // each docking robot's target: the body's outline there, amber
+    let targets: Vec<serde_json::Value> = extras
+        .pairs
+        .iter()
+        .filter_map(|pr| pr.target)
+        .map(|p| {
+            let h = 0.5 * l;
+            let corner = |dx: f64, dy: f64| {
+                let (s, c) = p.theta.sin_cos();
+                [p.x + c * dx - s * dy, p.y + s * dx + c * dy]
+            };
+            let outline = [
+                corner(h, h),
+                corner(-h, h),
+                corner(-h, -h),
+                corner(h, -h),
+                corner(h, h),
+                corner(h, 0.0),
+                corner(0.0, 0.0),
+            ];
+            line_strip(
+                &outline,
+                0.002,
+                0.05 * l,
+                json!({"r": 1.0, "g": 0.75, "b": 0.0, "a": 0.9}),
+            )
+        })
+        .collect();
+    entities.push(empty("targets", targets));
     if let Some([[x0, y0], [x1, y1]]) = extras.arena {
         let outline = [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]];
         let white = json!({"r": 1.0, "g": 1.0, "b": 1.0, "a": 0.5});

@@ -14,7 +14,7 @@
 pub mod links;
 mod mocap_io;
 pub mod pipeline;
-mod tape;
+pub(crate) mod tape;
 
 use crate::config::LabConfig;
 use crate::control::ControlError;
@@ -213,7 +213,7 @@ async fn run_pipeline(
                 "live view on ws://{} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)",
                 live.address()
             );
-            Some(live)
+            Some(std::sync::Arc::new(live))
         }
         None => None,
     };

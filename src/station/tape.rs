@@ -14,6 +14,7 @@ use crate::record::{RecordSummary, Recorder, Topic};
 use serde::Serialize;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// The Foxglove scene is published at most this often, s (enough to watch;
 /// every frame's poses are in `/mocap/frame`).
@@ -22,7 +23,7 @@ pub const SCENE_PERIOD: f64 = 0.1;
 /// The run's sinks: a recording, a live view, both or neither.
 pub(crate) struct Tape {
     rec: Option<Recorder>,
-    live: Option<LiveView>,
+    live: Option<Arc<LiveView>>,
     /// Wall-clock start of the run, ns since the Unix epoch (the
     /// recording's, when there is one).
     start_unix_ns: u64,
@@ -36,7 +37,7 @@ pub(crate) struct Tape {
 }
 
 impl Tape {
-    pub(crate) fn new(rec: Option<Recorder>, live: Option<LiveView>, cfg: &LabConfig) -> Self {
+    pub(crate) fn new(rec: Option<Recorder>, live: Option<Arc<LiveView>>, cfg: &LabConfig) -> Self {
         let start_unix_ns = match &rec {
             Some(r) => r.log_time(0.0),
             None => std::time::SystemTime::now()
@@ -176,7 +177,7 @@ impl Tape {
 
     /// Ends the recording (its summary) and stops the live view.
     pub(crate) async fn finish(self) -> Option<RecordSummary> {
-        if let Some(l) = self.live {
+        if let Some(l) = &self.live {
             l.stop().await;
         }
         self.rec.map(Recorder::finish)

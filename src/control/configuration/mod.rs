@@ -117,6 +117,11 @@ pub struct PairReport {
     pub approach: Option<super::align::ApproachPhase>,
     /// Docking retries so far.
     pub retries: u32,
+    /// While executing: the pose its moving robot drives to this tick — the
+    /// child's slot beside its parent, or, while the parent is being
+    /// placed, the parent's staging pose (world frame, m/rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target: Option<Pose>,
 }
 
 /// What one tick did (the default: a tick of no controller, e.g. of the

@@ -468,18 +468,29 @@ impl ConfigurationController {
         let reports = (0..pairs.len())
             .map(|k| {
                 let (d, h) = Self::pair_errors(&pairs[k], poses);
-                let a = if self.placed[pairs[k].robots[0]] {
+                let parent = pairs[k].robots[0];
+                let placed = self.placed[parent];
+                let a = if placed {
                     &self.approach[k]
                 } else {
                     &self.pre_approach[k]
                 };
+                let executing = self.phase[k] == PairPhase::Executing;
+                let target = executing.then(|| {
+                    if placed {
+                        poses[parent].compose(&pairs[k].relative)
+                    } else {
+                        self.staged_target(parent, poses, a.side)
+                    }
+                });
                 PairReport {
                     robots: pairs[k].robots,
                     phase: self.phase[k],
                     contact_error: d,
                     heading_error: h,
-                    approach: (self.phase[k] == PairPhase::Executing).then_some(a.phase),
+                    approach: executing.then_some(a.phase),
                     retries: a.retries,
+                    target,
                 }
             })
             .collect();
