@@ -68,6 +68,11 @@ pub fn run(a: Args) -> Result<()> {
         .map_err(|e| match e {
             puzzleswarm::demo::DemoError::Record(_) => anyhow::Error::new(e)
                 .context("choose another file with --record FILE, or run with --no-record"),
+            puzzleswarm::demo::DemoError::Station(puzzleswarm::station::StationError::Live(_)) => {
+                anyhow::Error::new(e).context(
+                    "serve the live view elsewhere with --live ADDR, or run with --no-live",
+                )
+            }
             e => e.into(),
         })?;
     let outcome = &demo.station;
