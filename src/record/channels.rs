@@ -439,7 +439,7 @@ pub fn scene_update(
             }))
         })
         .collect();
-    let empty = |id: &str, lines: Vec<serde_json::Value>| {
+    let lines_entity = |id: &str, lines: Vec<serde_json::Value>| {
         json!({
             "timestamp": stamp, "frame_id": "world", "id": id,
             "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
@@ -472,7 +472,7 @@ pub fn scene_update(
             ))
         })
         .collect();
-    entities.push(empty("pairs", pair_lines));
+    entities.push(lines_entity("pairs", pair_lines));
     // each docking robot's target: the body's outline there, amber
     let targets: Vec<serde_json::Value> = extras
         .pairs
@@ -501,11 +501,11 @@ pub fn scene_update(
             )
         })
         .collect();
-    entities.push(empty("targets", targets));
+    entities.push(lines_entity("targets", targets));
     if let Some([[x0, y0], [x1, y1]]) = extras.arena {
         let outline = [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]];
         let white = json!({"r": 1.0, "g": 1.0, "b": 1.0, "a": 0.5});
-        entities.push(empty(
+        entities.push(lines_entity(
             "arena",
             vec![line_strip(&outline, 0.0, 0.005, white)],
         ));

@@ -104,6 +104,16 @@ impl StationStats {
     pub fn dropped(&self) -> u64 {
         self.dropped_malformed + self.dropped_source + self.dropped_unready
     }
+
+    /// The counter a datagram the mocap source refused goes to: unready
+    /// (NatNet's handshake not done) or malformed.
+    pub(crate) fn drop_counter(&mut self, e: &crate::wire::mocap::MocapError) -> &mut u64 {
+        if e.is_unready() {
+            &mut self.dropped_unready
+        } else {
+            &mut self.dropped_malformed
+        }
+    }
 }
 
 /// How a run ended.
@@ -447,12 +457,8 @@ pub async fn record_mocap(
                 }
                 let input = match source.push(&buf[..len]) {
                     Ok(i) => i,
-                    Err(e) if e.is_unready() => {
-                        stats.dropped_unready += 1;
-                        continue;
-                    }
-                    Err(_) => {
-                        stats.dropped_malformed += 1;
+                    Err(e) => {
+                        *stats.drop_counter(&e) += 1;
                         continue;
                     }
                 };

@@ -302,11 +302,7 @@ impl Pipeline {
     /// a protocol's refusal (an unsupported NatNet version) is logged at
     /// once, the first time.
     fn drop_datagram(&mut self, from: SocketAddr, e: &MocapError) {
-        let count = if e.is_unready() {
-            &mut self.stats.dropped_unready
-        } else {
-            &mut self.stats.dropped_malformed
-        };
+        let count = self.stats.drop_counter(e);
         *count += 1;
         if let MocapError::NatNet(NatNetError::UnsupportedVersion { .. }) = e {
             if !self.version_refused {

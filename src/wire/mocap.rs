@@ -70,6 +70,17 @@ impl MocapError {
     }
 }
 
+/// A frame number this far behind the newest one handed out is a
+/// restarted mocap system (numbering afresh), not a late frame.
+pub const RESTART_JUMP: u32 = 1000;
+
+/// Whether frame `n` is late: the newest frame handed out is `n` itself or
+/// up to [`RESTART_JUMP`] frames after it (serial-number arithmetic, so the
+/// frame number may wrap around).
+pub fn is_late(newest: u32, n: u32) -> bool {
+    newest.wrapping_sub(n) < RESTART_JUMP
+}
+
 /// One frame of poses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MocapFrame {
@@ -171,12 +182,7 @@ impl MocapSource {
             }
             Inner::NatNet(s) => Ok(match s.push(bytes)? {
                 NatNetInput::Frame(f) => MocapInput {
-                    frames: vec![MocapFrame {
-                        frame_number: f.frame_number,
-                        poses: f.poses,
-                        complete: f.complete,
-                        unknown_objects: f.unknown_objects,
-                    }],
+                    frames: vec![f],
                     notice: None,
                 },
                 NatNetInput::ServerInfo {

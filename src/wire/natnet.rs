@@ -19,6 +19,7 @@
 //! - **tracking validity**: a body whose tracking-valid flag is clear is
 //!   treated as occluded (`None`).
 
+use super::mocap::{is_late, MocapFrame};
 use crate::geometry::{wrap_angle, Pose};
 use natnet::{Decoder, Message, ParsePolicy, Version};
 use serde::{Deserialize, Serialize};
@@ -149,20 +150,6 @@ impl NatNetError {
     }
 }
 
-/// One frame of data, named and in the ground plane.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NatNetFrame {
-    /// Motive's frame number (its bits as `u32`).
-    pub frame_number: u32,
-    /// The pose of each expected robot, in the order given to
-    /// [`NatNetSession::new`] (`None`: absent or tracking not valid), m/rad.
-    pub poses: Vec<Option<Pose>>,
-    /// Whether every expected robot was in the frame (tracked or not).
-    pub complete: bool,
-    /// Rigid bodies in the frame that are not expected robots.
-    pub unknown_objects: u64,
-}
-
 /// What one packet told.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NatNetInput {
@@ -185,8 +172,10 @@ pub enum NatNetInput {
         /// Expected robots without a rigid body of their name.
         missing: Vec<String>,
     },
-    /// A frame of data.
-    Frame(NatNetFrame),
+    /// A frame of data, its robots in the order given to
+    /// [`NatNetSession::new`] (`complete`: every robot in it, tracked or
+    /// not).
+    Frame(MocapFrame),
     /// Any other message (its id): keep-alives, echoes, strings.
     Other(u16),
 }
@@ -297,13 +286,9 @@ impl NatNetSession {
                     self.models_stale = true;
                 }
                 let number = frame.frame_number;
-                if let Some(last) = self.last_frame {
-                    // serial-number arithmetic; a big jump back is a restart
-                    let behind = last.wrapping_sub(number);
-                    if behind < 1000 {
-                        self.late += 1;
-                        return Ok(NatNetInput::Other(natnet::NAT_FRAMEOFDATA));
-                    }
+                if self.last_frame.is_some_and(|last| is_late(last, number)) {
+                    self.late += 1;
+                    return Ok(NatNetInput::Other(natnet::NAT_FRAMEOFDATA));
                 }
                 self.last_frame = Some(number);
                 Ok(NatNetInput::Frame(frame))
@@ -370,7 +355,7 @@ impl NatNetSession {
         &self,
         f: &natnet::FrameOfData,
         slots: &HashMap<i32, usize>,
-    ) -> Result<NatNetFrame, NatNetError> {
+    ) -> Result<MocapFrame, NatNetError> {
         let mut poses = vec![None; self.expected.len()];
         let mut seen = vec![false; self.expected.len()];
         let mut unknown_objects = 0;
@@ -390,7 +375,7 @@ impl NatNetSession {
                 .ok_or_else(|| NatNetError::NonFinite(self.expected[k].clone()))?;
             poses[k] = Some(pose);
         }
-        Ok(NatNetFrame {
+        Ok(MocapFrame {
             frame_number: f.frame_number as u32,
             poses,
             complete: seen.iter().all(|s| *s),

@@ -293,7 +293,7 @@ impl FrameAssembler {
             {
                 // An older or already handed-out frame; a big jump back is a
                 // restarted Tracker, which starts afresh.
-                if e.wrapping_sub(d.frame_number) < 1000 {
+                if super::mocap::is_late(e, d.frame_number) {
                     self.late += 1;
                     return out;
                 }
