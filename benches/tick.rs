@@ -1,12 +1,16 @@
-//! Hot paths: one controller tick (formed, and mid-formation for line and
-//! mesh goals, N = 4 … 200), the QP alone (built per tick vs reused),
+//! Hot paths: one controller tick (formed, beside the baseline: the QP as
+//! one problem, always solved; and mid-formation for line and mesh goals,
+//! N = 4 … 200), the QP alone (built per tick vs reused, per block vs one
+//! problem),
 //! planning (Alg. 1–2), the Eq. 10 PWM mapping, Vicon datagram decoding
 //! with frame assembly, and wheel-command encoding.
 //!
 //! `cargo bench --bench tick`; figures go to docs/performance.md.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use puzzleswarm::control::qp::{MaintainedPair, MaintenanceQp, QpRobot, QpSettings};
+use puzzleswarm::control::qp::{
+    MaintainedPair, MaintenanceQp, QpFormulation, QpRobot, QpSettings, QpStatus,
+};
 use puzzleswarm::control::{ConfigurationController, ControlParams};
 use puzzleswarm::drive::{map_twist, PwmWeights};
 use puzzleswarm::geometry::{Pose, RobotBody};
@@ -57,8 +61,9 @@ fn controller(goal: &Goal, poses: &[Pose]) -> ConfigurationController {
 
 /// Mid-formation (`sim::loadgen::mid_formation_poses`: half the robots
 /// coupled at their slots, the rest scattered), ticked until pairs are
-/// executing.
-fn mid_formation(goal: &str) -> (ConfigurationController, Vec<Pose>, usize, usize) {
+/// executing; with the last tick's maintained point pairs, executing pairs
+/// and QP status.
+fn mid_formation(goal: &str) -> (ConfigurationController, Vec<Pose>, usize, usize, QpStatus) {
     let body = RobotBody::default();
     let goal = Goal::parse(goal, &body).unwrap();
     let poses = puzzleswarm::sim::loadgen::mid_formation_poses(&goal, 4);
@@ -73,21 +78,29 @@ fn mid_formation(goal: &str) -> (ConfigurationController, Vec<Pose>, usize, usiz
         .iter()
         .filter(|p| p.phase == puzzleswarm::control::PairPhase::Executing)
         .count();
-    (c, poses, report.maintained, executing)
+    (c, poses, report.maintained, executing, report.qp_status)
 }
 
 fn bench_tick(c: &mut Criterion) {
     let mut g = c.benchmark_group("tick");
-    for (cols, rows) in [(3, 3), (10, 10)] {
-        let (mut ctl, poses) = formed(cols, rows);
+    for (cols, rows) in [(3, 3), (5, 5), (10, 10), (20, 10)] {
         let n = cols * rows;
-        let mut t = 0.0;
-        g.bench_function(BenchmarkId::new("formed_mesh", n), |b| {
-            b.iter(|| {
-                t += 0.01;
-                black_box(ctl.tick(t, black_box(&poses)).unwrap())
-            })
-        });
+        for (name, formulation) in [
+            ("formed_mesh", QpFormulation::Blocks),
+            ("formed_mesh_baseline", QpFormulation::Single),
+        ] {
+            let (mut ctl, poses) = formed(cols, rows);
+            ctl.set_qp_formulation(formulation);
+            let status = ctl.tick(0.0, &poses).unwrap().report.qp_status;
+            eprintln!("{name}/{n}: QP {status:?}");
+            let mut t = 0.0;
+            g.bench_function(BenchmarkId::new(name, n), |b| {
+                b.iter(|| {
+                    t += 0.01;
+                    black_box(ctl.tick(t, black_box(&poses)).unwrap())
+                })
+            });
+        }
     }
     let sizes = [
         (4, 2),
@@ -103,9 +116,9 @@ fn bench_tick(c: &mut Criterion) {
             ("mid_line", format!("line:{n}")),
             ("mid_mesh", mesh(cols, n / cols)),
         ] {
-            let (mut ctl, poses, maintained, executing) = mid_formation(&goal);
+            let (mut ctl, poses, maintained, executing, status) = mid_formation(&goal);
             eprintln!(
-                "{kind}/{n}: {maintained} maintained point pairs, {executing} executing pairs"
+                "{kind}/{n}: {maintained} maintained point pairs, {executing} executing pairs, QP {status:?}"
             );
             let mut t = 1.0;
             g.bench_function(BenchmarkId::new(kind, n), |b| {
@@ -114,6 +127,15 @@ fn bench_tick(c: &mut Criterion) {
                     black_box(ctl.tick(t, black_box(&poses)).unwrap())
                 })
             });
+            if n >= 100 {
+                ctl.set_qp_formulation(QpFormulation::Single);
+                g.bench_function(BenchmarkId::new(format!("{kind}_baseline"), n), |b| {
+                    b.iter(|| {
+                        t += 0.01;
+                        black_box(ctl.tick(t, black_box(&poses)).unwrap())
+                    })
+                });
+            }
         }
     }
     g.finish();
@@ -202,17 +224,55 @@ fn qp_case(n: usize) -> (Vec<QpRobot>, Vec<MaintainedPair>, QpSettings) {
     (robots, pairs, st)
 }
 
+/// `blocks` chains of `n / blocks` robots each, 0.5 m apart: one QP block
+/// per chain.
+fn qp_blocks_case(n: usize, blocks: usize) -> (Vec<QpRobot>, Vec<MaintainedPair>, QpSettings) {
+    let len = n / blocks;
+    let (mut robots, chain, st) = qp_case(len);
+    let one = robots.clone();
+    let mut pairs = chain.clone();
+    for b in 1..blocks {
+        robots.extend(one.iter().map(|r| QpRobot {
+            pose: Pose::new(r.pose.x, r.pose.y + 0.5 * b as f64, r.pose.theta),
+            ..*r
+        }));
+        pairs.extend(chain.iter().map(|p| MaintainedPair {
+            robots: [p.robots[0] + b * len, p.robots[1] + b * len],
+            offsets: p.offsets,
+        }));
+    }
+    (robots, pairs, st)
+}
+
 fn bench_qp(c: &mut Criterion) {
     let mut g = c.benchmark_group("qp");
+    // Ten assemblies of ten: one problem each vs one for all.
+    let (mut robots, pairs, st) = qp_blocks_case(100, 10);
+    // every other robot backs away, over a 50 ms step that opens each pair
+    // past ε: every block needs the solver
+    for r in robots.iter_mut().skip(1).step_by(2) {
+        r.target[0] = -r.target[0];
+    }
+    for (name, formulation) in [
+        ("blocks", QpFormulation::Blocks),
+        ("blocks_baseline", QpFormulation::Single),
+    ] {
+        let mut qp = MaintenanceQp::with_formulation(formulation);
+        g.bench_function(BenchmarkId::new(name, 100), |b| {
+            b.iter(|| black_box(qp.solve(&robots, &pairs, 0.05, &st)))
+        });
+    }
     for n in [9, 100] {
         let (robots, pairs, st) = qp_case(n);
-        let mut qp = MaintenanceQp::new();
+        // Clarabel itself: the formulation that always solves.
+        let single = || MaintenanceQp::with_formulation(QpFormulation::Single);
+        let mut qp = single();
         g.bench_function(BenchmarkId::new("reuse", n), |b| {
             b.iter(|| black_box(qp.solve(&robots, &pairs, 0.01, &st)))
         });
         g.bench_function(BenchmarkId::new("rebuild", n), |b| {
             b.iter(|| {
-                let mut fresh = MaintenanceQp::new();
+                let mut fresh = single();
                 black_box(fresh.solve(&robots, &pairs, 0.01, &st))
             })
         });

@@ -13,15 +13,25 @@
 //! The slack makes the problem feasible by construction (u = 0, large s);
 //! a pair whose slack is not zero is reported as violated. A solver failure
 //! gives the safe command (every robot still) and a status, never a panic.
-//! The CSC matrices are built column by column, and the solver is reused
-//! through `update_q/update_A/update_b` while the set of maintained pairs is
-//! unchanged.
+//!
+//! The problem separates: robots with no maintained pair are projected
+//! onto their region exactly, and robots joined by maintained pairs form
+//! blocks that share no variable or row, each solved on its own
+//! ([`QpFormulation::Blocks`]). A block is not solved when its robots'
+//! targets, each projected onto its own region, already keep every pair
+//! within ε: they minimise the objective under the region rows alone and
+//! meet the pair rows with zero slack, so they are the optimum
+//! (`TargetsFeasible`). The CSC matrices are
+//! built column by column, and each block's solver is reused through
+//! `update_q/update_A/update_b` while its structure is unchanged.
 
 use crate::geometry::{Pose, Vec2};
 use crate::robot::{FeasibilityRegion, REGION_ROWS};
+use crate::stats::DisjointSets;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use serde::Serialize;
+use std::collections::HashMap;
 
 /// The velocity part of the objective is measured in (cm/s)², not (m/s)²:
 /// errors of a few mm/s then weigh about 1 against the solver's absolute
@@ -86,6 +96,9 @@ pub enum QpStatus {
     /// target onto the robot's region; no solver ran.
     #[default]
     Trivial,
+    /// In every block, the targets projected onto their regions kept every
+    /// pair within ε: the projections are the optimum; no solver ran.
+    TargetsFeasible,
     /// Inputs contained NaN or infinity; nothing was solved.
     InvalidInput,
     /// Clarabel rejected the problem data.
@@ -104,7 +117,10 @@ impl QpStatus {
     pub fn is_usable(self) -> bool {
         matches!(
             self,
-            QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Trivial
+            QpStatus::Solved
+                | QpStatus::AlmostSolved
+                | QpStatus::Trivial
+                | QpStatus::TargetsFeasible
         )
     }
 }
@@ -143,11 +159,32 @@ pub fn contact_linearisation(pose: &Pose, d: Vec2) -> ([[f64; 2]; 2], Vec2) {
     (m, c0)
 }
 
-/// The maintenance QP with a reusable Clarabel solver.
+/// How the QP is put to Clarabel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum QpFormulation {
+    /// One problem per block of robots joined by maintained pairs (the
+    /// objective and the constraints separate along them, so the optimum is
+    /// the same), and no solver for a block whose projected targets already
+    /// keep every pair: they are then the optimum.
+    #[default]
+    Blocks,
+    /// One problem for every robot with a maintained pair, always solved:
+    /// the formulation before blocks, kept as the benches' baseline.
+    Single,
+}
+
+/// One block's cached Clarabel solver, reused while the block's structure
+/// (its robots, pairs and weights) is unchanged.
+struct CachedSolver {
+    solver: DefaultSolver<f64>,
+    used: bool,
+}
+
+/// The maintenance QP with a reusable Clarabel solver per block.
 #[derive(Default)]
 pub struct MaintenanceQp {
-    solver: Option<DefaultSolver<f64>>,
-    key: Vec<usize>,
+    solvers: HashMap<Vec<usize>, CachedSolver>,
+    formulation: QpFormulation,
     // Scratch buffers, kept to avoid allocation per tick.
     colptr: Vec<usize>,
     rowval: Vec<usize>,
@@ -160,7 +197,8 @@ pub struct MaintenanceQp {
 impl std::fmt::Debug for MaintenanceQp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("MaintenanceQp")
-            .field("built", &self.solver.is_some())
+            .field("formulation", &self.formulation)
+            .field("cached_solvers", &self.solvers.len())
             .finish()
     }
 }
@@ -183,10 +221,81 @@ fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
     }
 }
 
+/// A block's robots (indices into the caller's robots) and its pairs
+/// (indices into the caller's pairs), both ascending.
+struct Block {
+    robots: Vec<usize>,
+    pairs: Vec<usize>,
+}
+
+/// What one block's solve gave.
+struct BlockSolution {
+    u: Vec<[f64; 2]>,
+    status: QpStatus,
+    iterations: u32,
+    solve_time_s: f64,
+    reused: bool,
+}
+
+/// A block's solve that gave nothing usable.
+struct BlockFailure {
+    status: QpStatus,
+    iterations: u32,
+    solve_time_s: f64,
+}
+
+/// The sign of v̂ that picks a robot's region half (Eq. 8).
+fn region_sign(r: &QpRobot) -> f64 {
+    if r.target[0] < 0.0 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+/// A robot's speed cap: 0 when locked.
+fn speed_cap(r: &QpRobot) -> f64 {
+    if r.locked {
+        0.0
+    } else {
+        r.region.v_max
+    }
+}
+
+/// Whether every pair stays within ε after Δt when each robot drives its
+/// own optimum `u` (its target projected onto its region half). Those
+/// commands with zero slacks are then the QP's optimum: they minimise the
+/// objective under the region rows alone, and they meet the pair rows too.
+fn pairs_kept(
+    robots: &[QpRobot],
+    pairs: &[MaintainedPair],
+    u: &[[f64; 2]],
+    dt: f64,
+    epsilon: f64,
+) -> bool {
+    pairs
+        .iter()
+        .all(|p| predicted_error(robots, p, u, dt) <= epsilon)
+}
+
 impl MaintenanceQp {
-    /// A QP with no solver built yet.
+    /// A QP with no solver built yet, in the default formulation.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// A QP in `formulation` (`Single` is the benches' baseline).
+    pub fn with_formulation(formulation: QpFormulation) -> Self {
+        Self {
+            formulation,
+            ..Self::default()
+        }
+    }
+
+    /// Switches to `formulation` and forgets the cached solvers.
+    pub fn set_formulation(&mut self, formulation: QpFormulation) {
+        self.formulation = formulation;
+        self.reset();
     }
 
     /// Times every solve with `stopwatch` (the station's clock) instead of
@@ -195,10 +304,41 @@ impl MaintenanceQp {
         self.stopwatch = stopwatch;
     }
 
-    /// Forgets the cached solver (next solve rebuilds it).
+    /// Forgets the cached solvers (the next solve rebuilds them).
     pub fn reset(&mut self) {
-        self.solver = None;
-        self.key.clear();
+        self.solvers.clear();
+    }
+
+    /// The robots with maintained pairs, in blocks that share no pair
+    /// (`Blocks`), or all in one (`Single`).
+    fn blocks(&self, n: usize, pairs: &[MaintainedPair]) -> Vec<Block> {
+        let mut sets = DisjointSets::new(n);
+        let mut member = vec![false; n];
+        for p in pairs {
+            sets.union(p.robots[0], p.robots[1]);
+            member[p.robots[0]] = true;
+            member[p.robots[1]] = true;
+        }
+        let label: Vec<usize> = match self.formulation {
+            QpFormulation::Blocks => sets.labels(),
+            QpFormulation::Single => vec![0; n],
+        };
+        let mut slot = vec![usize::MAX; n];
+        let mut blocks: Vec<Block> = Vec::new();
+        for r in (0..n).filter(|&r| member[r]) {
+            if slot[label[r]] == usize::MAX {
+                slot[label[r]] = blocks.len();
+                blocks.push(Block {
+                    robots: Vec::new(),
+                    pairs: Vec::new(),
+                });
+            }
+            blocks[slot[label[r]]].robots.push(r);
+        }
+        for (k, p) in pairs.iter().enumerate() {
+            blocks[slot[label[p.robots[0]]]].pairs.push(k);
+        }
+        blocks
     }
 
     /// Solves Eq. 7–8 for these robots and pairs over the step `dt` (s).
@@ -242,35 +382,14 @@ impl MaintenanceQp {
         }
 
         // Robots that maintain no pair decouple from the rest: their optimum
-        // is the exact projection of their target onto their region. Only
-        // the others go to the solver.
-        let mut index = vec![usize::MAX; n];
-        let mut members: Vec<usize> = Vec::new();
-        for p in pairs {
-            for &r in &p.robots {
-                if index[r] == usize::MAX {
-                    index[r] = 0;
-                }
-            }
-        }
-        for r in 0..n {
-            if index[r] != usize::MAX {
-                index[r] = members.len();
-                members.push(r);
-            }
-        }
-        let u_all: Vec<[f64; 2]> = robots
+        // is the exact projection of their target onto their region. A
+        // block's solve overwrites its robots' projections.
+        let mut u: Vec<[f64; 2]> = robots
             .iter()
-            .zip(&index)
-            .map(|(r, &i)| {
-                if i != usize::MAX {
-                    return [0.0, 0.0]; // filled in from the QP below
-                }
-                let sign = if r.target[0] < 0.0 { -1.0 } else { 1.0 };
-                let cap = if r.locked { 0.0 } else { r.region.v_max };
+            .map(|r| {
                 r.region.project(
-                    sign,
-                    cap,
+                    region_sign(r),
+                    speed_cap(r),
                     r.target,
                     settings.weight_v,
                     settings.weight_omega,
@@ -279,7 +398,7 @@ impl MaintenanceQp {
             .collect();
         if pairs.is_empty() {
             return QpOutcome {
-                u: u_all,
+                u,
                 status: QpStatus::Trivial,
                 fallback: false,
                 iterations: 0,
@@ -289,39 +408,125 @@ impl MaintenanceQp {
                 reused: false,
             };
         }
-        let sub_robots: Vec<QpRobot> = members.iter().map(|&r| robots[r]).collect();
-        let sub_pairs: Vec<MaintainedPair> = pairs
+
+        let mut status = QpStatus::TargetsFeasible;
+        let mut iterations = 0;
+        let mut solve_time_s = 0.0;
+        let mut reused = true;
+        for c in self.solvers.values_mut() {
+            c.used = false;
+        }
+        for block in self.blocks(n, pairs) {
+            // Block-local indices.
+            let mut local = vec![usize::MAX; n];
+            for (i, &r) in block.robots.iter().enumerate() {
+                local[r] = i;
+            }
+            let sub_robots: Vec<QpRobot> = block.robots.iter().map(|&r| robots[r]).collect();
+            let sub_pairs: Vec<MaintainedPair> = block
+                .pairs
+                .iter()
+                .map(|&k| MaintainedPair {
+                    robots: [local[pairs[k].robots[0]], local[pairs[k].robots[1]]],
+                    offsets: pairs[k].offsets,
+                })
+                .collect();
+            if self.formulation == QpFormulation::Blocks {
+                let projected: Vec<[f64; 2]> = block.robots.iter().map(|&r| u[r]).collect();
+                if pairs_kept(&sub_robots, &sub_pairs, &projected, dt, settings.epsilon) {
+                    continue; // u already holds the projections
+                }
+            }
+            let key: Vec<usize> = block
+                .robots
+                .iter()
+                .copied()
+                .chain([usize::MAX])
+                .chain(block.pairs.iter().flat_map(|&k| pairs[k].robots))
+                .chain([
+                    settings.weight_v.to_bits() as usize,
+                    settings.weight_omega.to_bits() as usize,
+                    settings.slack_quadratic.to_bits() as usize,
+                    settings.max_iter as usize,
+                ])
+                .collect();
+            match self.solve_block(key, &sub_robots, &sub_pairs, dt, settings) {
+                Ok(sol) => {
+                    for (&r, x) in block.robots.iter().zip(&sol.u) {
+                        u[r] = *x;
+                    }
+                    status = match (status, sol.status) {
+                        (QpStatus::AlmostSolved, _) | (_, QpStatus::AlmostSolved) => {
+                            QpStatus::AlmostSolved
+                        }
+                        _ => QpStatus::Solved,
+                    };
+                    iterations += sol.iterations;
+                    solve_time_s += sol.solve_time_s;
+                    reused &= sol.reused;
+                }
+                Err(f) => {
+                    // One block's failure stops every robot: the safe
+                    // command does not depend on which block failed.
+                    let mut out = fallback(f.status);
+                    out.iterations = iterations + f.iterations;
+                    out.solve_time_s = solve_time_s + f.solve_time_s;
+                    return out;
+                }
+            }
+        }
+        self.solvers.retain(|_, c| c.used);
+        if status == QpStatus::TargetsFeasible {
+            reused = false;
+        }
+        let pair_error: Vec<f64> = pairs
             .iter()
-            .map(|p| MaintainedPair {
-                robots: [index[p.robots[0]], index[p.robots[1]]],
-                offsets: p.offsets,
-            })
+            .map(|p| predicted_error(robots, p, &u, dt))
             .collect();
-        let robots = &sub_robots[..];
-        let pairs = &sub_pairs[..];
+        // A pair is satisfied when the solution keeps it within ε (up to the
+        // solver's feasibility tolerance, scaled to metres).
+        let tol = 1e-6;
+        let pair_satisfied = pair_error
+            .iter()
+            .map(|e| *e <= settings.epsilon + tol)
+            .collect();
+        QpOutcome {
+            u,
+            status,
+            fallback: false,
+            iterations,
+            solve_time_s,
+            pair_error,
+            pair_satisfied,
+            reused,
+        }
+    }
+
+    /// One block through Clarabel, its solver reused when `key` (the
+    /// block's structure) is cached.
+    fn solve_block(
+        &mut self,
+        key: Vec<usize>,
+        robots: &[QpRobot],
+        pairs: &[MaintainedPair],
+        dt: f64,
+        settings: &QpSettings,
+    ) -> Result<BlockSolution, BlockFailure> {
         let n = robots.len();
+        let m = pairs.len();
         self.build(robots, pairs, dt, settings);
         let nvar = 2 * n + m;
         let nrow = REGION_ROWS * n + 5 * m;
-        let key: Vec<usize> = std::iter::once(n)
-            .chain(pairs.iter().flat_map(|p| p.robots))
-            .chain([
-                settings.weight_v.to_bits() as usize,
-                settings.weight_omega.to_bits() as usize,
-                settings.slack_quadratic.to_bits() as usize,
-                settings.max_iter as usize,
-            ])
-            .collect();
         let mut reused = false;
-        if self.solver.is_some() && key == self.key {
-            let solver = self.solver.as_mut().unwrap();
-            let ok = solver.update_q(&self.q).is_ok()
-                && solver.update_A(&self.nzval).is_ok()
-                && solver.update_b(&self.b).is_ok();
+        if let Some(c) = self.solvers.get_mut(&key) {
+            let ok = c.solver.update_q(&self.q).is_ok()
+                && c.solver.update_A(&self.nzval).is_ok()
+                && c.solver.update_b(&self.b).is_ok();
             if ok {
                 reused = true;
+                c.used = true;
             } else {
-                self.solver = None;
+                self.solvers.remove(&key);
             }
         }
         if !reused {
@@ -353,16 +558,29 @@ impl MaintenanceQp {
                     if let Some(t) = s.timers.as_mut() {
                         t.reset_timer("setup");
                     }
-                    self.solver = Some(s);
-                    self.key = key;
+                    self.solvers.insert(
+                        key.clone(),
+                        CachedSolver {
+                            solver: s,
+                            used: true,
+                        },
+                    );
                 }
                 Err(_) => {
-                    self.reset();
-                    return fallback(QpStatus::SetupFailed);
+                    self.solvers.remove(&key);
+                    return Err(BlockFailure {
+                        status: QpStatus::SetupFailed,
+                        iterations: 0,
+                        solve_time_s: 0.0,
+                    });
                 }
             }
         }
-        let solver = self.solver.as_mut().unwrap();
+        let solver = &mut self
+            .solvers
+            .get_mut(&key)
+            .expect("a block's solver is cached above")
+            .solver;
         let started = self.stopwatch.map(|now| now());
         solver.solve();
         let timed = self.stopwatch.zip(started).map(|(now, t0)| now() - t0);
@@ -380,47 +598,29 @@ impl MaintenanceQp {
         let iterations = sol.iterations;
         let solve_time_s = timed.unwrap_or(sol.solve_time);
         if !status.is_usable() || sol.x.iter().any(|x| !x.is_finite()) {
-            let mut out = fallback(if status.is_usable() {
-                QpStatus::NumericalError
-            } else {
-                status
+            return Err(BlockFailure {
+                status: if status.is_usable() {
+                    QpStatus::NumericalError
+                } else {
+                    status
+                },
+                iterations,
+                solve_time_s,
             });
-            out.iterations = iterations;
-            out.solve_time_s = solve_time_s;
-            out.reused = reused;
-            return out;
         }
         // Values within the solver's tolerance of zero are zero: a robot
         // asked to stand still gets exactly (0, 0).
         let clean = |x: f64, tol: f64| if x.abs() < tol { 0.0 } else { x };
-        let sub_u: Vec<[f64; 2]> = (0..n)
+        let u = (0..n)
             .map(|i| [clean(sol.x[2 * i], 1e-7), clean(sol.x[2 * i + 1], 1e-6)])
             .collect();
-        let pair_error: Vec<f64> = pairs
-            .iter()
-            .map(|p| predicted_error(robots, p, &sub_u, dt))
-            .collect();
-        let mut u = u_all;
-        for (i, &r) in members.iter().enumerate() {
-            u[r] = sub_u[i];
-        }
-        // A pair is satisfied when the solution keeps it within ε (up to the
-        // solver's feasibility tolerance, scaled to metres).
-        let tol = 1e-6;
-        let pair_satisfied = pair_error
-            .iter()
-            .map(|e| *e <= settings.epsilon + tol)
-            .collect();
-        QpOutcome {
+        Ok(BlockSolution {
             u,
             status,
-            fallback: false,
             iterations,
             solve_time_s,
-            pair_error,
-            pair_satisfied,
             reused,
-        }
+        })
     }
 
     /// Fills colptr/rowval/nzval (A in CSC), q and b.
@@ -444,8 +644,6 @@ impl MaintenanceQp {
                 ]
             })
             .collect();
-        let sign = |r: &QpRobot| if r.target[0] < 0.0 { -1.0 } else { 1.0 };
-
         self.colptr.clear();
         self.rowval.clear();
         self.nzval.clear();
@@ -453,8 +651,7 @@ impl MaintenanceQp {
         self.b.clear();
         self.colptr.push(0);
         for (i, r) in robots.iter().enumerate() {
-            let cap = if r.locked { 0.0 } else { r.region.v_max };
-            let hp = r.region.half_planes(sign(r), cap);
+            let hp = r.region.half_planes(region_sign(r), speed_cap(r));
             for var in 0..2 {
                 for (row, h) in hp.iter().enumerate() {
                     let coef = if var == 0 { h.c_v } else { h.c_omega };
@@ -494,9 +691,12 @@ impl MaintenanceQp {
             self.q.push(st.slack_linear);
         }
         for r in robots {
-            let cap = if r.locked { 0.0 } else { r.region.v_max };
-            self.b
-                .extend(r.region.half_planes(sign(r), cap).iter().map(|h| h.rhs));
+            self.b.extend(
+                r.region
+                    .half_planes(region_sign(r), speed_cap(r))
+                    .iter()
+                    .map(|h| h.rhs),
+            );
         }
         for l in &lin {
             let e0 = [l[0].1[0] - l[1].1[0], l[0].1[1] - l[1].1[1]];
@@ -704,11 +904,12 @@ mod tests {
         let mut rng = Pcg64::seed_from_u64(21);
         let (robots, pairs) = random_case(&mut rng, 6);
         let (robots2, _) = random_case(&mut rng, 6);
-        let mut a = MaintenanceQp::new();
+        let single = || MaintenanceQp::with_formulation(QpFormulation::Single);
+        let mut a = single();
         a.solve(&robots, &pairs, 0.01, &settings());
         let reused = a.solve(&robots2, &pairs, 0.01, &settings());
         assert!(reused.reused);
-        let fresh = MaintenanceQp::new().solve(&robots2, &pairs, 0.01, &settings());
+        let fresh = single().solve(&robots2, &pairs, 0.01, &settings());
         for (x, y) in reused.u.iter().zip(&fresh.u) {
             assert!(
                 (x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-4,
@@ -728,12 +929,119 @@ mod tests {
         }
         let mut rng = Pcg64::seed_from_u64(33);
         let (robots, pairs) = random_case(&mut rng, 4);
-        let mut timed = MaintenanceQp::new();
+        let single = || MaintenanceQp::with_formulation(QpFormulation::Single);
+        let mut timed = single();
         timed.set_stopwatch(Some(fake));
         let a = timed.solve(&robots, &pairs, 0.01, &settings());
-        let b = MaintenanceQp::new().solve(&robots, &pairs, 0.01, &settings());
+        let b = single().solve(&robots, &pairs, 0.01, &settings());
         assert_eq!(a.solve_time_s, 1.0);
         assert_eq!(READINGS.load(Ordering::Relaxed), 2);
         assert_eq!(a.u, b.u);
+    }
+
+    /// Chains of robots far apart: one block each.
+    fn chains(rng: &mut Pcg64, lengths: &[usize]) -> (Vec<QpRobot>, Vec<MaintainedPair>) {
+        let mut robots = Vec::new();
+        let mut pairs = Vec::new();
+        for (c, &len) in lengths.iter().enumerate() {
+            let (mut chain, chain_pairs) = random_case(rng, len);
+            let base = robots.len();
+            for r in &mut chain {
+                r.pose.y += 0.5 * c as f64;
+            }
+            robots.extend(chain);
+            pairs.extend(chain_pairs.into_iter().map(|p| MaintainedPair {
+                robots: [p.robots[0] + base, p.robots[1] + base],
+                offsets: p.offsets,
+            }));
+        }
+        (robots, pairs)
+    }
+
+    /// Blocks solved apart give the optimum of the one problem (the
+    /// baseline) within the solver's tolerance, and keep one solver per
+    /// block.
+    #[test]
+    fn blocks_give_the_single_problems_optimum() {
+        let mut rng = Pcg64::seed_from_u64(41);
+        let st = settings();
+        let mut blocks = MaintenanceQp::new();
+        let mut single = MaintenanceQp::with_formulation(QpFormulation::Single);
+        let mut seen = std::collections::BTreeMap::new();
+        for case in 0..30 {
+            let lengths = [2 + case % 3, 3, 1, 2 + case % 4];
+            let (robots, pairs) = chains(&mut rng, &lengths);
+            // over the longer step most blocks pull a pair apart
+            let dt = if case % 2 == 0 { 0.01 } else { 0.05 };
+            let a = blocks.solve(&robots, &pairs, dt, &st);
+            let b = single.solve(&robots, &pairs, dt, &st);
+            assert!(a.status.is_usable() && b.status.is_usable());
+            *seen.entry(format!("{:?}", a.status)).or_insert(0) += 1;
+            assert_eq!(a.pair_satisfied, b.pair_satisfied);
+            // Within the solver's tolerance, which is below one PWM step
+            // of the paper's calibration (0.65 mm/s, 0.0135 rad/s).
+            for (x, y) in a.u.iter().zip(&b.u) {
+                assert!(
+                    (x[0] - y[0]).abs() < 5e-4 && (x[1] - y[1]).abs() < 1e-2,
+                    "case {case}: {x:?} {y:?}"
+                );
+            }
+            // the lone robot has no pair and no block
+            assert!(blocks.solvers.len() <= 3 && single.solvers.len() == 1);
+        }
+        // both ways through a block: solved, and kept by the projections
+        assert!(
+            seen.contains_key("Solved") && seen.contains_key("TargetsFeasible"),
+            "{seen:?}"
+        );
+        // a structure no longer seen drops its solver
+        let (mut robots, pairs) = chains(&mut rng, &[2]);
+        robots[0].target = [0.1, 0.0];
+        robots[1].target = [-0.1, 0.0];
+        robots[0].locked = false;
+        robots[1].locked = false;
+        let out = blocks.solve(&robots, &pairs, 0.05, &st);
+        assert_eq!(out.status, QpStatus::Solved);
+        assert_eq!(blocks.solvers.len(), 1);
+    }
+
+    /// Targets that already meet every row are the answer, exactly, with
+    /// no solver run; a target that would pull a pair apart is solved.
+    #[test]
+    fn feasible_targets_are_the_optimum_without_a_solve() {
+        let region = FeasibilityRegion::for_kind(RobotKind::NonPilot);
+        let robot = |x: f64, target: [f64; 2]| QpRobot {
+            pose: Pose::new(x, 0.0, 0.0),
+            region,
+            target,
+            locked: false,
+        };
+        let pairs = [MaintainedPair {
+            robots: [0, 1],
+            offsets: [[-0.025, 0.0], [0.025, 0.0]],
+        }];
+        let mut qp = MaintenanceQp::new();
+        // both drive forward together: a rigid motion
+        let together = [robot(0.0, [0.05, 0.0]), robot(-0.05, [0.05, 0.0])];
+        let out = qp.solve(&together, &pairs, 0.01, &settings());
+        assert_eq!(out.status, QpStatus::TargetsFeasible);
+        assert_eq!(out.u, vec![[0.05, 0.0], [0.05, 0.0]]);
+        assert_eq!(out.iterations, 0);
+        assert!(out.pair_satisfied[0] && !out.fallback);
+        // the front one reverses hard: the pair would open past ε
+        let apart = [robot(0.0, [0.1, 0.0]), robot(-0.05, [-0.1, 0.0])];
+        let out = qp.solve(&apart, &pairs, 0.05, &settings());
+        assert_eq!(out.status, QpStatus::Solved);
+        assert!(out.iterations > 0 && out.pair_satisfied[0]);
+        let baseline = MaintenanceQp::with_formulation(QpFormulation::Single).solve(
+            &together,
+            &pairs,
+            0.01,
+            &settings(),
+        );
+        assert_eq!(baseline.status, QpStatus::Solved);
+        for (x, y) in baseline.u.iter().zip([[0.05, 0.0]; 2]) {
+            assert!((x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-4);
+        }
     }
 }

@@ -413,6 +413,13 @@ impl ConfigurationController {
         self.qp.set_stopwatch(stopwatch);
     }
 
+    /// Puts the maintenance QP to Clarabel in `formulation` (the default
+    /// is `Blocks`; `Single` is the benches' baseline). Forgets the cached
+    /// solvers.
+    pub fn set_qp_formulation(&mut self, formulation: super::qp::QpFormulation) {
+        self.qp.set_formulation(formulation);
+    }
+
     /// Every robot's start-up PWM (M_min), as learned online
     /// (`drive::startup`); the slowest speeds the controller asks for follow
     /// it.
