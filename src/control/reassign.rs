@@ -12,8 +12,9 @@
 //! axis, so a slot between two filled ones of its column is a hole for
 //! good.
 
-use crate::geometry::{separation, wrap_angle, Pose};
+use crate::geometry::{closest_on_segment, dist, separation, wrap_angle, Pose};
 use crate::plan::Plan;
+use std::f64::consts::SQRT_2;
 
 /// The goal slot other than its own that `robot` stands in, as seen from
 /// `placed` (a robot standing in its slot): the slot whose pose relative
@@ -49,11 +50,18 @@ pub fn slot_reachable(plan: &Plan, filled: &[bool], s: usize, reach: f64) -> boo
     let steps = (reach / (0.25 * side)).ceil().max(1.0) as usize;
     let slots = &plan.slot_poses;
     [-1.0, 1.0].iter().any(|dir| {
+        // Bodies whose centres are more than a diagonal apart cannot
+        // overlap: only the filled slots that near the sweep are tested.
+        let end = slots[s].compose(&Pose::new(dir * reach, 0.0, 0.0));
+        let (a, b) = (slots[s].position(), end.position());
+        let near: Vec<&Pose> = (0..slots.len())
+            .filter(|&f| filled[f])
+            .map(|f| &slots[f])
+            .filter(|q| dist(q.position(), closest_on_segment(q.position(), a, b)) <= side * SQRT_2)
+            .collect();
         (0..=steps).all(|k| {
             let p = slots[s].compose(&Pose::new(dir * reach * k as f64 / steps as f64, 0.0, 0.0));
-            (0..slots.len())
-                .filter(|&f| filled[f])
-                .all(|f| separation(side, &p, &slots[f]) > -0.001)
+            near.iter().all(|q| separation(side, &p, q) > -0.001)
         })
     })
 }
@@ -149,5 +157,50 @@ mod tests {
             !fill_order_reachable(&plan, &f, &[[0, 1]], reach),
             "0 first leaves 1 a hole"
         );
+    }
+
+    /// Testing only the filled slots near the sweep gives the answer of
+    /// testing every filled slot, for every slot of a brick mesh under
+    /// random fillings.
+    #[test]
+    fn far_slots_skipped_change_no_answer() {
+        use rand::{Rng, SeedableRng};
+        let body = RobotBody::default();
+        let goal = Goal::parse("mesh:3,2,3", &body).unwrap();
+        let start: Vec<Pose> = (0..8).map(|k| Pose::new(0.1 * k as f64, 0.5, 0.0)).collect();
+        let plan = make_plan(
+            &goal,
+            &[RobotKind::NonPilot; 8],
+            &start,
+            &body,
+            GoalHeading::Fixed(0.0),
+        )
+        .unwrap();
+        let side = plan.body.side;
+        let every = |filled: &[bool], s: usize, reach: f64| {
+            let steps = (reach / (0.25 * side)).ceil().max(1.0) as usize;
+            let slots = &plan.slot_poses;
+            [-1.0, 1.0].iter().any(|dir| {
+                (0..=steps).all(|k| {
+                    let p = slots[s]
+                        .compose(&Pose::new(dir * reach * k as f64 / steps as f64, 0.0, 0.0));
+                    (0..slots.len())
+                        .filter(|&f| filled[f])
+                        .all(|f| separation(side, &p, &slots[f]) > -0.001)
+                })
+            })
+        };
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+        let mut holes = 0;
+        for _ in 0..200 {
+            let filled: Vec<bool> = (0..8).map(|_| rng.random_bool(0.5)).collect();
+            for s in 0..8 {
+                let reach = rng.random_range(0.05..0.3);
+                let want = every(&filled, s, reach);
+                assert_eq!(slot_reachable(&plan, &filled, s, reach), want);
+                holes += usize::from(!want);
+            }
+        }
+        assert!(holes > 50, "{holes}");
     }
 }

@@ -42,13 +42,24 @@ pub fn distance_to_body(side: f64, o: &Pose, p: Vec2) -> f64 {
 /// Whether the straight segment from `a` to `b` keeps `clearance` from every
 /// obstacle (sampled every half cell).
 pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) -> bool {
+    // A body is no nearer to a point than its centre less half its
+    // diagonal, so bodies whose centre keeps that much more than the
+    // clearance from the whole segment pass every sample: only the others
+    // are sampled (the same answer, without a sine per sample and robot).
+    let reach = s.clearance + s.side * std::f64::consts::FRAC_1_SQRT_2;
+    let near: Vec<&Pose> = obstacles
+        .iter()
+        .filter(|o| segment_distance([o.x, o.y], a, b) < reach)
+        .collect();
+    if near.is_empty() {
+        return true;
+    }
     let len = dist(a, b);
     let steps = (len / (0.5 * s.cell)).ceil().max(1.0) as usize;
     (0..=steps).all(|k| {
         let t = k as f64 / steps as f64;
         let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
-        obstacles
-            .iter()
+        near.iter()
             .all(|o| distance_to_body(s.side, o, p) >= s.clearance)
     })
 }
@@ -233,6 +244,37 @@ mod tests {
         assert_eq!(route(a, b, &near, &s), route(a, b, &with_far, &s));
         assert!((segment_distance([0.0, 0.1], a, b) - 0.1).abs() < 1e-12);
         assert!((segment_distance([0.25, 0.0], a, b) - 0.1).abs() < 1e-12);
+    }
+
+    /// Skipping the bodies too far from the segment to matter gives the
+    /// answer of sampling every body.
+    #[test]
+    fn far_bodies_skipped_change_no_answer() {
+        use rand::{Rng, SeedableRng};
+        let s = settings();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
+        let mut blocked = 0;
+        for _ in 0..300 {
+            let mut point = || [rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
+            let (a, b) = (point(), point());
+            let obstacles: Vec<Pose> = (0..6)
+                .map(|_| {
+                    let p = point();
+                    Pose::new(p[0], p[1], 0.7 * p[0] / 0.3 * std::f64::consts::PI)
+                })
+                .collect();
+            let steps = (dist(a, b) / (0.5 * s.cell)).ceil().max(1.0) as usize;
+            let every = (0..=steps).all(|k| {
+                let t = k as f64 / steps as f64;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                obstacles
+                    .iter()
+                    .all(|o| distance_to_body(s.side, o, p) >= s.clearance)
+            });
+            assert_eq!(segment_clear(a, b, &obstacles, &s), every);
+            blocked += usize::from(!every);
+        }
+        assert!(blocked > 30 && blocked < 270, "{blocked}");
     }
 
     #[test]
