@@ -192,6 +192,9 @@ pub struct Approach {
     /// Where across its axis (target frame, m) the insert phase steers to:
     /// 0 on the axis (see [`Approach::set_lateral_aim`]).
     pub lateral_aim: f64,
+    /// Over how much of the way along the axis (m, before the target) the
+    /// lateral aim tapers to the axis itself; 0 keeps it to the end.
+    pub aim_taper: f64,
     /// The share of the lateral aim it keeps: halved by every insert that
     /// stalled (held off a neighbour by the aim, it stood beside its
     /// partner too far across for the knobs), doubled (up to a bound the
@@ -242,6 +245,7 @@ impl Approach {
             aim: [0.0, 0.0],
             neighbour_side: 0.0,
             lateral_aim: 0.0,
+            aim_taper: 0.0,
             aim_scale: 1.0,
             predock: 0.0,
             way: 1.0,
@@ -270,9 +274,12 @@ impl Approach {
     }
 
     /// Makes the insert phase steer onto a line `y` m across the target's
-    /// axis (target frame, +y left) instead of onto the axis itself.
-    pub fn set_lateral_aim(&mut self, y: f64) {
+    /// axis (target frame, +y left) instead of onto the axis itself, the
+    /// line closing linearly onto the axis over the last `taper` m before
+    /// the target (0: not at all).
+    pub fn set_lateral_aim(&mut self, y: f64, taper: f64) {
         self.lateral_aim = y * self.aim_scale;
+        self.aim_taper = taper;
     }
 
     /// Puts the pre-dock pose `d` m out along the target's axis instead of
@@ -412,7 +419,12 @@ impl Approach {
                     v = min_speed.copysign(v);
                 }
                 let l = g.insert_length;
-                let e_y = e.y - self.lateral_aim;
+                let kept = if self.aim_taper > 0.0 {
+                    (e.x.abs() / self.aim_taper).min(1.0)
+                } else {
+                    1.0
+                };
+                let e_y = e.y - kept * self.lateral_aim;
                 let mut omega = -v * e_y / (l * l) - 2.0 * v.abs() * heading_err / l;
                 // Beside a neighbour's face, offset from the axis: close on
                 // the face no faster than `graze_speed` (a heading limit
@@ -624,7 +636,7 @@ mod tests {
         assert_eq!(a.retries, 1);
         assert_eq!(a.failed, [1, 0], "the stall counts against its side");
         assert_eq!(a.aim_scale, 0.5, "and halves the lateral aim");
-        a.set_lateral_aim(0.003);
+        a.set_lateral_aim(0.003, 0.0);
         assert!((a.lateral_aim - 0.0015).abs() < 1e-12);
     }
 
@@ -661,13 +673,35 @@ mod tests {
         let robot = Pose::new(-0.01, 0.0, 0.0); // on the axis, inserting
         let omega = |aim: f64| {
             let mut a = Approach::new(-1.0);
-            a.set_lateral_aim(aim);
+            a.set_lateral_aim(aim, 0.0);
             a.command(&robot, &target, false, 0.0, &g)[1]
         };
         assert_eq!(omega(0.0), 0.0);
         assert!(
             omega(0.002) > 0.0 && omega(-0.002) < 0.0,
             "turns towards the aim"
+        );
+    }
+
+    /// A tapered aim holds the robot on its line while it is further out
+    /// than the taper, and turns it onto the axis within it: on the aim
+    /// line 4 cm out it drives straight; 1 cm out, with a 2.5 cm taper, it
+    /// turns towards the axis.
+    #[test]
+    fn a_tapered_aim_closes_onto_the_axis_at_the_end() {
+        let g = approach_gains();
+        let target = Pose::new(0.0, 0.0, 0.0);
+        let omega = |x: f64, taper: f64| {
+            let robot = Pose::new(x, -0.003, 0.0); // on the aim line, inserting
+            let mut a = Approach::new(-1.0);
+            a.set_lateral_aim(-0.003, taper);
+            a.command(&robot, &target, false, 0.04, &g)[1]
+        };
+        assert_eq!(omega(-0.04, 0.025), 0.0, "outside the taper: on its line");
+        assert_eq!(omega(-0.01, 0.0), 0.0, "no taper: on its line to the end");
+        assert!(
+            omega(-0.01, 0.025) > 0.0,
+            "within it: turns towards the axis"
         );
     }
 
@@ -687,7 +721,7 @@ mod tests {
             let mut robot = Pose::new(-0.04, -0.005, 0.1);
             let mut a = Approach::new(-1.0);
             a.set_neighbour_side(1.0);
-            a.set_lateral_aim(-g.neighbour_clearance);
+            a.set_lateral_aim(-g.neighbour_clearance, 0.0);
             let dt = 0.01;
             let mut fastest = 0.0f64;
             for k in 0..150 {

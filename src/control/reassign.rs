@@ -167,7 +167,9 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let body = RobotBody::default();
         let goal = Goal::parse("mesh:3,2,3", &body).unwrap();
-        let start: Vec<Pose> = (0..8).map(|k| Pose::new(0.1 * k as f64, 0.5, 0.0)).collect();
+        let start: Vec<Pose> = (0..8)
+            .map(|k| Pose::new(0.1 * k as f64, 0.5, 0.0))
+            .collect();
         let plan = make_plan(
             &goal,
             &[RobotKind::NonPilot; 8],
@@ -182,8 +184,11 @@ mod tests {
             let slots = &plan.slot_poses;
             [-1.0, 1.0].iter().any(|dir| {
                 (0..=steps).all(|k| {
-                    let p = slots[s]
-                        .compose(&Pose::new(dir * reach * k as f64 / steps as f64, 0.0, 0.0));
+                    let p = slots[s].compose(&Pose::new(
+                        dir * reach * k as f64 / steps as f64,
+                        0.0,
+                        0.0,
+                    ));
                     (0..slots.len())
                         .filter(|&f| filled[f])
                         .all(|f| separation(side, &p, &slots[f]) > -0.001)

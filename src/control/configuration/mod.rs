@@ -242,6 +242,14 @@ const FAILED_SIDE: f64 = 200.0;
 /// body off along the neighbour's face at 1×; beyond 2× the line leaves
 /// the insert's corridor.
 const MAX_AIM_SCALE: f64 = 2.0;
+/// Over how many body sides before its slot a docking robot's side
+/// clearance (`neighbour_clearance`) closes onto the slot's axis. The slot
+/// is flush with the side neighbour's face, so a robot held off it to the
+/// end stopped at its slot a clearance across, beyond its knobs' reach,
+/// and retried. The latch the clearance guards against is half a body off
+/// along the face, so the last half body before the slot no longer needs
+/// it.
+const AIM_TAPER_BODIES: f64 = 0.5;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
 /// A robot follows the route it was given for this long (s) before the

@@ -182,14 +182,18 @@ impl ConfigurationController {
                     0.0
                 };
                 self.approach[k].set_neighbour_side(side);
-                // nose to tail: keep clear of the side neighbour's face
+                // Nose to tail: keep clear of the side neighbour's face
+                // while sliding past it, closing onto the axis over the
+                // last stretch, since the slot itself is flush with that
+                // face (`AIM_TAPER_BODIES`).
                 let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
                 let aim = if nose_to_tail {
                     -side * prm.neighbour_clearance
                 } else {
                     0.0
                 };
-                self.approach[k].set_lateral_aim(aim);
+                let taper = AIM_TAPER_BODIES * self.plan.body.side;
+                self.approach[k].set_lateral_aim(aim, taper);
                 target[child] =
                     self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
                 heading_for[child] = Some(Heading::of(goal, &self.approach[k]));
