@@ -5,9 +5,11 @@
 //! see).
 //!
 //! Usage: `cargo run --release --example trace -- GOAL PILOTS SEED
-//! [nominal] [ROBOT_A,ROBOT_B] [control=FILE]`; with two robot indices it
-//! also prints their relative pose every 0.1 s; `control=FILE` takes the
-//! gains of FILE's `[control]` table (as `bench formation --control`).
+//! [nominal] [ROBOT_A,ROBOT_B] [control=FILE] [limit=SECONDS]`; with two
+//! robot indices it also prints their relative pose every 0.1 s;
+//! `control=FILE` takes the gains of FILE's `[control]` table (as `bench
+//! formation --control`); `limit=SECONDS` is the simulated time limit (as
+//! `bench formation --time-limit`).
 use puzzleswarm::control::PairPhase;
 use puzzleswarm::sim::runner::run_formation_observed;
 use puzzleswarm::sim::{FormationCase, PlantChoice, PlantDraw, World};
@@ -15,7 +17,7 @@ use puzzleswarm::sim::{FormationCase, PlantChoice, PlantDraw, World};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     if a.len() < 4 {
-        eprintln!("usage: trace GOAL PILOTS SEED [nominal] [A,B] [control=FILE]");
+        eprintln!("usage: trace GOAL PILOTS SEED [nominal] [A,B] [control=FILE] [limit=SECONDS]");
         std::process::exit(2);
     }
     let mut case = FormationCase::new(
@@ -33,6 +35,8 @@ fn main() {
                     eprintln!("trace: {e}");
                     std::process::exit(2)
                 });
+        } else if let Some(limit) = extra.strip_prefix("limit=") {
+            case.time_limit = limit.parse().expect("limit=SECONDS");
         } else if let Some((x, y)) = extra.split_once(',') {
             pair = Some((x.parse().expect("A"), y.parse().expect("B")));
         }
