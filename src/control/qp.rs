@@ -134,19 +134,21 @@ pub struct QpOutcome {
     pub status: QpStatus,
     /// Whether the safe fallback (all still) replaced the solution.
     pub fallback: bool,
-    /// Interior-point iterations.
+    /// Interior-point iterations, summed over the blocks that were solved.
     pub iterations: u32,
-    /// Time the solve took this tick, s: by the caller's [`Stopwatch`]
-    /// around the solver call when one is lent (`set_stopwatch`), else by
-    /// Clarabel's own timers. No time limit is set, so results never
-    /// depend on it. Set-up after a rebuild is not included.
+    /// Time the solves took this tick (summed over blocks), s: by the
+    /// caller's [`Stopwatch`] around each solver call when one is lent
+    /// (`set_stopwatch`), else by Clarabel's own timers. No time limit is
+    /// set, so results never depend on it. Set-up after a rebuild is not
+    /// included.
     pub solve_time_s: f64,
     /// Per maintained pair, the predicted contact error after Δt under `u`
     /// (max over x and y, m).
     pub pair_error: Vec<f64>,
     /// Per maintained pair, whether Eq. 6 holds (slack zero).
     pub pair_satisfied: Vec<bool>,
-    /// Whether the solver was reused from the previous tick.
+    /// Whether every block that went to the solver reused its solver from
+    /// an earlier tick (false when none went to it).
     pub reused: bool,
 }
 
