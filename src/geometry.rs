@@ -113,6 +113,11 @@ pub fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
     [a[0] + t * ab[0], a[1] + t * ab[1]]
 }
 
+/// Distance from `p` to the segment `a`–`b`, m.
+pub fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    dist(p, closest_on_segment(p, a, b))
+}
+
 /// Wraps an angle into (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     let mut r = a.rem_euclid(2.0 * PI);

@@ -264,22 +264,6 @@ fn speed_cap(r: &QpRobot) -> f64 {
     }
 }
 
-/// Whether every pair stays within ε after Δt when each robot drives its
-/// own optimum `u` (its target projected onto its region half). Those
-/// commands with zero slacks are then the QP's optimum: they minimise the
-/// objective under the region rows alone, and they meet the pair rows too.
-fn pairs_kept(
-    robots: &[QpRobot],
-    pairs: &[MaintainedPair],
-    u: &[[f64; 2]],
-    dt: f64,
-    epsilon: f64,
-) -> bool {
-    pairs
-        .iter()
-        .all(|p| predicted_error(robots, p, u, dt) <= epsilon)
-}
-
 impl MaintenanceQp {
     /// A QP with no solver built yet, in the default formulation.
     pub fn new() -> Self {
@@ -418,9 +402,20 @@ impl MaintenanceQp {
         for c in self.solvers.values_mut() {
             c.used = false;
         }
+        let mut local = vec![usize::MAX; n]; // block-local index per robot
         for block in self.blocks(n, pairs) {
-            // Block-local indices.
-            let mut local = vec![usize::MAX; n];
+            // Each robot driving its own optimum (its projection, in `u`)
+            // keeps every pair within ε: with zero slacks that is the
+            // block's optimum, since it minimises the objective under the
+            // region rows alone and meets the pair rows too.
+            if self.formulation == QpFormulation::Blocks
+                && block
+                    .pairs
+                    .iter()
+                    .all(|&k| predicted_error(robots, &pairs[k], &u, dt) <= settings.epsilon)
+            {
+                continue;
+            }
             for (i, &r) in block.robots.iter().enumerate() {
                 local[r] = i;
             }
@@ -433,12 +428,6 @@ impl MaintenanceQp {
                     offsets: pairs[k].offsets,
                 })
                 .collect();
-            if self.formulation == QpFormulation::Blocks {
-                let projected: Vec<[f64; 2]> = block.robots.iter().map(|&r| u[r]).collect();
-                if pairs_kept(&sub_robots, &sub_pairs, &projected, dt, settings.epsilon) {
-                    continue; // u already holds the projections
-                }
-            }
             let key: Vec<usize> = block
                 .robots
                 .iter()

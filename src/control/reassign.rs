@@ -12,7 +12,7 @@
 //! axis, so a slot between two filled ones of its column is a hole for
 //! good.
 
-use crate::geometry::{closest_on_segment, dist, separation, wrap_angle, Pose};
+use crate::geometry::{segment_distance, separation, wrap_angle, Pose};
 use crate::plan::Plan;
 use std::f64::consts::SQRT_2;
 
@@ -54,15 +54,17 @@ pub fn slot_reachable(plan: &Plan, filled: &[bool], s: usize, reach: f64) -> boo
         // overlap: only the filled slots that near the sweep are tested.
         let end = slots[s].compose(&Pose::new(dir * reach, 0.0, 0.0));
         let (a, b) = (slots[s].position(), end.position());
-        let near: Vec<&Pose> = (0..slots.len())
+        (0..slots.len())
             .filter(|&f| filled[f])
             .map(|f| &slots[f])
-            .filter(|q| dist(q.position(), closest_on_segment(q.position(), a, b)) <= side * SQRT_2)
-            .collect();
-        (0..=steps).all(|k| {
-            let p = slots[s].compose(&Pose::new(dir * reach * k as f64 / steps as f64, 0.0, 0.0));
-            near.iter().all(|q| separation(side, &p, q) > -0.001)
-        })
+            .filter(|q| segment_distance(q.position(), a, b) <= side * SQRT_2)
+            .all(|q| {
+                (0..=steps).all(|k| {
+                    let along = dir * reach * k as f64 / steps as f64;
+                    let p = slots[s].compose(&Pose::new(along, 0.0, 0.0));
+                    separation(side, &p, q) > -0.001
+                })
+            })
     })
 }
 

@@ -10,7 +10,7 @@
 //! still gets a route out). The robot then steers at a point one look-ahead
 //! along that route.
 
-use crate::geometry::{closest_on_segment, dist, Pose, Vec2};
+use crate::geometry::{closest_on_segment, dist, segment_distance, Pose, Vec2};
 use pathfinding::directed::astar::astar;
 
 /// Settings of the router.
@@ -47,21 +47,17 @@ pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) ->
     // clearance from the whole segment pass every sample: only the others
     // are sampled (the same answer, without a sine per sample and robot).
     let reach = s.clearance + s.side * std::f64::consts::FRAC_1_SQRT_2;
-    let near: Vec<&Pose> = obstacles
+    let steps = (dist(a, b) / (0.5 * s.cell)).ceil().max(1.0) as usize;
+    obstacles
         .iter()
         .filter(|o| segment_distance([o.x, o.y], a, b) < reach)
-        .collect();
-    if near.is_empty() {
-        return true;
-    }
-    let len = dist(a, b);
-    let steps = (len / (0.5 * s.cell)).ceil().max(1.0) as usize;
-    (0..=steps).all(|k| {
-        let t = k as f64 / steps as f64;
-        let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
-        near.iter()
-            .all(|o| distance_to_body(s.side, o, p) >= s.clearance)
-    })
+        .all(|o| {
+            (0..=steps).all(|k| {
+                let t = k as f64 / steps as f64;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                distance_to_body(s.side, o, p) >= s.clearance
+            })
+        })
 }
 
 /// A route from `from` to `to` round `obstacles`, as points from `from` to
@@ -147,11 +143,6 @@ pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Opt
         *last = to;
     }
     Some(points)
-}
-
-/// Distance from `p` to the segment `a`–`b`, m.
-fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
-    dist(p, closest_on_segment(p, a, b))
 }
 
 /// The point `lookahead` m along `route` from its start (its end if shorter).
