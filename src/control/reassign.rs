@@ -99,25 +99,23 @@ mod tests {
     use crate::plan::{make_plan, Goal, GoalHeading};
     use crate::robot::RobotKind;
 
+    /// The plan of `goal` for non-pilots starting at `start`, goal heading 0.
+    fn plan_for(goal: &str, start: &[Pose]) -> Plan {
+        let body = RobotBody::default();
+        let goal = Goal::parse(goal, &body).unwrap();
+        let kinds = vec![RobotKind::NonPilot; start.len()];
+        make_plan(&goal, &kinds, start, &body, GoalHeading::Fixed(0.0)).unwrap()
+    }
+
     /// line:3 laid out nose to tail along x, slot 0 at the front, and its
     /// start poses.
     fn line3() -> (Plan, [Pose; 3]) {
-        let body = RobotBody::default();
-        let goal = Goal::parse("line:3", &body).unwrap();
         let start = [
             Pose::new(0.0, 0.0, 0.0),
             Pose::new(-0.05, 0.0, 0.0),
             Pose::new(-0.10, 0.0, 0.0),
         ];
-        let plan = make_plan(
-            &goal,
-            &[RobotKind::NonPilot; 3],
-            &start,
-            &body,
-            GoalHeading::Fixed(0.0),
-        )
-        .unwrap();
-        (plan, start)
+        (plan_for("line:3", &start), start)
     }
 
     /// line:3 laid out in order: a robot standing flush behind the tail of
@@ -167,19 +165,10 @@ mod tests {
     #[test]
     fn far_slots_skipped_change_no_answer() {
         use rand::{Rng, SeedableRng};
-        let body = RobotBody::default();
-        let goal = Goal::parse("mesh:3,2,3", &body).unwrap();
         let start: Vec<Pose> = (0..8)
             .map(|k| Pose::new(0.1 * k as f64, 0.5, 0.0))
             .collect();
-        let plan = make_plan(
-            &goal,
-            &[RobotKind::NonPilot; 8],
-            &start,
-            &body,
-            GoalHeading::Fixed(0.0),
-        )
-        .unwrap();
+        let plan = plan_for("mesh:3,2,3", &start);
         let side = plan.body.side;
         let every = |filled: &[bool], s: usize, reach: f64| {
             let steps = (reach / (0.25 * side)).ceil().max(1.0) as usize;
