@@ -192,7 +192,7 @@ pub async fn run_latency(
     let goal = Goal::parse(&shape, &body)?;
     let poses = mid_formation_poses(&goal, 4);
     let names: Vec<String> = (0..n).map(|k| format!("p{}", 11 + k)).collect();
-    // the robots: one loopback socket each, read by one thread
+    // the robots: one loopback socket each, all read by one thread
     let sockets: Vec<UdpSocket> = (0..n)
         .map(|_| UdpSocket::bind("127.0.0.1:0"))
         .collect::<Result<_, _>>()?;
@@ -322,7 +322,8 @@ pub async fn run_latency(
 }
 
 /// Sends `frames` frames at `rate_hz` to `to`; returns when the first
-/// datagram went out and when each frame's last datagram did.
+/// datagram went out and, per frame, the moment just before its last
+/// datagram went.
 fn generate(
     to: SocketAddr,
     objects: &[vicon::ViconObject],
@@ -337,47 +338,82 @@ fn generate(
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
-        for d in vicon::encode_frame(f as u32 + 1, objects) {
-            sock.send_to(&d, to)?;
+        let datagrams = vicon::encode_frame(f as u32 + 1, objects);
+        let Some((last, rest)) = datagrams.split_last() else {
+            continue;
+        };
+        for d in rest {
+            sock.send_to(d, to)?;
         }
+        // Timed just before the last datagram goes: timed after it, a
+        // generator thread descheduled between the send and the clock read
+        // saw the station's answer "before" the frame, and matched the
+        // frame with the next round instead (a period too late).
         sent.push(Instant::now());
+        sock.send_to(last, to)?;
     }
     Ok((start, sent))
 }
 
-/// The robots, one blocking thread each: note when each command arrives
-/// and answer it, like the firmware, until `stop`.
+/// The robots, all on one thread (a single-threaded tokio runtime, one
+/// task per robot): note when each command arrives and answer it, like the
+/// firmware, until `stop`. Real robots are separate machines; a hundred
+/// blocking threads on the station's two cores measured their own
+/// scheduling more than the station (one thread: N = 100 at 300 Hz went
+/// from about 40 % to `docs/performance.md`'s figure on time).
 fn robot_loop(
     sockets: Vec<UdpSocket>,
     received: Arc<Mutex<Vec<Vec<Instant>>>>,
     stop: Arc<std::sync::atomic::AtomicBool>,
 ) {
-    let threads: Vec<_> = sockets
-        .into_iter()
-        .enumerate()
-        .map(|(k, s)| {
-            let received = received.clone();
-            let stop = stop.clone();
-            std::thread::spawn(move || {
-                let _ = s.set_read_timeout(Some(Duration::from_millis(50)));
-                let mut buf = [0u8; 64];
-                let mut mine = Vec::new();
-                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                    if let Ok((len, from)) = s.recv_from(&mut buf) {
-                        mine.push(Instant::now());
-                        if from.ip().is_loopback() {
-                            let _ = s.send_to(&buf[..len], from);
+    let Ok(rt) = tokio::runtime::Builder::new_current_thread()
+        .enable_io()
+        .enable_time()
+        .build()
+    else {
+        return;
+    };
+    let n = sockets.len();
+    let times = rt.block_on(async move {
+        let tasks: Vec<_> = sockets
+            .into_iter()
+            .map(|s| {
+                let stop = stop.clone();
+                tokio::spawn(async move {
+                    let mut mine = Vec::new();
+                    let Ok(s) = s
+                        .set_nonblocking(true)
+                        .and_then(|()| tokio::net::UdpSocket::from_std(s))
+                    else {
+                        return mine;
+                    };
+                    let mut buf = [0u8; 64];
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        let got =
+                            tokio::time::timeout(Duration::from_millis(50), s.recv_from(&mut buf))
+                                .await;
+                        if let Ok(Ok((len, from))) = got {
+                            mine.push(Instant::now());
+                            // the other robots' commands of this round are
+                            // timed before any answer is sent
+                            tokio::task::yield_now().await;
+                            if from.ip().is_loopback() {
+                                let _ = s.send_to(&buf[..len], from).await;
+                            }
                         }
                     }
-                }
-                if let Ok(mut r) = received.lock() {
-                    r[k] = mine;
-                }
+                    mine
+                })
             })
-        })
-        .collect();
-    for t in threads {
-        let _ = t.join();
+            .collect();
+        let mut times = Vec::with_capacity(n);
+        for t in tasks {
+            times.push(t.await.unwrap_or_default());
+        }
+        times
+    });
+    if let Ok(mut r) = received.lock() {
+        *r = times;
     }
 }
 

@@ -76,27 +76,10 @@ impl RobotLinks {
                         source,
                     }
                 })?);
-                let reader = {
-                    let sock = sock.clone();
-                    let addrs = addrs.clone();
-                    tokio::spawn(async move {
-                        let mut buf = [0u8; 64];
-                        while let Ok((len, from)) = sock.recv_from(&mut buf).await {
-                            if let (Ok(_), Some(k)) = (
-                                command::decode(&buf[..len]),
-                                addrs.iter().position(|a| *a == from),
-                            ) {
-                                if tx.send(LinkEvent::Answer(k)).is_err() {
-                                    break;
-                                }
-                            }
-                        }
-                    })
-                };
                 Ok(RobotLinks {
                     inner: Inner::Udp { sock, addrs },
                     events,
-                    tasks: vec![reader],
+                    tasks: Vec::new(),
                 })
             }
             Transport::TcpLegacy => {
@@ -178,8 +161,29 @@ impl RobotLinks {
         }
     }
 
-    /// The next link event (cancel-safe, for `select!`).
+    /// The next link event (cancel-safe, for `select!`). UDP answers are
+    /// read here, on the station's own task: read by a task of their own
+    /// and passed on, each of a hundred robots' answers woke the station
+    /// from the other core.
     pub async fn next_event(&mut self) -> Option<LinkEvent> {
-        self.events.recv().await
+        match &self.inner {
+            Inner::Udp { sock, addrs } => {
+                let mut buf = [0u8; 64];
+                loop {
+                    // An error here is one datagram's (an ICMP report of
+                    // an earlier send): the socket reads on.
+                    let Ok((len, from)) = sock.recv_from(&mut buf).await else {
+                        continue;
+                    };
+                    if command::decode(&buf[..len]).is_err() {
+                        continue;
+                    }
+                    if let Some(k) = addrs.iter().position(|a| *a == from) {
+                        return Some(LinkEvent::Answer(k));
+                    }
+                }
+            }
+            Inner::Tcp { .. } => self.events.recv().await,
+        }
     }
 }
