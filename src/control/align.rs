@@ -218,6 +218,9 @@ pub struct Approach {
     /// The pre-dock pose lies this many times further out (≥ 1): grown
     /// each time the far field stalls.
     reach: f64,
+    /// Times the robot reached the pre-dock point and dropped off the axis
+    /// again since it last inserted.
+    axis_drops: u32,
 }
 
 /// Progress (m) towards the pre-dock point that resets the far field's
@@ -229,6 +232,13 @@ const FAR_PROGRESS: f64 = 0.005;
 /// faces the wrong way at; moved further out, the point leaves it room to
 /// turn.
 const FAR_STALL: u32 = 3;
+/// The far field also stalls when the robot has reached its pre-dock point
+/// and dropped off the axis this many times without inserting: it cannot
+/// turn onto the axis from there. Reaching the point resets the far field's
+/// progress count, so a robot that went point → axis → lost → point rocked
+/// between them for many seconds before `FAR_STALL` ran out. One drop may
+/// be a push from another robot; a second one from the same point is not.
+const AXIS_DROPS: u32 = 2;
 /// Each far-field stall moves the pre-dock pose this much further out ...
 const REACH_GROWTH: f64 = 1.5;
 /// ... up to this many times its distance.
@@ -255,6 +265,7 @@ impl Approach {
             far_best: f64::INFINITY,
             far_ticks: 0,
             reach: 1.0,
+            axis_drops: 0,
         }
     }
 
@@ -315,6 +326,16 @@ impl Approach {
         self.phase == ApproachPhase::Predock && !self.on_axis
     }
 
+    /// The far field cannot bring the robot onto the axis from here: the
+    /// pre-dock pose moves further out (`REACH_GROWTH`, up to `MAX_REACH`)
+    /// and a retry is counted.
+    fn stalled_far_field(&mut self) {
+        self.reach = (self.reach * REACH_GROWTH).min(MAX_REACH);
+        self.far_best = f64::INFINITY;
+        self.far_ticks = 0;
+        self.retries += 1;
+    }
+
     /// Target input for this tick. `can_steer` is false for an assembly of
     /// several robots, which can only drive straight: it goes straight to
     /// the insert phase and never retries.
@@ -345,6 +366,7 @@ impl Approach {
             self.phase = ApproachPhase::Insert;
             self.settle = 0;
             self.best_along = along;
+            self.axis_drops = 0;
         }
         if self.phase == ApproachPhase::Insert && can_steer {
             let lost = along < -4.0 * g.settle_distance
@@ -382,6 +404,11 @@ impl Approach {
                         || along > predock_distance + 2.0 * g.lookahead;
                     if too_close || lost {
                         self.on_axis = false; // back out to the pre-dock pose
+                        self.axis_drops += 1;
+                        if self.axis_drops >= AXIS_DROPS {
+                            self.axis_drops = 0;
+                            self.stalled_far_field();
+                        }
                     }
                 }
                 let speed = g.k_rho * 2.0 * g.lookahead;
@@ -394,10 +421,7 @@ impl Approach {
                         self.far_ticks += 1;
                     }
                     if self.far_ticks > FAR_STALL * g.settle_ticks {
-                        self.reach = (self.reach * REACH_GROWTH).min(MAX_REACH);
-                        self.far_best = f64::INFINITY;
-                        self.far_ticks = 0;
-                        self.retries += 1;
+                        self.stalled_far_field();
                     }
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
@@ -663,6 +687,33 @@ mod tests {
         }
         assert_eq!(b.retries, 0);
         assert_eq!(b.predock_distance(&g), before);
+    }
+
+    /// A robot that reaches its pre-dock point and drops off the axis
+    /// again, twice, without inserting (it cannot turn onto the axis from
+    /// there) gets its pre-dock pose moved out; once is not enough.
+    #[test]
+    fn dropping_off_the_axis_twice_moves_the_pre_dock_pose_out() {
+        let g = approach_gains();
+        let target = Pose::new(0.0, 0.0, 0.0);
+        let before = Approach::new(-1.0).predock_distance(&g);
+        // at the pre-dock point, facing across the axis; then 6 cm off it
+        let at_point = Pose::new(-before, 0.01, 1.5);
+        let off_axis = Pose::new(-before, 3.0 * g.lookahead, 1.5);
+        let mut a = Approach::new(-1.0);
+        for drop in 1..=2 {
+            a.command(&at_point, &target, true, 0.04, &g);
+            assert!(!a.far_field(), "on the axis at the point");
+            a.command(&off_axis, &target, true, 0.04, &g);
+            assert!(a.far_field(), "dropped off it");
+            let grown = if drop == 2 { REACH_GROWTH } else { 1.0 };
+            assert!(
+                (a.predock_distance(&g) - grown * before).abs() < 1e-12,
+                "drop {drop}: {}",
+                a.predock_distance(&g)
+            );
+            assert_eq!(a.retries, drop / 2);
+        }
     }
 
     /// The lateral aim moves the line the insert steers onto.
