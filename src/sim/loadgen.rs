@@ -357,10 +357,9 @@ fn generate(
 
 /// The robots, all on one thread (a single-threaded tokio runtime, one
 /// task per robot): note when each command arrives and answer it, like the
-/// firmware, until `stop`. Real robots are separate machines; a hundred
-/// blocking threads on the station's two cores measured their own
-/// scheduling more than the station (one thread: N = 100 at 300 Hz went
-/// from about 40 % to `docs/performance.md`'s figure on time).
+/// firmware, until `stop`. Real robots are separate machines: a blocking
+/// thread each would share the station's cores with a hundred threads
+/// and measure their scheduling more than the station (decision 011).
 fn robot_loop(
     sockets: Vec<UdpSocket>,
     received: Arc<Mutex<Vec<Vec<Instant>>>>,
