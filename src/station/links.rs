@@ -35,7 +35,7 @@ pub enum LinkEvent {
 
 enum Inner {
     Udp {
-        sock: Arc<UdpSocket>,
+        sock: UdpSocket,
         addrs: Vec<SocketAddr>,
     },
     Tcp {
@@ -70,12 +70,12 @@ impl RobotLinks {
                 } else {
                     "0.0.0.0:0".parse().unwrap()
                 };
-                let sock = Arc::new(UdpSocket::bind(local).await.map_err(|source| {
-                    StationError::Bind {
+                let sock = UdpSocket::bind(local)
+                    .await
+                    .map_err(|source| StationError::Bind {
                         addr: local,
                         source,
-                    }
-                })?);
+                    })?;
                 Ok(RobotLinks {
                     inner: Inner::Udp { sock, addrs },
                     events,
@@ -171,8 +171,11 @@ impl RobotLinks {
                 let mut buf = [0u8; 64];
                 loop {
                     // An error here is one datagram's (an ICMP report of
-                    // an earlier send): the socket reads on.
+                    // an earlier send): the socket reads on, after letting
+                    // the station's other work run, so that an error that
+                    // repeated could not hold up a tick or a stop.
                     let Ok((len, from)) = sock.recv_from(&mut buf).await else {
+                        tokio::task::yield_now().await;
                         continue;
                     };
                     if command::decode(&buf[..len]).is_err() {
