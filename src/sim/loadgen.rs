@@ -18,7 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::Serialize;
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
@@ -224,12 +224,10 @@ pub async fn run_latency(
     if live_client {
         cfg.live.listen = Some(SocketAddr::from(([127, 0, 0, 1], live_port)));
     }
-    let received: Arc<Mutex<Vec<Vec<Instant>>>> = Arc::new(Mutex::new(vec![Vec::new(); n]));
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let robots = {
-        let received = received.clone();
         let stop = stop.clone();
-        std::thread::spawn(move || robot_loop(sockets, received, stop))
+        std::thread::spawn(move || robot_loop(sockets, stop))
     };
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let station_cfg = cfg.clone();
@@ -263,8 +261,7 @@ pub async fn run_latency(
         .await
         .map_err(|e| LoadError::NoAnswer(e.to_string()))??;
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let _ = robots.join();
-    let mut received = received.lock().map(|r| r.clone()).unwrap_or_default();
+    let mut received = robots.join().unwrap_or_default();
     // Stops sent while waiting for the first frame (the blackout rule) are
     // not answers. A frame is answered by the first command round that
     // began reaching the robots after it was sent: its own tick's, or, when
@@ -357,23 +354,22 @@ fn generate(
 
 /// The robots, all on one thread (a single-threaded tokio runtime, one
 /// task per robot): note when each command arrives and answer it, like the
-/// firmware, until `stop`. Real robots are separate machines: a blocking
+/// firmware, until `stop`; returns each robot's arrival times. Real robots are separate machines: a blocking
 /// thread each would share the station's cores with a hundred threads
 /// and measure their scheduling more than the station (decision 011).
 fn robot_loop(
     sockets: Vec<UdpSocket>,
-    received: Arc<Mutex<Vec<Vec<Instant>>>>,
     stop: Arc<std::sync::atomic::AtomicBool>,
-) {
+) -> Vec<Vec<Instant>> {
     let Ok(rt) = tokio::runtime::Builder::new_current_thread()
         .enable_io()
         .enable_time()
         .build()
     else {
-        return;
+        return Vec::new();
     };
     let n = sockets.len();
-    let times = rt.block_on(async move {
+    rt.block_on(async move {
         let tasks: Vec<_> = sockets
             .into_iter()
             .map(|s| {
@@ -410,10 +406,7 @@ fn robot_loop(
             times.push(t.await.unwrap_or_default());
         }
         times
-    });
-    if let Ok(mut r) = received.lock() {
-        *r = times;
-    }
+    })
 }
 
 #[cfg(test)]

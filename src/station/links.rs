@@ -40,13 +40,14 @@ enum Inner {
     },
     Tcp {
         writers: Arc<Mutex<Vec<Option<OwnedWriteHalf>>>>,
+        /// Answers and connections, from the acceptor's tasks.
+        events: mpsc::UnboundedReceiver<LinkEvent>,
     },
 }
 
 /// The links to every configured robot.
 pub struct RobotLinks {
     inner: Inner,
-    events: mpsc::UnboundedReceiver<LinkEvent>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
 }
 
@@ -61,7 +62,6 @@ impl Drop for RobotLinks {
 impl RobotLinks {
     /// Opens the configured transport.
     pub async fn open(cfg: &LabConfig) -> Result<Self, StationError> {
-        let (tx, events) = mpsc::unbounded_channel();
         let addrs: Vec<SocketAddr> = cfg.robots.iter().map(|r| r.address).collect();
         match cfg.network.transport {
             Transport::Udp => {
@@ -78,7 +78,6 @@ impl RobotLinks {
                     })?;
                 Ok(RobotLinks {
                     inner: Inner::Udp { sock, addrs },
-                    events,
                     tasks: Vec::new(),
                 })
             }
@@ -91,6 +90,7 @@ impl RobotLinks {
                             addr: listen,
                             source,
                         })?;
+                let (tx, events) = mpsc::unbounded_channel();
                 let writers: Arc<Mutex<Vec<Option<OwnedWriteHalf>>>> =
                     Arc::new(Mutex::new((0..addrs.len()).map(|_| None).collect()));
                 let acceptor = {
@@ -119,8 +119,7 @@ impl RobotLinks {
                     })
                 };
                 Ok(RobotLinks {
-                    inner: Inner::Tcp { writers },
-                    events,
+                    inner: Inner::Tcp { writers, events },
                     tasks: vec![acceptor],
                 })
             }
@@ -141,7 +140,7 @@ impl RobotLinks {
                     }
                 }
             }
-            Inner::Tcp { writers } => {
+            Inner::Tcp { writers, .. } => {
                 let mut w = writers.lock().await;
                 for (slot, c) in w.iter_mut().zip(cmds) {
                     if let Some(writer) = slot {
@@ -166,7 +165,7 @@ impl RobotLinks {
     /// and passed on, each of a hundred robots' answers woke the station
     /// from the other core.
     pub async fn next_event(&mut self) -> Option<LinkEvent> {
-        match &self.inner {
+        match &mut self.inner {
             Inner::Udp { sock, addrs } => {
                 let mut buf = [0u8; 64];
                 loop {
@@ -186,7 +185,7 @@ impl RobotLinks {
                     }
                 }
             }
-            Inner::Tcp { .. } => self.events.recv().await,
+            Inner::Tcp { events, .. } => events.recv().await,
         }
     }
 }
