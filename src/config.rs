@@ -38,19 +38,26 @@ pub enum ConfigError {
     },
 }
 
-/// `[control]` keys of earlier builds, removed since: features that were
-/// off by default and lost on the formation bench. A lab file naming one
-/// is refused; a recording's configuration reads without it.
-pub const REMOVED_CONTROL_KEYS: &[&str] = &[
-    "avoid_margin",
-    "avoid_horizon",
-    "side_press",
-    "staging_distance",
+/// `[control]` keys of earlier builds, removed since, each with the reason
+/// a lab file naming it is refused; a recording's configuration reads
+/// without them.
+pub const REMOVED_CONTROL_KEYS: &[(&str, &str)] = &[
+    ("avoid_margin", LOST),
+    ("avoid_horizon", LOST),
+    ("side_press", LOST),
+    ("staging_distance", LOST),
+    ("slow_distance", BARRIER),
+    ("slow_speed", BARRIER),
 ];
 
-/// Why a removed key is refused.
-const REMOVED: &str = "was removed: it was off by default and lost on the formation bench \
-                       (docs/decisions/006-fewer-knobs.md); delete it";
+/// Why a feature's key that lost is refused.
+const LOST: &str = "was removed: it was off by default and lost on the formation bench \
+                    (docs/decisions/006-fewer-knobs.md); delete it";
+
+/// Why the keys of slowing near others are refused.
+const BARRIER: &str = "was removed: the QP's barrier rows ([control.barrier], \
+                       docs/decisions/014-avoidance-as-barrier-rows.md) slow robots near \
+                       each other now; delete it";
 
 /// The `[control]` table and every mission stage's `control` table, each
 /// with its key path (`control`, `mission.stage[i].control`).
@@ -77,11 +84,11 @@ fn control_tables(table: &mut toml::Table) -> Vec<(String, &mut toml::Table)> {
 /// Refuses a table that names a removed key, naming its key path.
 fn refuse_removed(table: &mut toml::Table) -> Result<(), ConfigError> {
     for (path, control) in control_tables(table) {
-        if let Some(key) = REMOVED_CONTROL_KEYS
+        if let Some((key, why)) = REMOVED_CONTROL_KEYS
             .iter()
-            .find(|k| control.contains_key(**k))
+            .find(|(k, _)| control.contains_key(*k))
         {
-            return Err(invalid(format!("{path}.{key}"), REMOVED));
+            return Err(invalid(format!("{path}.{key}"), *why));
         }
     }
     Ok(())
@@ -317,7 +324,7 @@ impl LabConfig {
         let mut table: toml::Table =
             toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
         for (_, control) in control_tables(&mut table) {
-            for key in REMOVED_CONTROL_KEYS {
+            for (key, _) in REMOVED_CONTROL_KEYS {
                 control.remove(*key);
             }
         }

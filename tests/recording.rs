@@ -102,16 +102,17 @@ async fn a_recorded_run_replays_with_identical_commands() {
 }
 
 /// The committed recordings were made by an earlier build: they still read,
-/// and replay through this one (`--check` compares against that build's
-/// commands, so it may stop at a first difference, but never errs).
+/// and replay through this one to the end (`--check` compares against that
+/// build's commands, so it may stop at a first difference, but never errs).
 #[test]
 fn recordings_of_earlier_builds_still_read_and_replay() {
     for name in ["mesh22-formed.mcap", "line2-blackout.mcap"] {
         let rec = Recording::read(&data(name)).unwrap();
         assert!(rec.unfinished.is_none(), "{name}");
         assert!(rec.config().is_ok(), "{name}");
+        let whole = replay(&rec, None, Pace::Fast, false).unwrap();
+        assert!(whole.recorded_ticks > 100, "{name}: {whole:?}");
         let r = replay(&rec, None, Pace::Fast, true).unwrap();
-        assert!(r.recorded_ticks > 100, "{name}: {r:?}");
         assert!(r.ticks_compared >= 1, "{name}: {r:?}");
         if let Some(d) = &r.first_difference {
             assert_eq!(r.ticks_compared, d.tick + 1, "{name}");

@@ -3,14 +3,19 @@
 //! pins one mechanism (`docs/architecture.md`), independent of any seed of
 //! a simulation.
 
+use puzzleswarm::control::barrier::BarrierParams;
 use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
-use puzzleswarm::geometry::{Pose, RobotBody};
+use puzzleswarm::geometry::{separation, Pose, RobotBody};
 use puzzleswarm::plan::{Goal, GoalHeading};
 use puzzleswarm::robot::{RobotKind, RobotSpec};
 
 const DT: f64 = 0.01;
 
 fn controller(spec: &str, start: &[Pose]) -> ConfigurationController {
+    controller_with(spec, start, ControlParams::default())
+}
+
+fn controller_with(spec: &str, start: &[Pose], params: ControlParams) -> ConfigurationController {
     let body = RobotBody::default();
     let goal = Goal::parse(spec, &body).unwrap();
     ConfigurationController::for_goal(
@@ -19,7 +24,7 @@ fn controller(spec: &str, start: &[Pose]) -> ConfigurationController {
         start,
         &body,
         GoalHeading::Fixed(0.0),
-        ControlParams::default(),
+        params,
     )
     .unwrap()
 }
@@ -143,4 +148,82 @@ fn an_early_latch_into_another_slot_trades_slots() {
         })
         .expect("the mover's pair with the root");
     assert_eq!(c.phases()[k], PairPhase::Connected);
+}
+
+/// line:4 from four robots packed 1–3 cm apart (six packings: the same
+/// places, headings turned), driven by their own commands (plain
+/// kinematics) for 6 s each. With the barrier rows, every
+/// command of every tick closes no two robots of different assemblies
+/// faster than the barrier allows, `max(γ·(gap − margin), c)`; without
+/// it the same scene closes some pair faster (so the check can fail).
+#[test]
+fn barrier_rows_bound_how_fast_robots_close_on_each_other() {
+    let packing = |turn: f64| {
+        [
+            Pose::new(0.0, 0.0, turn),
+            Pose::new(0.075, 0.01, 3.0 + turn),
+            Pose::new(0.02, 0.07, -1.2 - turn),
+            Pose::new(-0.07, 0.03, 0.4 + 2.0 * turn),
+        ]
+    };
+    let side = RobotBody::default().side;
+    let worst_excess = |enabled: bool, start: [Pose; 4]| {
+        let b = BarrierParams {
+            enabled,
+            ..BarrierParams::default()
+        };
+        let params = ControlParams {
+            barrier: b,
+            ..ControlParams::default()
+        };
+        let mut c = controller_with("line:4", &start, params);
+        let mut poses = start.to_vec();
+        let mut worst = f64::NEG_INFINITY;
+        for k in 0..600 {
+            let out = c.tick(k as f64 * DT, &poses).unwrap();
+            let connected: Vec<[usize; 2]> = c
+                .plan()
+                .pairs
+                .iter()
+                .zip(c.phases())
+                .filter(|(_, ph)| **ph == PairPhase::Connected)
+                .map(|(p, _)| p.robots)
+                .collect();
+            let next: Vec<Pose> = poses
+                .iter()
+                .zip(&out.commands)
+                .map(|(p, u)| p.unicycle_step(*u, 1e-4))
+                .collect();
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    if connected.contains(&[i, j]) || connected.contains(&[j, i]) {
+                        continue;
+                    }
+                    let gap = separation(side, &poses[i], &poses[j]);
+                    let closing = (gap - separation(side, &next[i], &next[j])) / 1e-4;
+                    let floor = b.contact_speed.max(0.05); // non-pilot start-up ≈ 0.047 m/s
+                    let allowed = (b.gamma * (gap - b.margin)).max(floor);
+                    worst = worst.max(closing - allowed);
+                }
+            }
+            poses = out
+                .commands
+                .iter()
+                .zip(&poses)
+                .map(|(u, p)| p.unicycle_step(*u, DT))
+                .collect();
+        }
+        worst
+    };
+    let turns = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5];
+    let with = turns
+        .iter()
+        .map(|t| worst_excess(true, packing(*t)))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(with < 1e-3, "closing faster than allowed by {with} m/s");
+    let without = turns
+        .iter()
+        .map(|t| worst_excess(false, packing(*t)))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(without > 0.01, "the scenes never close fast: {without}");
 }

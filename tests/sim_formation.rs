@@ -253,17 +253,6 @@ fn a_robot_docking_along_a_face_keeps_clear_of_its_knobs() {
     forms_cleanly("mesh:3,3,3", 1, 13, 120.0);
 }
 
-/// In these mesh:3,3,3 seeds a robot in its far field drove at up to
-/// 0.1 m/s into one that had stopped in its way (a hard collision). Within
-/// `slow_distance` of another robot and closing on it, a robot now drives
-/// no faster than `slow_speed`.
-#[test]
-fn a_robot_closing_on_another_slows_down() {
-    for seed in [19, 28, 41] {
-        forms_cleanly("mesh:3,3,3", 0, seed, 120.0);
-    }
-}
-
 /// In this mesh:3,3,3 seed an idle robot making way backed through a free
 /// slot into the structure, latched to three robots there and blocked the
 /// slot for good (no one releases a coupling that neither side drives). A

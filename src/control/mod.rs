@@ -4,7 +4,7 @@
 
 pub mod align;
 pub mod assembly;
-pub mod avoid;
+pub mod barrier;
 pub mod configuration;
 pub mod coupling;
 pub mod give_way;

@@ -82,12 +82,6 @@ pub struct ControlParams {
     pub give_way_margin: f64,
     /// How far ahead (s) `give_way_margin` predicts the paths.
     pub give_way_horizon: f64,
-    /// A moving robot or assembly whose body is within this (m) of another
-    /// robot and closing on it drives no faster than `slow_speed` (see
-    /// `control::avoid::closing_on`); 0 switches this off.
-    pub slow_distance: f64,
-    /// ... m/s, but never below 1.1 × the robot's start-up speed (k_v·M_min).
-    pub slow_speed: f64,
     /// An idle lone robot that comes within this (m) of the corridor a
     /// robot docks along drives straight out of it (see
     /// `control::make_way`); 0 switches this off.
@@ -133,6 +127,9 @@ pub struct ControlParams {
     /// The start-up PWM learned online (`[control.startup]`,
     /// `drive::startup`).
     pub startup: crate::drive::StartupParams,
+    /// Collision avoidance as barrier rows of the QP (`[control.barrier]`,
+    /// `control::barrier`).
+    pub barrier: crate::control::barrier::BarrierParams,
 }
 
 impl Default for ControlParams {
@@ -161,8 +158,6 @@ impl Default for ControlParams {
             graze_gap: 0.006,
             give_way_margin: 0.01,
             give_way_horizon: 0.6,
-            slow_distance: 0.03,
-            slow_speed: 0.075,
             make_way_margin: 0.01,
             release_distance: 0.005,
             release_after: 0.3,
@@ -180,6 +175,7 @@ impl Default for ControlParams {
             mu_v: 1.0,
             mu_omega: 0.01,
             startup: crate::drive::StartupParams::default(),
+            barrier: crate::control::barrier::BarrierParams::default(),
         }
     }
 }
@@ -205,7 +201,6 @@ impl ControlParams {
             ("settle_distance", self.settle_distance),
             ("place_heading", self.place_heading),
             ("give_way_horizon", self.give_way_horizon),
-            ("slow_speed", self.slow_speed),
             ("release_after", self.release_after),
             ("release_speed", self.release_speed),
             ("weight_v", self.weight_v),
@@ -232,7 +227,6 @@ impl ControlParams {
             ("release_distance", self.release_distance),
             ("make_way_margin", self.make_way_margin),
             ("give_way_margin", self.give_way_margin),
-            ("slow_distance", self.slow_distance),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -260,6 +254,7 @@ impl ControlParams {
         if self.qp_max_iter == 0 {
             return Err("control.qp_max_iter must be at least 1".into());
         }
+        self.barrier.validate()?;
         self.startup.validate()
     }
 }

@@ -1,7 +1,7 @@
 //! The filters after the approaches: idle robots make way
 //! (`control::make_way`), lone movers give way (`control::give_way`),
-//! movers slow near others (`control::avoid`), unplanned couplings are
-//! pulled apart (`control::release`).
+//! unplanned couplings are pulled apart (`control::release`). Robots near
+//! each other slow in the QP (`control::barrier`).
 
 use super::*;
 
@@ -250,56 +250,6 @@ impl ConfigurationController {
         };
         for m in who_waits(&movers, &settings) {
             target[robots[m]] = [0.0, 0.0];
-        }
-    }
-
-    /// Caps at `slow_speed` (or the robot's slowest real speed, if higher)
-    /// the speed of every robot or assembly that moves by its own command
-    /// (not one that mimics its busy partner) and is within `slow_distance`
-    /// of another robot and closing on it (our addition). In the far field
-    /// Eq. 2 drives at up to the feasibility region's v_max, and a robot
-    /// that backed at 0.1 m/s into one that had just stopped in its way
-    /// counted as a hard collision.
-    /// The turn rate scales with the speed, so the path keeps its
-    /// curvature.
-    pub(super) fn slow_near_others(
-        &self,
-        target: &mut [[f64; 2]],
-        leader: &[usize],
-        comp: &[usize],
-        poses: &[Pose],
-    ) {
-        let prm = &self.params;
-        let n = poses.len();
-        let side = self.plan.body.side;
-        for r in 0..n {
-            let [v, omega] = target[r];
-            let l = leader[comp[r]];
-            // never below what the robot really drives (a pilot starts at
-            // about 0.1 m/s): the wheel mapping would round it to a stop
-            let cap = prm.slow_speed.max(self.min_speed(r));
-            if v.abs() <= cap || (l != usize::MAX && l != r) {
-                continue;
-            }
-            let members: Vec<Pose> = (0..n)
-                .filter(|&m| comp[m] == comp[r])
-                .map(|m| poses[m])
-                .collect();
-            let others: Vec<Pose> = (0..n)
-                .filter(|&j| comp[j] != comp[r])
-                .map(|j| poses[j])
-                .collect();
-            if closing_on(
-                side,
-                &members,
-                poses[r].theta,
-                v,
-                &others,
-                prm.slow_distance,
-            ) {
-                let k = cap / v.abs();
-                target[r] = [v * k, omega * k];
-            }
         }
     }
 }

@@ -40,10 +40,11 @@
 
 use super::align::{jacobian_pinv, pure_pursuit, Approach};
 use super::assembly::{member_commands, Member};
-use super::avoid::closing_on;
+
+use super::barrier::{barrier_rows, BarrierScene};
 use super::coupling::{self, PairWindow};
 use super::give_way::{who_waits, GiveWaySettings, Mover};
-use super::make_way::{choose_way, ways_out, Corridor, TOUCH};
+use super::make_way::{choose_way, closing_on, ways_out, Corridor, TOUCH};
 use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use super::reassign;

@@ -258,9 +258,6 @@ impl ConfigurationController {
         if prm.give_way_margin > 0.0 {
             self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
         }
-        if prm.slow_distance > 0.0 {
-            self.slow_near_others(&mut target, &leader, &comp, poses);
-        }
         // Alg. 3 line 10, as one twist: every member of an assembly moves
         // with its leader's (v, ω) read as the assembly's rigid motion,
         // raised to what its slowest member drives (`control::assembly`).
@@ -435,6 +432,12 @@ impl ConfigurationController {
             if locked[r] {
                 target[r] = [0.0, 0.0];
             }
+            // The root outside any assembly, asked to hold still, is
+            // braked: a barrier row never moves it to make room (every
+            // target is relative to it).
+            if r == self.plan.root && !has_bias[r] && target[r] == [0.0, 0.0] {
+                locked[r] = true;
+            }
         }
 
         // 5. The maintenance QP.
@@ -458,7 +461,25 @@ impl ConfigurationController {
             slack_linear: prm.slack_linear,
             max_iter: prm.qp_max_iter,
         };
-        let out: QpOutcome = self.qp.solve(&qp_robots, &maintained, dt, &settings);
+        let barriers = match &prm.barrier {
+            b if b.enabled => {
+                let regions: Vec<_> = self.robots.iter().map(|r| r.region).collect();
+                let start_speed: Vec<f64> = (0..n).map(|r| self.min_speed(r)).collect();
+                let scene = BarrierScene {
+                    side: self.plan.body.side,
+                    poses,
+                    regions: &regions,
+                    start_speed: &start_speed,
+                    group: &comp,
+                    still: &locked,
+                };
+                barrier_rows(&scene, b)
+            }
+            _ => Vec::new(),
+        };
+        let out: QpOutcome =
+            self.qp
+                .solve_with_barriers(&qp_robots, &maintained, &barriers, dt, &settings);
         if out.fallback {
             self.fallbacks += 1;
         }

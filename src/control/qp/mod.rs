@@ -10,17 +10,22 @@
 //! - per maintained pair, Eq. 6 on the linearised contact positions of Eq. 5
 //!   after Δt: `|c_i − c_j| ≤ ε + s` on x and y (4 rows), and `s ≥ 0`.
 //!
+//! - per barrier row (`control::barrier`), `−∇h·u ≤ γ·max(h, 0)` between
+//!   two robots that may not touch (1 row, met by u = 0).
+//!
 //! The slack makes the problem feasible by construction (u = 0, large s);
 //! a pair whose slack is not zero is reported as violated. A solver failure
 //! gives the safe command (every robot still) and a status, never a panic.
 //!
-//! The problem separates: robots with no maintained pair are projected
-//! onto their region exactly, and robots joined by maintained pairs form
-//! blocks that share no variable or row, each solved on its own
+//! The problem separates: robots with no maintained pair or barrier row
+//! are projected onto their region exactly, and robots joined by
+//! maintained pairs or barrier rows form blocks that share no variable or
+//! row, each solved on its own
 //! ([`QpFormulation::Blocks`]). A block is not solved when its robots'
 //! targets, each projected onto its own region, already keep every pair
-//! within ε: they minimise the objective under the region rows alone and
-//! meet the pair rows with zero slack, so they are the optimum
+//! within ε and meet every barrier row: they minimise the objective under
+//! the region rows alone and meet the other rows with zero slack, so they
+//! are the optimum
 //! (`TargetsFeasible`). The CSC matrices are
 //! built column by column, and each block's solver is reused through
 //! `update_q/update_A/update_b` while its structure is unchanged.
@@ -30,6 +35,7 @@ mod problem;
 use problem::{clarabel_settings, region_sign, speed_cap};
 pub use problem::{contact_linearisation, predicted_error};
 
+use super::barrier::BarrierRow;
 use crate::geometry::{Pose, Vec2};
 use crate::robot::{FeasibilityRegion, REGION_ROWS};
 use crate::stats::DisjointSets;
@@ -42,6 +48,10 @@ use std::collections::HashMap;
 /// errors of a few mm/s then weigh about 1 against the solver's absolute
 /// tolerances, instead of disappearing below them.
 pub const OBJECTIVE_SCALE: f64 = 1e4;
+
+/// How far (m/s of closing speed) a command may exceed a barrier row and
+/// still count as meeting it: the solver's feasibility tolerance.
+const BARRIER_TOL: f64 = 1e-6;
 
 /// A clock the caller may lend the QP to time its solve with: seconds
 /// since any fixed epoch. The core reads no clock of its own; the time is
@@ -201,11 +211,12 @@ impl std::fmt::Debug for MaintenanceQp {
     }
 }
 
-/// A block's robots (indices into the caller's robots) and its pairs
-/// (indices into the caller's pairs), both ascending.
+/// A block's robots (indices into the caller's robots), its pairs and its
+/// barrier rows (indices into the caller's), all ascending.
 struct Block {
     robots: Vec<usize>,
     pairs: Vec<usize>,
+    barriers: Vec<usize>,
 }
 
 /// What one block's solve gave.
@@ -255,15 +266,19 @@ impl MaintenanceQp {
         self.solvers.clear();
     }
 
-    /// The robots with maintained pairs, in blocks that share no pair
-    /// (`Blocks`), or all in one (`Single`).
-    fn blocks(&self, n: usize, pairs: &[MaintainedPair]) -> Vec<Block> {
+    /// The robots with maintained pairs or barrier rows, in blocks that
+    /// share no row (`Blocks`), or all in one (`Single`).
+    fn blocks(&self, n: usize, pairs: &[MaintainedPair], barriers: &[BarrierRow]) -> Vec<Block> {
         let mut sets = DisjointSets::new(n);
         let mut member = vec![false; n];
-        for p in pairs {
-            sets.union(p.robots[0], p.robots[1]);
-            member[p.robots[0]] = true;
-            member[p.robots[1]] = true;
+        for robots in pairs
+            .iter()
+            .map(|p| p.robots)
+            .chain(barriers.iter().map(|b| b.robots))
+        {
+            sets.union(robots[0], robots[1]);
+            member[robots[0]] = true;
+            member[robots[1]] = true;
         }
         let label: Vec<usize> = match self.formulation {
             QpFormulation::Blocks => sets.labels(),
@@ -277,12 +292,16 @@ impl MaintenanceQp {
                 blocks.push(Block {
                     robots: Vec::new(),
                     pairs: Vec::new(),
+                    barriers: Vec::new(),
                 });
             }
             blocks[slot[label[r]]].robots.push(r);
         }
         for (k, p) in pairs.iter().enumerate() {
             blocks[slot[label[p.robots[0]]]].pairs.push(k);
+        }
+        for (k, b) in barriers.iter().enumerate() {
+            blocks[slot[label[b.robots[0]]]].barriers.push(k);
         }
         blocks
     }
@@ -292,6 +311,18 @@ impl MaintenanceQp {
         &mut self,
         robots: &[QpRobot],
         pairs: &[MaintainedPair],
+        dt: f64,
+        settings: &QpSettings,
+    ) -> QpOutcome {
+        self.solve_with_barriers(robots, pairs, &[], dt, settings)
+    }
+
+    /// Solves Eq. 7–8 with the barrier rows `barriers` as well.
+    pub fn solve_with_barriers(
+        &mut self,
+        robots: &[QpRobot],
+        pairs: &[MaintainedPair],
+        barriers: &[BarrierRow],
         dt: f64,
         settings: &QpSettings,
     ) -> QpOutcome {
@@ -322,7 +353,12 @@ impl MaintenanceQp {
             && dt > 0.0
             && pairs
                 .iter()
-                .all(|p| p.robots[0] < n && p.robots[1] < n && p.robots[0] != p.robots[1]);
+                .map(|p| p.robots)
+                .chain(barriers.iter().map(|b| b.robots))
+                .all(|[i, j]| i < n && j < n && i != j)
+            && barriers
+                .iter()
+                .all(|b| b.bound.is_finite() && b.coef.iter().flatten().all(|c| c.is_finite()));
         if !finite {
             return fallback(QpStatus::InvalidInput);
         }
@@ -342,7 +378,7 @@ impl MaintenanceQp {
                 )
             })
             .collect();
-        if pairs.is_empty() {
+        if pairs.is_empty() && barriers.iter().all(|b| b.excess(&u) <= BARRIER_TOL) {
             return QpOutcome {
                 u,
                 status: QpStatus::Trivial,
@@ -363,16 +399,21 @@ impl MaintenanceQp {
             c.used = false;
         }
         let mut local = vec![usize::MAX; n]; // block-local index per robot
-        for block in self.blocks(n, pairs) {
+        for block in self.blocks(n, pairs, barriers) {
             // Each robot driving its own optimum (its projection, in `u`)
-            // keeps every pair within ε: with zero slacks that is the
-            // block's optimum, since it minimises the objective under the
-            // region rows alone and meets the pair rows too.
+            // keeps every pair within ε and meets every barrier row: with
+            // zero slacks that is the block's optimum, since it minimises
+            // the objective under the region rows alone and meets the
+            // other rows too.
             if self.formulation == QpFormulation::Blocks
                 && block
                     .pairs
                     .iter()
                     .all(|&k| predicted_error(robots, &pairs[k], &u, dt) <= settings.epsilon)
+                && block
+                    .barriers
+                    .iter()
+                    .all(|&k| barriers[k].excess(&u) <= BARRIER_TOL)
             {
                 continue;
             }
@@ -388,12 +429,22 @@ impl MaintenanceQp {
                     offsets: pairs[k].offsets,
                 })
                 .collect();
+            let sub_barriers: Vec<BarrierRow> = block
+                .barriers
+                .iter()
+                .map(|&k| BarrierRow {
+                    robots: barriers[k].robots.map(|r| local[r]),
+                    ..barriers[k]
+                })
+                .collect();
             let key: Vec<usize> = block
                 .robots
                 .iter()
                 .copied()
                 .chain([usize::MAX])
                 .chain(block.pairs.iter().flat_map(|&k| pairs[k].robots))
+                .chain([usize::MAX])
+                .chain(block.barriers.iter().flat_map(|&k| barriers[k].robots))
                 .chain([
                     settings.weight_v.to_bits() as usize,
                     settings.weight_omega.to_bits() as usize,
@@ -401,7 +452,7 @@ impl MaintenanceQp {
                     settings.max_iter as usize,
                 ])
                 .collect();
-            match self.solve_block(key, &sub_robots, &sub_pairs, dt, settings) {
+            match self.solve_block(key, &sub_robots, &sub_pairs, &sub_barriers, dt, settings) {
                 Ok(sol) => {
                     for (&r, x) in block.robots.iter().zip(&sol.u) {
                         u[r] = *x;
@@ -460,14 +511,15 @@ impl MaintenanceQp {
         key: Vec<usize>,
         robots: &[QpRobot],
         pairs: &[MaintainedPair],
+        barriers: &[BarrierRow],
         dt: f64,
         settings: &QpSettings,
     ) -> Result<BlockSolution, BlockFailure> {
         let n = robots.len();
         let m = pairs.len();
-        self.build(robots, pairs, dt, settings);
+        self.build(robots, pairs, barriers, dt, settings);
         let nvar = 2 * n + m;
-        let nrow = REGION_ROWS * n + 5 * m;
+        let nrow = REGION_ROWS * n + 5 * m + barriers.len();
         let mut reused = false;
         if let Some(c) = self.solvers.get_mut(&key) {
             let ok = c.solver.update_q(&self.q).is_ok()

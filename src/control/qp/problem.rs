@@ -3,6 +3,7 @@
 //! objective of Eq. 7, as CSC columns; and the solver's settings.
 
 use super::{MaintainedPair, MaintenanceQp, QpRobot, QpSettings, OBJECTIVE_SCALE};
+use crate::control::barrier::BarrierRow;
 use crate::geometry::{Pose, Vec2};
 use crate::robot::REGION_ROWS;
 use clarabel::solver::DefaultSettings;
@@ -59,6 +60,7 @@ impl MaintenanceQp {
         &mut self,
         robots: &[QpRobot],
         pairs: &[MaintainedPair],
+        barriers: &[BarrierRow],
         dt: f64,
         st: &QpSettings,
     ) {
@@ -66,11 +68,18 @@ impl MaintenanceQp {
         let m = pairs.len();
         let pair_row0 = REGION_ROWS * n;
         let slack_row0 = pair_row0 + 4 * m;
-        // Which pairs touch each robot, in pair order (rows ascend with it).
+        let barrier_row0 = slack_row0 + m;
+        // Which pairs and barrier rows touch each robot, in their order
+        // (rows ascend with it).
         let mut touching: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
         for (k, p) in pairs.iter().enumerate() {
             touching[p.robots[0]].push((k, 0));
             touching[p.robots[1]].push((k, 1));
+        }
+        let mut guarded: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        for (k, b) in barriers.iter().enumerate() {
+            guarded[b.robots[0]].push((k, 0));
+            guarded[b.robots[1]].push((k, 1));
         }
         let lin: Vec<[([[f64; 2]; 2], Vec2); 2]> = pairs
             .iter()
@@ -110,6 +119,10 @@ impl MaintenanceQp {
                         self.nzval.push(-a);
                     }
                 }
+                for &(k, side) in &guarded[i] {
+                    self.rowval.push(barrier_row0 + k);
+                    self.nzval.push(barriers[k].coef[side][var]);
+                }
                 self.colptr.push(self.rowval.len());
             }
             self.q
@@ -143,6 +156,7 @@ impl MaintenanceQp {
             }
         }
         self.b.extend(std::iter::repeat_n(0.0, m));
+        self.b.extend(barriers.iter().map(|b| b.bound));
     }
 }
 

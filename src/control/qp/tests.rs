@@ -314,3 +314,55 @@ fn feasible_targets_are_the_optimum_without_a_solve() {
         assert!((x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-4);
     }
 }
+
+/// Two lone robots driving nose to nose: with no barrier row each gets its
+/// target; with one the solver slows both to the closing speed the row
+/// allows and keeps their turn rates, and a third robot whose target meets
+/// its own row is left at its target.
+#[test]
+fn barrier_rows_slow_robots_that_close_on_each_other() {
+    let region = FeasibilityRegion::for_kind(RobotKind::NonPilot);
+    let robot = |x: f64, theta: f64| QpRobot {
+        pose: Pose::new(x, 0.0, theta),
+        region,
+        target: [0.08, 0.0],
+        locked: false,
+    };
+    let robots = [
+        robot(0.0, 0.0),
+        robot(0.09, std::f64::consts::PI),
+        robot(0.5, 0.0),
+    ];
+    let mut qp = MaintenanceQp::new();
+    let free = qp.solve(&robots, &[], 0.01, &settings());
+    assert_eq!(free.status, QpStatus::Trivial);
+    assert!((free.u[0][0] - 0.08).abs() < 1e-9);
+    let rows = [
+        BarrierRow {
+            robots: [0, 1],
+            coef: [[1.0, 0.0], [1.0, 0.0]],
+            bound: 0.1,
+        },
+        BarrierRow {
+            robots: [1, 2],
+            coef: [[0.0, 0.0], [-1.0, 0.0]],
+            bound: 0.2,
+        },
+    ];
+    let out = qp.solve_with_barriers(&robots, &[], &rows, 0.01, &settings());
+    assert!(out.status.is_usable(), "{:?}", out.status);
+    assert!(!out.fallback);
+    assert!(rows[0].excess(&out.u) <= 1e-6, "{:?}", out.u);
+    // the cheapest way to meet the row splits the slowing evenly
+    assert!((out.u[0][0] - 0.05).abs() < 1e-4, "{:?}", out.u);
+    assert!((out.u[1][0] - 0.05).abs() < 1e-4, "{:?}", out.u);
+    assert!((out.u[2][0] - 0.08).abs() < 1e-5, "{:?}", out.u);
+    // a row the targets already meet leaves them as they are, unsolved
+    let loose = [BarrierRow {
+        bound: 0.4,
+        ..rows[0]
+    }];
+    let out = qp.solve_with_barriers(&robots, &[], &loose, 0.01, &settings());
+    assert_eq!(out.status, QpStatus::Trivial);
+    assert!((out.u[1][0] - 0.08).abs() < 1e-9);
+}
