@@ -16,7 +16,7 @@
 //! ḣ is
 //! linear in the two robots' commands,
 //! `ḣ = ∂h/∂v_i·v_i + ∂h/∂ω_i·ω_i + ∂h/∂v_j·v_j + ∂h/∂ω_j·ω_j`,
-//! the derivatives taken by central differences of the gap along each
+//! the derivatives taken by forward differences of the gap along each
 //! robot's heading and about its centre. A row is therefore
 //! `−∇h·u ≤ max(γ·h, c)`, met by `u = 0` whatever the poses: the rows never
 //! make the QP infeasible and need no slack.
@@ -108,18 +108,18 @@ impl BarrierRow {
     }
 }
 
-/// Step of the central differences: 10 µm along the heading, 10 µrad about
+/// Step of the forward differences: 10 µm along the heading, 10 µrad about
 /// the centre.
 const STEP: f64 = 1e-5;
 
-/// ∂h/∂(v, ω) of the robot at `a` for the gap to the robot at `b`.
-fn gap_gradient(side: f64, a: &Pose, b: &Pose) -> [f64; 2] {
+/// ∂h/∂(v, ω) of the robot at `a` for the gap `gap` to the robot at `b`.
+fn gap_gradient(side: f64, a: &Pose, b: &Pose, gap: f64) -> [f64; 2] {
     let (s, c) = a.theta.sin_cos();
     let moved = |dx: f64, dth: f64| Pose::new(a.x + dx * c, a.y + dx * s, a.theta + dth);
-    let gap = |p: Pose| separation(side, &p, b);
+    let after = |p: Pose| separation(side, &p, b);
     [
-        (gap(moved(STEP, 0.0)) - gap(moved(-STEP, 0.0))) / (2.0 * STEP),
-        (gap(moved(0.0, STEP)) - gap(moved(0.0, -STEP))) / (2.0 * STEP),
+        (after(moved(STEP, 0.0)) - gap) / STEP,
+        (after(moved(0.0, STEP)) - gap) / STEP,
     ]
 }
 
@@ -156,11 +156,12 @@ pub fn barrier_rows(scene: &BarrierScene, prm: &BarrierParams) -> Vec<BarrierRow
     } = *scene;
     let n = poses.len();
     let half_diagonal = side * std::f64::consts::FRAC_1_SQRT_2;
-    // The fastest a robot's body can close on anything: its speed plus its
-    // corners' speed about the centre.
+    // The fastest a robot's body can close on anything: its top speed
+    // (vertex B of its region, or the speed cap) plus its corners' speed
+    // about the centre at its fastest turn.
     let reach: Vec<f64> = regions
         .iter()
-        .map(|r| r.v_max + r.omega_max * half_diagonal)
+        .map(|r| r.v_max.min(r.b_v) + r.omega_max.min(r.a[1].abs()) * half_diagonal)
         .collect();
     let mut rows = Vec::new();
     for i in 0..n {
@@ -175,7 +176,8 @@ pub fn barrier_rows(scene: &BarrierScene, prm: &BarrierParams) -> Vec<BarrierRow
             if prm.gamma * (d - 2.0 * half_diagonal - prm.margin) > closing {
                 continue;
             }
-            let h = separation(side, &poses[i], &poses[j]) - prm.margin;
+            let gap = separation(side, &poses[i], &poses[j]);
+            let h = gap - prm.margin;
             let floor = prm.contact_speed.max(start_speed[i]).max(start_speed[j]);
             let bound = (prm.gamma * h).max(floor);
             if bound > closing {
@@ -185,7 +187,7 @@ pub fn barrier_rows(scene: &BarrierScene, prm: &BarrierParams) -> Vec<BarrierRow
                 if still[r] {
                     [0.0, 0.0]
                 } else {
-                    gap_gradient(side, a, b)
+                    gap_gradient(side, a, b, gap)
                 }
             };
             let gi = gradient(i, &poses[i], &poses[j]);

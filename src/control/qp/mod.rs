@@ -211,6 +211,23 @@ impl std::fmt::Debug for MaintenanceQp {
     }
 }
 
+/// Each robot's target projected onto its region: the optimum of a robot
+/// in no maintained pair and no barrier row.
+fn projections(robots: &[QpRobot], settings: &QpSettings) -> Vec<[f64; 2]> {
+    robots
+        .iter()
+        .map(|r| {
+            r.region.project(
+                region_sign(r),
+                speed_cap(r),
+                r.target,
+                settings.weight_v,
+                settings.weight_omega,
+            )
+        })
+        .collect()
+}
+
 /// A block's robots (indices into the caller's robots), its pairs and its
 /// barrier rows (indices into the caller's), all ascending.
 struct Block {
@@ -317,8 +334,64 @@ impl MaintenanceQp {
         self.solve_with_barriers(robots, pairs, &[], dt, settings)
     }
 
-    /// Solves Eq. 7–8 with the barrier rows `barriers` as well.
+    /// Solves Eq. 7–8 with the barrier rows `barriers` as well. Rows are
+    /// added lazily: first those the robots' projected targets break, then,
+    /// solve by solve, those the last solution breaks. A solution of the
+    /// rows so far that meets every other row is the optimum of them all,
+    /// and most rows of a crowd never bind.
     pub fn solve_with_barriers(
+        &mut self,
+        robots: &[QpRobot],
+        pairs: &[MaintainedPair],
+        barriers: &[BarrierRow],
+        dt: f64,
+        settings: &QpSettings,
+    ) -> QpOutcome {
+        let n = robots.len();
+        let usable = barriers.iter().all(|b| {
+            b.robots.iter().all(|&r| r < n)
+                && b.bound.is_finite()
+                && b.coef.iter().flatten().all(|c| c.is_finite())
+        }) && robots
+            .iter()
+            .all(|r| r.target.iter().all(|x| x.is_finite()));
+        if !usable {
+            // the full solve reports the bad input
+            return self.solve_rows(robots, pairs, barriers, dt, settings);
+        }
+        let projected = projections(robots, settings);
+        let mut active: Vec<bool> = barriers
+            .iter()
+            .map(|b| b.excess(&projected) > BARRIER_TOL)
+            .collect();
+        let (mut iterations, mut solve_time_s) = (0, 0.0);
+        loop {
+            let rows: Vec<BarrierRow> = barriers
+                .iter()
+                .zip(&active)
+                .filter(|(_, a)| **a)
+                .map(|(b, _)| *b)
+                .collect();
+            let mut out = self.solve_rows(robots, pairs, &rows, dt, settings);
+            out.iterations += iterations;
+            out.solve_time_s += solve_time_s;
+            let mut added = false;
+            for (b, a) in barriers.iter().zip(active.iter_mut()) {
+                if !*a && b.excess(&out.u) > BARRIER_TOL {
+                    *a = true;
+                    added = true;
+                }
+            }
+            if out.fallback || !added {
+                return out;
+            }
+            iterations = out.iterations;
+            solve_time_s = out.solve_time_s;
+        }
+    }
+
+    /// Solves Eq. 7–8 with every row of `barriers`.
+    fn solve_rows(
         &mut self,
         robots: &[QpRobot],
         pairs: &[MaintainedPair],
@@ -366,18 +439,7 @@ impl MaintenanceQp {
         // Robots that maintain no pair decouple from the rest: their optimum
         // is the exact projection of their target onto their region. A
         // block's solve overwrites its robots' projections.
-        let mut u: Vec<[f64; 2]> = robots
-            .iter()
-            .map(|r| {
-                r.region.project(
-                    region_sign(r),
-                    speed_cap(r),
-                    r.target,
-                    settings.weight_v,
-                    settings.weight_omega,
-                )
-            })
-            .collect();
+        let mut u = projections(robots, settings);
         if pairs.is_empty() && barriers.iter().all(|b| b.excess(&u) <= BARRIER_TOL) {
             return QpOutcome {
                 u,

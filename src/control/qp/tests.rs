@@ -315,23 +315,27 @@ fn feasible_targets_are_the_optimum_without_a_solve() {
     }
 }
 
+/// A lone non-pilot on the x axis at `x` (m) heading `theta`, driving at
+/// 0.08 m/s.
+fn driving(x: f64, theta: f64) -> QpRobot {
+    QpRobot {
+        pose: Pose::new(x, 0.0, theta),
+        region: FeasibilityRegion::for_kind(RobotKind::NonPilot),
+        target: [0.08, 0.0],
+        locked: false,
+    }
+}
+
 /// Two lone robots driving nose to nose: with no barrier row each gets its
 /// target; with one the solver slows both to the closing speed the row
 /// allows and keeps their turn rates, and a third robot whose target meets
 /// its own row is left at its target.
 #[test]
 fn barrier_rows_slow_robots_that_close_on_each_other() {
-    let region = FeasibilityRegion::for_kind(RobotKind::NonPilot);
-    let robot = |x: f64, theta: f64| QpRobot {
-        pose: Pose::new(x, 0.0, theta),
-        region,
-        target: [0.08, 0.0],
-        locked: false,
-    };
     let robots = [
-        robot(0.0, 0.0),
-        robot(0.09, std::f64::consts::PI),
-        robot(0.5, 0.0),
+        driving(0.0, 0.0),
+        driving(0.09, std::f64::consts::PI),
+        driving(0.5, 0.0),
     ];
     let mut qp = MaintenanceQp::new();
     let free = qp.solve(&robots, &[], 0.01, &settings());
@@ -365,4 +369,37 @@ fn barrier_rows_slow_robots_that_close_on_each_other() {
     let out = qp.solve_with_barriers(&robots, &[], &loose, 0.01, &settings());
     assert_eq!(out.status, QpStatus::Trivial);
     assert!((out.u[1][0] - 0.08).abs() < 1e-9);
+}
+
+/// A row the targets meet but the first solution breaks is added and the
+/// problem solved again: robot 2 follows robot 1, which slows for robot 0
+/// ahead of it, so robot 2 must slow too.
+#[test]
+fn a_barrier_row_broken_by_the_first_solution_is_added() {
+    let robots = [
+        driving(0.09, std::f64::consts::PI),
+        driving(0.0, 0.0),
+        driving(-0.07, 0.0),
+    ];
+    let rows = [
+        // 0 and 1 nose to nose
+        BarrierRow {
+            robots: [0, 1],
+            coef: [[1.0, 0.0], [1.0, 0.0]],
+            bound: 0.1,
+        },
+        // 2 closes on 1 when it drives faster than 1
+        BarrierRow {
+            robots: [1, 2],
+            coef: [[-1.0, 0.0], [1.0, 0.0]],
+            bound: 0.01,
+        },
+    ];
+    let mut qp = MaintenanceQp::new();
+    let out = qp.solve_with_barriers(&robots, &[], &rows, 0.01, &settings());
+    assert!(out.status.is_usable(), "{:?}", out.status);
+    for row in &rows {
+        assert!(row.excess(&out.u) <= 1e-5, "{row:?}: {:?}", out.u);
+    }
+    assert!(out.u[2][0] < 0.08 - 0.01, "{:?}", out.u);
 }
