@@ -666,6 +666,16 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        // a replaced key names what replaced it
+        let slow = format!("{MINIMAL}\n[control]\nslow_distance = 0.03\n");
+        match LabConfig::from_toml(&slow) {
+            Err(ConfigError::Invalid { key, message }) => {
+                assert_eq!(key, "control.slow_distance");
+                assert!(message.contains("[control.barrier]"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(LabConfig::from_recorded_toml(&slow).is_ok());
         let cfg = LabConfig::from_recorded_toml(&old).unwrap();
         assert_eq!(cfg.control.k_rho, 2.0, "the other keys are kept");
         assert!(LabConfig::from_recorded_toml(&staged).is_ok());

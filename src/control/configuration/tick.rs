@@ -461,21 +461,20 @@ impl ConfigurationController {
             slack_linear: prm.slack_linear,
             max_iter: prm.qp_max_iter,
         };
-        let barriers = match &prm.barrier {
-            b if b.enabled => {
-                let regions: Vec<_> = self.robots.iter().map(|r| r.region).collect();
-                let start_speed: Vec<f64> = (0..n).map(|r| self.min_speed(r)).collect();
-                let scene = BarrierScene {
-                    side: self.plan.body.side,
-                    poses,
-                    regions: &regions,
-                    start_speed: &start_speed,
-                    group: &comp,
-                    still: &locked,
-                };
-                barrier_rows(&scene, b)
-            }
-            _ => Vec::new(),
+        let barriers = if prm.barrier.enabled {
+            let regions: Vec<_> = self.robots.iter().map(|r| r.region).collect();
+            let start_speed: Vec<f64> = (0..n).map(|r| self.min_speed(r)).collect();
+            let scene = BarrierScene {
+                side: self.plan.body.side,
+                poses,
+                regions: &regions,
+                start_speed: &start_speed,
+                group: &comp,
+                still: &locked,
+            };
+            barrier_rows(&scene, &prm.barrier)
+        } else {
+            Vec::new()
         };
         let out: QpOutcome =
             self.qp
