@@ -650,31 +650,26 @@ mod tests {
     /// refused with the key, a recording's configuration reads without it.
     #[test]
     fn removed_keys_are_refused_in_a_lab_file_and_dropped_from_a_recording() {
-        let old = format!("{MINIMAL}\n[control]\nside_press = 0.05\nk_rho = 2.0\n");
-        match LabConfig::from_toml(&old) {
-            Err(ConfigError::Invalid { key, message }) => {
-                assert_eq!(key, "control.side_press");
-                assert!(message.contains("removed"), "{message}");
-            }
+        // the key and the message of the refusal of `text`
+        let refused = |text: &str| match LabConfig::from_toml(text) {
+            Err(ConfigError::Invalid { key, message }) => (key, message),
             other => panic!("{other:?}"),
-        }
+        };
+        let old = format!("{MINIMAL}\n[control]\nside_press = 0.05\nk_rho = 2.0\n");
+        let (key, message) = refused(&old);
+        assert_eq!(key, "control.side_press");
+        assert!(message.contains("removed"), "{message}");
         let staged = old.replace("side_press = 0.05", "")
             + "[[mission.stage]]\nkind = \"form\"\ncontrol = { staging_distance = 0.02 }\n";
-        match LabConfig::from_toml(&staged) {
-            Err(ConfigError::Invalid { key, .. }) => {
-                assert_eq!(key, "mission.stage[0].control.staging_distance")
-            }
-            other => panic!("{other:?}"),
-        }
+        assert_eq!(
+            refused(&staged).0,
+            "mission.stage[0].control.staging_distance"
+        );
         // a replaced key names what replaced it
         let slow = format!("{MINIMAL}\n[control]\nslow_distance = 0.03\n");
-        match LabConfig::from_toml(&slow) {
-            Err(ConfigError::Invalid { key, message }) => {
-                assert_eq!(key, "control.slow_distance");
-                assert!(message.contains("[control.barrier]"), "{message}");
-            }
-            other => panic!("{other:?}"),
-        }
+        let (key, message) = refused(&slow);
+        assert_eq!(key, "control.slow_distance");
+        assert!(message.contains("[control.barrier]"), "{message}");
         assert!(LabConfig::from_recorded_toml(&slow).is_ok());
         let cfg = LabConfig::from_recorded_toml(&old).unwrap();
         assert_eq!(cfg.control.k_rho, 2.0, "the other keys are kept");

@@ -211,6 +211,50 @@ impl std::fmt::Debug for MaintenanceQp {
     }
 }
 
+/// The safe outcome (every robot still) with `status`: counted as a
+/// fallback unless nothing was to be solved.
+fn fallback(robots: &[QpRobot], pairs: &[MaintainedPair], dt: f64, status: QpStatus) -> QpOutcome {
+    let still = vec![[0.0; 2]; robots.len()];
+    QpOutcome {
+        status,
+        fallback: status != QpStatus::Trivial,
+        iterations: 0,
+        solve_time_s: 0.0,
+        pair_error: pairs
+            .iter()
+            .map(|p| predicted_error(robots, p, &still, dt))
+            .collect(),
+        pair_satisfied: vec![false; pairs.len()],
+        reused: false,
+        u: still,
+    }
+}
+
+/// Whether every pose, target, row and index is usable and Δt positive.
+fn inputs_valid(
+    robots: &[QpRobot],
+    pairs: &[MaintainedPair],
+    barriers: &[BarrierRow],
+    dt: f64,
+) -> bool {
+    let n = robots.len();
+    robots.iter().all(|r| {
+        r.target.iter().all(|x| x.is_finite())
+            && r.pose.x.is_finite()
+            && r.pose.y.is_finite()
+            && r.pose.theta.is_finite()
+    }) && dt.is_finite()
+        && dt > 0.0
+        && pairs
+            .iter()
+            .map(|p| p.robots)
+            .chain(barriers.iter().map(|b| b.robots))
+            .all(|[i, j]| i < n && j < n && i != j)
+        && barriers
+            .iter()
+            .all(|b| b.bound.is_finite() && b.coef.iter().flatten().all(|c| c.is_finite()))
+}
+
 /// Each robot's target projected onto its region: the optimum of a robot
 /// in no maintained pair and no barrier row.
 fn projections(robots: &[QpRobot], settings: &QpSettings) -> Vec<[f64; 2]> {
@@ -347,17 +391,11 @@ impl MaintenanceQp {
         dt: f64,
         settings: &QpSettings,
     ) -> QpOutcome {
-        let n = robots.len();
-        let usable = barriers.iter().all(|b| {
-            b.robots.iter().all(|&r| r < n)
-                && b.bound.is_finite()
-                && b.coef.iter().flatten().all(|c| c.is_finite())
-        }) && robots
-            .iter()
-            .all(|r| r.target.iter().all(|x| x.is_finite()));
-        if !usable {
-            // the full solve reports the bad input
-            return self.solve_rows(robots, pairs, barriers, dt, settings);
+        if robots.is_empty() {
+            return fallback(robots, pairs, dt, QpStatus::Trivial);
+        }
+        if !inputs_valid(robots, pairs, barriers, dt) {
+            return fallback(robots, pairs, dt, QpStatus::InvalidInput);
         }
         let projected = projections(robots, settings);
         let mut active: Vec<bool> = barriers
@@ -372,7 +410,7 @@ impl MaintenanceQp {
                 .filter(|(_, a)| **a)
                 .map(|(b, _)| *b)
                 .collect();
-            let mut out = self.solve_rows(robots, pairs, &rows, dt, settings);
+            let mut out = self.solve_rows(robots, pairs, &rows, &projected, dt, settings);
             out.iterations += iterations;
             out.solve_time_s += solve_time_s;
             let mut added = false;
@@ -390,56 +428,22 @@ impl MaintenanceQp {
         }
     }
 
-    /// Solves Eq. 7–8 with every row of `barriers`.
+    /// Solves Eq. 7–8 with every row of `barriers`, on inputs
+    /// [`inputs_valid`] passed, from each robot's `projected` target.
     fn solve_rows(
         &mut self,
         robots: &[QpRobot],
         pairs: &[MaintainedPair],
         barriers: &[BarrierRow],
+        projected: &[[f64; 2]],
         dt: f64,
         settings: &QpSettings,
     ) -> QpOutcome {
         let n = robots.len();
-        let m = pairs.len();
-        let fallback = |status: QpStatus| QpOutcome {
-            u: vec![[0.0; 2]; n],
-            status,
-            fallback: status != QpStatus::Trivial,
-            iterations: 0,
-            solve_time_s: 0.0,
-            pair_error: pairs
-                .iter()
-                .map(|p| predicted_error(robots, p, &vec![[0.0; 2]; n], dt))
-                .collect(),
-            pair_satisfied: vec![false; m],
-            reused: false,
-        };
-        if n == 0 {
-            return fallback(QpStatus::Trivial);
-        }
-        let finite = robots.iter().all(|r| {
-            r.target.iter().all(|x| x.is_finite())
-                && r.pose.x.is_finite()
-                && r.pose.y.is_finite()
-                && r.pose.theta.is_finite()
-        }) && dt.is_finite()
-            && dt > 0.0
-            && pairs
-                .iter()
-                .map(|p| p.robots)
-                .chain(barriers.iter().map(|b| b.robots))
-                .all(|[i, j]| i < n && j < n && i != j)
-            && barriers
-                .iter()
-                .all(|b| b.bound.is_finite() && b.coef.iter().flatten().all(|c| c.is_finite()));
-        if !finite {
-            return fallback(QpStatus::InvalidInput);
-        }
-
         // Robots that maintain no pair decouple from the rest: their optimum
         // is the exact projection of their target onto their region. A
         // block's solve overwrites its robots' projections.
-        let mut u = projections(robots, settings);
+        let mut u = projected.to_vec();
         if pairs.is_empty() && barriers.iter().all(|b| b.excess(&u) <= BARRIER_TOL) {
             return QpOutcome {
                 u,
@@ -532,7 +536,7 @@ impl MaintenanceQp {
                 Err(f) => {
                     // One block's failure stops every robot: the safe
                     // command does not depend on which block failed.
-                    let mut out = fallback(f.status);
+                    let mut out = fallback(robots, pairs, dt, f.status);
                     out.iterations = iterations + f.iterations;
                     out.solve_time_s = solve_time_s + f.solve_time_s;
                     return out;
