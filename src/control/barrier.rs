@@ -10,11 +10,10 @@
 //! so they slow as the gap shrinks, and near contact at up to `c`, the
 //! larger of `contact_speed` and the two robots' start-up speeds. A floor
 //! below the start-up speed would stop a robot dead beside any other (its
-//! wheels do not turn below it), and an idle robot in a docking robot's way
-//! could then never be pushed aside or driven round; at `c` contact is
+//! wheels do not turn below it), and an idle robot in a docking robot's
+//! way could then never be pushed aside or driven round; at `c` contact is
 //! soft (the simulator counts contact above 0.08 m/s as a hard collision).
-//! ḣ is
-//! linear in the two robots' commands,
+//! ḣ is linear in the two robots' commands,
 //! `ḣ = ∂h/∂v_i·v_i + ∂h/∂ω_i·ω_i + ∂h/∂v_j·v_j + ∂h/∂ω_j·ω_j`,
 //! the derivatives taken by forward differences of the gap along each
 //! robot's heading and about its centre. A row is therefore
@@ -24,15 +23,12 @@
 //! The QP shares a row's slowing between its two robots, so an idle
 //! robot backs away from one closing on it. A robot held still (the
 //! braked root, an uncoupled pilot) is an obstacle instead: its side of
-//! the row is zero and only the other robot slows. (Treating every robot
-//! with a zero target so gave 5 runs with hard collisions of 700 on the
-//! randomized bench instead of 3.) Robots of one assembly move as one,
-//! held by the pair rows: the caller
-//! gives them one group label, and pairs inside a group get no row. A
-//! robot docking to another gets a row like any other: the floor `c` lets
-//! it touch, and its insert is far slower than `c`. (Exempting the two
-//! sides of every pair being docked, as well, formed 6 fewer of 300 mesh
-//! runs on the randomized bench.)
+//! the row is zero and only the other robot slows. Robots of one assembly
+//! move as one, held by the pair rows: the caller gives them one group
+//! label, and pairs inside a group get no row. A robot docking to another
+//! gets a row like any other: the floor `c` lets it touch, and its insert
+//! is far slower than `c`. The variants measured against these choices are
+//! in `docs/decisions/014-avoidance-as-barrier-rows.md`.
 
 use crate::geometry::{separation, Pose};
 use crate::robot::FeasibilityRegion;
