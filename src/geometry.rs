@@ -76,8 +76,20 @@ impl Pose {
 
     /// Maps a point given in this pose's frame to the world frame.
     pub fn transform_point(&self, p: Vec2) -> Vec2 {
-        let (s, c) = self.theta.sin_cos();
-        [self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]]
+        let [q] = self.transform_points([p]);
+        q
+    }
+
+    /// Maps points given in this pose's frame to the world frame (one
+    /// sine and cosine for all of them).
+    pub fn transform_points<const N: usize>(&self, pts: [Vec2; N]) -> [Vec2; N] {
+        self.place(self.theta.sin_cos(), pts)
+    }
+
+    /// [`transform_points`](Self::transform_points) with the heading's
+    /// `(sin, cos)` given.
+    fn place<const N: usize>(&self, (s, c): (f64, f64), pts: [Vec2; N]) -> [Vec2; N] {
+        pts.map(|p| [self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]])
     }
 
     /// One explicit Euler step of the unicycle (paper Eq. 1) under
@@ -94,11 +106,21 @@ impl Pose {
     pub fn distance(&self, other: &Pose) -> f64 {
         dist(self.position(), other.position())
     }
+
+    /// Whether the two positions are at most `r` (m, ≥ 0) apart: as
+    /// `distance(other) <= r`, without the square root.
+    pub fn within(&self, other: &Pose, r: f64) -> bool {
+        let (dx, dy) = (self.x - other.x, self.y - other.y);
+        dx * dx + dy * dy <= r * r
+    }
 }
 
 /// Euclidean distance between two points.
 pub fn dist(a: Vec2, b: Vec2) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    // Not `hypot`: positions are metres, far from overflow, and the plain
+    // root is several times faster in the tick's pairwise loops.
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// The point of the segment `a`–`b` nearest `p`.
@@ -211,50 +233,71 @@ pub fn penetration_depth(side: f64, a: &Pose, b: &Pose) -> f64 {
     penetration(side, a, b).map_or(0.0, |(d, _)| d)
 }
 
-/// The four separating axes of two squares of side `side` (the face normals
-/// of `a`, then of `b`), each with the gap of the two bodies' projections
-/// along it (negative when the projections overlap) and the unit axis
-/// pointing from `a` towards `b`.
-fn sat_gaps(side: f64, a: &Pose, b: &Pose) -> [(f64, Vec2); 4] {
-    let h = side / 2.0;
-    let corners = |p: &Pose| -> [Vec2; 4] {
-        [
-            p.transform_point([h, h]),
-            p.transform_point([h, -h]),
-            p.transform_point([-h, -h]),
-            p.transform_point([-h, h]),
-        ]
-    };
-    let ca = corners(a);
-    let cb = corners(b);
-    let mut out = [(0.0, [0.0, 0.0]); 4];
-    let mut k = 0;
-    for p in [a, b] {
+/// A square body of side `side` placed at a pose: its corners and face
+/// normals, computed once for the separating-axis tests of many pairs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacedSquare {
+    centre: Vec2,
+    /// The unit face normals: the heading and its left.
+    axes: [Vec2; 2],
+    corners: [Vec2; 4],
+}
+
+impl PlacedSquare {
+    /// The body of side `side` at `p`.
+    pub fn new(side: f64, p: &Pose) -> Self {
+        let h = side / 2.0;
         let (s, c) = p.theta.sin_cos();
-        for axis in [[c, s], [-s, c]] {
-            let proj = |pts: &[Vec2; 4]| {
-                let mut lo = f64::INFINITY;
-                let mut hi = f64::NEG_INFINITY;
-                for q in pts {
-                    let d = q[0] * axis[0] + q[1] * axis[1];
-                    lo = lo.min(d);
-                    hi = hi.max(d);
-                }
-                (lo, hi)
-            };
-            let (alo, ahi) = proj(&ca);
-            let (blo, bhi) = proj(&cb);
-            let toward = (b.x - a.x) * axis[0] + (b.y - a.y) * axis[1];
-            let dir = if toward >= 0.0 {
-                axis
-            } else {
-                [-axis[0], -axis[1]]
-            };
-            out[k] = (alo.max(blo) - ahi.min(bhi), dir);
-            k += 1;
+        PlacedSquare {
+            centre: p.position(),
+            axes: [[c, s], [-s, c]],
+            corners: p.place((s, c), [[h, h], [h, -h], [-h, -h], [-h, h]]),
         }
     }
+
+    /// Signed separation from `other`, m: as [`separation`].
+    pub fn separation(&self, other: &PlacedSquare) -> f64 {
+        square_gaps(self, other)
+            .iter()
+            .map(|(gap, _)| *gap)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// The four separating axes of two placed squares (the face normals of
+/// `a`, then of `b`), each with the gap of the two bodies' projections
+/// along it (negative when the projections overlap) and the unit axis
+/// pointing from `a` towards `b`.
+fn square_gaps(a: &PlacedSquare, b: &PlacedSquare) -> [(f64, Vec2); 4] {
+    let mut out = [(0.0, [0.0, 0.0]); 4];
+    let axes = [a.axes[0], a.axes[1], b.axes[0], b.axes[1]];
+    for (slot, axis) in out.iter_mut().zip(axes) {
+        let proj = |pts: &[Vec2; 4]| {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            for q in pts {
+                let d = q[0] * axis[0] + q[1] * axis[1];
+                lo = lo.min(d);
+                hi = hi.max(d);
+            }
+            (lo, hi)
+        };
+        let (alo, ahi) = proj(&a.corners);
+        let (blo, bhi) = proj(&b.corners);
+        let toward = (b.centre[0] - a.centre[0]) * axis[0] + (b.centre[1] - a.centre[1]) * axis[1];
+        let dir = if toward >= 0.0 {
+            axis
+        } else {
+            [-axis[0], -axis[1]]
+        };
+        *slot = (alo.max(blo) - ahi.min(bhi), dir);
+    }
     out
+}
+
+/// [`square_gaps`] of two squares of side `side` at `a` and `b`.
+fn sat_gaps(side: f64, a: &Pose, b: &Pose) -> [(f64, Vec2); 4] {
+    square_gaps(&PlacedSquare::new(side, a), &PlacedSquare::new(side, b))
 }
 
 /// Overlap of two squares of side `side` by the separating-axis test: the
@@ -277,10 +320,7 @@ pub fn penetration(side: f64, a: &Pose, b: &Pose) -> Option<(f64, Vec2)> {
 /// a separating axis when apart (a lower bound on their distance, exact for
 /// parallel faces), minus the penetration depth when overlapping.
 pub fn separation(side: f64, a: &Pose, b: &Pose) -> f64 {
-    sat_gaps(side, a, b)
-        .iter()
-        .map(|(gap, _)| *gap)
-        .fold(f64::NEG_INFINITY, f64::max)
+    PlacedSquare::new(side, a).separation(&PlacedSquare::new(side, b))
 }
 
 /// Where a body of side `side` at `q` stands beside one at `b`, side on:

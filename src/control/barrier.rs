@@ -30,7 +30,7 @@
 //! is far slower than `c`. The variants measured against these choices are
 //! in `docs/decisions/014-avoidance-as-barrier-rows.md`.
 
-use crate::geometry::{separation, Pose};
+use crate::geometry::{PlacedSquare, Pose};
 use crate::robot::FeasibilityRegion;
 use serde::{Deserialize, Serialize};
 
@@ -108,15 +108,32 @@ impl BarrierRow {
 /// the centre.
 const STEP: f64 = 1e-5;
 
-/// ∂h/∂(v, ω) of the robot at `a` for the gap `gap` to the robot at `b`.
-fn gap_gradient(side: f64, a: &Pose, b: &Pose, gap: f64) -> [f64; 2] {
-    let (s, c) = a.theta.sin_cos();
-    let moved = |dx: f64, dth: f64| Pose::new(a.x + dx * c, a.y + dx * s, a.theta + dth);
-    let after = |p: Pose| separation(side, &p, b);
-    [
-        (after(moved(STEP, 0.0)) - gap) / STEP,
-        (after(moved(0.0, STEP)) - gap) / STEP,
-    ]
+/// A robot's body where it stands, and where a step `STEP` of v and of ω
+/// would put it: what the forward differences of the gap compare.
+struct Stepped {
+    now: PlacedSquare,
+    ahead: PlacedSquare,
+    turned: PlacedSquare,
+}
+
+impl Stepped {
+    fn new(side: f64, a: &Pose) -> Self {
+        let (s, c) = a.theta.sin_cos();
+        let moved = |dx: f64, dth: f64| Pose::new(a.x + dx * c, a.y + dx * s, a.theta + dth);
+        Stepped {
+            now: PlacedSquare::new(side, a),
+            ahead: PlacedSquare::new(side, &moved(STEP, 0.0)),
+            turned: PlacedSquare::new(side, &moved(0.0, STEP)),
+        }
+    }
+
+    /// ∂h/∂(v, ω) of this robot for the gap `gap` to the body `b`.
+    fn gap_gradient(&self, b: &PlacedSquare, gap: f64) -> [f64; 2] {
+        [
+            (self.ahead.separation(b) - gap) / STEP,
+            (self.turned.separation(b) - gap) / STEP,
+        ]
+    }
 }
 
 /// The robots of a barrier scene: body side, poses, and per robot its
@@ -159,6 +176,9 @@ pub fn barrier_rows(scene: &BarrierScene, prm: &BarrierParams) -> Vec<BarrierRow
         .iter()
         .map(|r| r.v_max.min(r.b_v) + r.omega_max.min(r.a[1].abs()) * half_diagonal)
         .collect();
+    // Built on first use: most robots are in no candidate pair.
+    let mut bodies: Vec<Option<Stepped>> = Vec::new();
+    bodies.resize_with(n, || None);
     let mut rows = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
@@ -167,27 +187,37 @@ pub fn barrier_rows(scene: &BarrierScene, prm: &BarrierParams) -> Vec<BarrierRow
             }
             // The gap is at least the centre distance less two half
             // diagonals; a row that cannot bind is left out.
-            let d = poses[i].distance(&poses[j]);
             let closing = reach[i] + reach[j];
-            if prm.gamma * (d - 2.0 * half_diagonal - prm.margin) > closing {
+            if !poses[i].within(
+                &poses[j],
+                2.0 * half_diagonal + prm.margin + closing / prm.gamma,
+            ) {
                 continue;
             }
-            let gap = separation(side, &poses[i], &poses[j]);
+            for k in [i, j] {
+                if bodies[k].is_none() {
+                    bodies[k] = Some(Stepped::new(side, &poses[k]));
+                }
+            }
+            let (Some(bi), Some(bj)) = (&bodies[i], &bodies[j]) else {
+                continue;
+            };
+            let gap = bi.now.separation(&bj.now);
             let h = gap - prm.margin;
             let floor = prm.contact_speed.max(start_speed[i]).max(start_speed[j]);
             let bound = (prm.gamma * h).max(floor);
             if bound > closing {
                 continue;
             }
-            let gradient = |r: usize, a: &Pose, b: &Pose| {
+            let gradient = |r: usize, a: &Stepped, b: &Stepped| {
                 if still[r] {
                     [0.0, 0.0]
                 } else {
-                    gap_gradient(side, a, b, gap)
+                    a.gap_gradient(&b.now, gap)
                 }
             };
-            let gi = gradient(i, &poses[i], &poses[j]);
-            let gj = gradient(j, &poses[j], &poses[i]);
+            let gi = gradient(i, bi, bj);
+            let gj = gradient(j, bj, bi);
             rows.push(BarrierRow {
                 robots: [i, j],
                 coef: [[-gi[0], -gi[1]], [-gj[0], -gj[1]]],

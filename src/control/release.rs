@@ -45,7 +45,7 @@ const ENGAGE_HEADING: f64 = 0.1;
 /// of the other, headings equal modulo 90°, face to face. Returns the face
 /// normal from `a` to `b`.
 pub fn engaged(body: &RobotBody, a: &Pose, b: &Pose, distance: f64) -> Option<[f64; 2]> {
-    if a.distance(b) > 1.5 * body.side
+    if !a.within(b, 1.5 * body.side)
         || wrap_quarter(a.theta - b.theta).abs() > ENGAGE_HEADING
         || min_distance_pair(body, a, b).1 > distance
     {

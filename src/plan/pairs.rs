@@ -2,7 +2,7 @@
 //! positions, its minimum spanning tree, and for each tree edge the pair of
 //! connection points (one on each robot) at minimum distance.
 
-use crate::geometry::{dist, Pose, RobotBody, Vec2, CONNECTION_POINTS};
+use crate::geometry::{dist, Pose, RobotBody, Vec2};
 
 /// One connection pair found by Alg. 1.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,8 +62,8 @@ pub fn minimum_spanning_tree(points: &[Vec2]) -> Vec<(usize, usize)> {
 /// (Alg. 1 line 5). Ties go to the lowest (point of `a`, point of `b`) index.
 pub fn min_distance_pair(body: &RobotBody, a: &Pose, b: &Pose) -> ([usize; 2], f64) {
     let pts = body.connection_points();
-    let wa: [Vec2; CONNECTION_POINTS] = pts.map(|p| a.transform_point(p));
-    let wb: [Vec2; CONNECTION_POINTS] = pts.map(|p| b.transform_point(p));
+    let wa = a.transform_points(pts);
+    let wb = b.transform_points(pts);
     let mut best = ([0, 0], f64::INFINITY);
     for (ka, pa) in wa.iter().enumerate() {
         for (kb, pb) in wb.iter().enumerate() {

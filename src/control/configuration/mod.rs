@@ -557,8 +557,8 @@ impl ConfigurationController {
             robots: [a, b],
             offsets: [pts[best[0]], pts[best[1]]],
         }];
-        let wa = pts.map(|q| poses[a].transform_point(q));
-        let wb = pts.map(|q| poses[b].transform_point(q));
+        let wa = poses[a].transform_points(pts);
+        let wb = poses[b].transform_points(pts);
         let mut second: Option<(f64, [usize; 2])> = None;
         for ka in 0..CONNECTION_POINTS {
             for kb in 0..CONNECTION_POINTS {
