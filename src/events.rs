@@ -52,6 +52,15 @@ pub enum EventKind {
     Shutdown,
     /// The run's outcome, as JSON, at the end.
     Summary,
+    /// Sim lab's live view only: two robots' knobs latched in the true
+    /// world (detail: their names).
+    Latched,
+    /// Sim lab's live view only: a latch popped in the true world (detail:
+    /// the two robots' names).
+    PoppedOut,
+    /// Sim lab's live view only: a robot fell into the gap (detail: its
+    /// name and where).
+    Fell,
     /// A kind this build does not know (a recording of another build).
     #[serde(other)]
     Other,

@@ -137,11 +137,12 @@ pub fn flatten(prefix: &str, value: &serde_json::Value, out: &mut Vec<Parameter>
 
 impl LiveView {
     /// Serves the live view on `addr` (port 0: any free port). `config` is
-    /// offered as read-only parameters; operator requests go to `operator`.
+    /// offered as read-only parameters; operator requests go to `operator`
+    /// (without one, no operator services are offered: the sim lab's view).
     pub async fn start(
         addr: SocketAddr,
         config: &serde_json::Value,
-        operator: tokio::sync::mpsc::UnboundedSender<OperatorRequest>,
+        operator: Option<tokio::sync::mpsc::UnboundedSender<OperatorRequest>>,
     ) -> Result<LiveView, LiveError> {
         let err = |reason: String| LiveError { addr, reason };
         let ctx = Context::new();
@@ -156,8 +157,10 @@ impl LiveView {
                 .map_err(|e| err(e.to_string()))?;
             channels.push((topic, channel));
         }
-        let service = |name: &str, request: OperatorRequest| {
-            let tx = operator.clone();
+        let service = |tx: &tokio::sync::mpsc::UnboundedSender<OperatorRequest>,
+                       name: &str,
+                       request: OperatorRequest| {
+            let tx = tx.clone();
             let reply = format!(
                 r#"{{"ok":true,"stopped":{}}}"#,
                 request == OperatorRequest::Stop
@@ -171,16 +174,21 @@ impl LiveView {
         };
         let mut parameters = Vec::new();
         flatten("", config, &mut parameters);
-        let handle = WebSocketServer::new()
+        let mut server = WebSocketServer::new()
             .name("puzzleswarm")
             .bind(addr.ip().to_string(), addr.port())
             .context(&ctx)
-            .capabilities([Capability::Parameters, Capability::Services])
-            .supported_encodings(["json"])
-            .services([
-                service("/operator/stop", OperatorRequest::Stop),
-                service("/operator/resume", OperatorRequest::Resume),
-            ])
+            .supported_encodings(["json"]);
+        server = match &operator {
+            Some(tx) => server
+                .capabilities([Capability::Parameters, Capability::Services])
+                .services([
+                    service(tx, "/operator/stop", OperatorRequest::Stop),
+                    service(tx, "/operator/resume", OperatorRequest::Resume),
+                ]),
+            None => server.capabilities([Capability::Parameters]),
+        };
+        let handle = server
             .parameter_handler(Arc::new(ReadOnly(parameters)))
             .message_backlog_size(BACKLOG)
             .start()

@@ -290,3 +290,123 @@ fn the_shipped_layout_names_only_served_topics_and_services() {
     assert!(tick["properties"]["tick_time_s"].is_object());
     assert!(tick["properties"]["report"].is_object());
 }
+
+/// `sim-lab --live`: the true world on the recording's channels, a latch
+/// shown on `/events` as it happens, and no operator services.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_sim_lab_shows_its_true_world_and_its_latches() {
+    use puzzleswarm::geometry::Pose;
+    use puzzleswarm::sim::lab::{demo_robots, Lab, LabConfig};
+    let sink = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    // p11 stands just ahead of p12 and will back into it
+    let starts = [Pose::new(0.051, 0.0, 0.0), Pose::new(0.0, 0.0, 0.0)];
+    let cfg = LabConfig::loopback(sink.local_addr().unwrap(), 1, demo_robots(&starts, 0, 0));
+    let mut lab = Lab::bind(cfg).await.unwrap();
+    let robots = lab.robot_addresses();
+    let view = puzzleswarm::live::LiveView::start("127.0.0.1:0".parse().unwrap(), &json!({}), None)
+        .await
+        .unwrap();
+    let view = std::sync::Arc::new(view);
+    lab.serve_live(view.clone());
+    let (stop, stopped) = tokio::sync::watch::channel(false);
+    let run = tokio::spawn(lab.run(stopped));
+    let mut ws = connect(view.address().port()).await;
+
+    let mut channels = HashMap::new();
+    let mut info = None;
+    while channels.len() < Topic::ALL.len() || info.is_none() {
+        let In::Text(m) = next(&mut ws).await else {
+            continue;
+        };
+        match m["op"].as_str() {
+            Some("serverInfo") => info = Some(m),
+            Some("advertise") => {
+                for c in m["channels"].as_array().unwrap() {
+                    channels.insert(c["topic"].as_str().unwrap().to_string(), c["id"].clone());
+                }
+            }
+            Some("advertiseServices") => panic!("the lab offers no services: {m}"),
+            _ => {}
+        }
+    }
+    let caps = info.unwrap()["capabilities"].clone();
+    assert!(
+        !caps.as_array().unwrap().contains(&json!("services")),
+        "{caps}"
+    );
+    let topics = [Topic::Scene, Topic::Event];
+    let subscriptions: Vec<Value> = topics
+        .iter()
+        .enumerate()
+        .map(|(k, t)| json!({"id": k, "channelId": channels[t.name()]}))
+        .collect();
+    ws.send(Message::Text(
+        json!({"op": "subscribe", "subscriptions": subscriptions})
+            .to_string()
+            .into(),
+    ))
+    .await
+    .unwrap();
+
+    let driver = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let send = |cmd: puzzleswarm::drive::WheelCommand| {
+        let line = puzzleswarm::wire::command::encode(cmd);
+        let (driver, to) = (&driver, robots[0]);
+        async move { driver.send_to(line.as_bytes(), to).await.unwrap() }
+    };
+    let (mut scene, mut latched) = (None, None);
+    while scene.is_none() || latched.is_none() {
+        let In::Data {
+            subscription,
+            payload,
+        } = next(&mut ws).await
+        else {
+            continue;
+        };
+        let topic = topics[subscription as usize];
+        common::validate(&topic.schema(), &payload, topic.name()).unwrap();
+        match topic {
+            Topic::Scene if scene.is_none() => {
+                scene = Some(payload);
+                send(puzzleswarm::drive::WheelCommand {
+                    left: -100,
+                    right: -100,
+                })
+                .await;
+            }
+            Topic::Event if payload["kind"] == "latched" => latched = Some(payload),
+            _ => {}
+        }
+    }
+    send(puzzleswarm::drive::WheelCommand::STOP).await;
+    // the firmware answers with what it applied: wait for the stop's
+    let stop_line = puzzleswarm::wire::command::encode(puzzleswarm::drive::WheelCommand::STOP);
+    let mut buf = [0u8; 64];
+    loop {
+        let (len, _) = tokio::time::timeout(Duration::from_secs(5), driver.recv_from(&mut buf))
+            .await
+            .expect("the robot answers")
+            .unwrap();
+        if buf[..len] == *stop_line.as_bytes() {
+            break;
+        }
+    }
+    let scene = scene.unwrap();
+    let ids: Vec<&str> = scene["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|e| e["id"].as_str())
+        .collect();
+    assert!(ids.contains(&"p11") && ids.contains(&"p12"), "{ids:?}");
+    assert_eq!(latched.unwrap()["detail"], "p11–p12");
+    drop(ws);
+    stop.send(true).unwrap();
+    let stats = run.await.unwrap();
+    view.stop().await;
+    assert_eq!(stats.latches, 1);
+    assert!(
+        stats.last_commands.iter().all(|c| c.is_stop()),
+        "robots left stopped"
+    );
+}

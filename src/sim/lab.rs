@@ -252,6 +252,8 @@ pub struct Lab {
     /// The NatNet server, when the lab streams NatNet.
     natnet: Option<NatNetServer>,
     robot_sockets: Vec<UdpSocket>,
+    /// The live view of the true world, when served.
+    live: Option<super::live::LabView>,
 }
 
 impl Lab {
@@ -314,6 +316,7 @@ impl Lab {
             cfg,
             mocap_socket,
             robot_sockets,
+            live: None,
         })
     }
 
@@ -335,6 +338,12 @@ impl Lab {
     pub fn natnet_command(&self) -> Option<SocketAddr> {
         self.natnet.as_ref()?;
         self.mocap_socket.local_addr().ok()
+    }
+
+    /// Shows the true world on `view` while the lab runs
+    /// (`sim::live`).
+    pub fn serve_live(&mut self, view: std::sync::Arc<crate::live::LiveView>) {
+        self.live = Some(super::live::LabView::new(view, &self.world));
     }
 
     /// The world, for inspection.
@@ -438,6 +447,9 @@ impl Lab {
                         self.world.robots[k].pose.x
                     );
                 }
+            }
+            if let Some(live) = &mut self.live {
+                live.publish(&self.world);
             }
         }
         stats.sim_time = self.world.time;

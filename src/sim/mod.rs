@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod lab;
+pub mod live;
 pub mod loadgen;
 pub mod mocap;
 pub mod plant;

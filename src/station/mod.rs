@@ -218,7 +218,7 @@ async fn run_pipeline(
     let live = match cfg.live.listen {
         Some(at) => {
             let config = serde_json::to_value(cfg).unwrap_or_default();
-            let live = crate::live::LiveView::start(at, &config, operator_tx).await?;
+            let live = crate::live::LiveView::start(at, &config, Some(operator_tx)).await?;
             tracing::info!(
                 "live view on ws://{} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)",
                 live.address()

@@ -59,7 +59,7 @@ pub fn run(a: Args) -> Result<()> {
             effective.validate()?;
             let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
             let config = serde_json::to_value(&effective)?;
-            let live = rt.block_on(puzzleswarm::live::LiveView::start(at, &config, tx))?;
+            let live = rt.block_on(puzzleswarm::live::LiveView::start(at, &config, Some(tx)))?;
             rt.spawn(async move {
                 while rx.recv().await.is_some() {
                     tracing::warn!("live view: stop and resume do nothing in a replay");

@@ -27,6 +27,12 @@ pub struct Args {
     /// (default: the file's, else 4.1). Implies `--mocap natnet`.
     #[arg(long, value_name = "MAJOR.MINOR")]
     natnet_version: Option<puzzleswarm::wire::natnet::Bitstream>,
+    /// Serve the true world live to Foxglove at this loopback address
+    /// (e.g. 127.0.0.1:8766; a demo's station serves 8765): robots at their
+    /// true poses on `/scene`, latches, pop-outs and falls on `/events`
+    /// (docs/live.md). Off unless given.
+    #[arg(long, value_name = "ADDR")]
+    live: Option<std::net::SocketAddr>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -58,8 +64,27 @@ pub fn run(a: Args) -> Result<()> {
             cfg.draw_plant(choice, seed, &mut rng)
         );
     }
+    if let Some(at) = a.live.filter(|at| !puzzleswarm::sim::lab::is_loopback(at)) {
+        anyhow::bail!(
+            "--live {at} is not a loopback address: the sim lab only serves 127.0.0.0/8 and ::1"
+        );
+    }
     let stats = runtime()?.block_on(async move {
-        let lab = puzzleswarm::sim::lab::Lab::bind(cfg.clone()).await?;
+        let mut lab = puzzleswarm::sim::lab::Lab::bind(cfg.clone()).await?;
+        let live = match a.live {
+            Some(at) => {
+                let config = serde_json::to_value(&cfg)?;
+                let view = puzzleswarm::live::LiveView::start(at, &config, None).await?;
+                eprintln!(
+                    "sim lab: the true world live on ws://{} (Foxglove: Open connection → Foxglove WebSocket)",
+                    view.address()
+                );
+                let view = std::sync::Arc::new(view);
+                lab.serve_live(view.clone());
+                Some(view)
+            }
+            None => None,
+        };
         let stream = match (&cfg.natnet, lab.natnet_command()) {
             (Some(n), Some(at)) => format!("NatNet {} (commands on {at})", n.version),
             _ => "Vicon UDP".into(),
@@ -74,7 +99,11 @@ pub fn run(a: Args) -> Result<()> {
         let run = tokio::spawn(lab.run(rx));
         wait_for_signal().await;
         let _ = tx.send(true);
-        anyhow::Ok(run.await?)
+        let stats = run.await?;
+        if let Some(view) = live {
+            view.stop().await;
+        }
+        anyhow::Ok(stats)
     })?;
     eprintln!(
         "sim lab stopped after {:.1} s: {} frames sent, {} commands applied, {} bad commands",
