@@ -157,6 +157,45 @@ pub enum ApproachPhase {
     Insert,
 }
 
+/// The end of a target pose's axis a docking approach comes in from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum End {
+    /// From behind (−x of the target): the robot drives forward into place.
+    Behind,
+    /// From in front (+x of the target): the robot backs into place.
+    InFront,
+}
+
+impl End {
+    /// The end on the side of `x`'s sign along the axis: in front for
+    /// x > 0, else behind.
+    pub fn of(x: f64) -> End {
+        if x > 0.0 {
+            End::InFront
+        } else {
+            End::Behind
+        }
+    }
+
+    /// −1 behind, +1 in front: where along the target's x axis the
+    /// approach lies.
+    pub fn sign(self) -> f64 {
+        match self {
+            End::Behind => -1.0,
+            End::InFront => 1.0,
+        }
+    }
+
+    /// The index of per-end counters such as [`Approach::failed`]: 0
+    /// behind, 1 in front.
+    pub fn index(self) -> usize {
+        match self {
+            End::Behind => 0,
+            End::InFront => 1,
+        }
+    }
+}
+
 /// A docking approach of one robot (or assembly) to a target pose.
 ///
 /// Eq. 2 (with θ_bias) steers a unicycle to a point, but the feasibility
@@ -171,10 +210,8 @@ pub enum ApproachPhase {
 pub struct Approach {
     /// Current phase.
     pub phase: ApproachPhase,
-    /// Side of the target the approach comes from, along its axis: −1 from
-    /// behind (the robot drives forward into place), +1 from in front (it
-    /// backs into place).
-    pub side: f64,
+    /// The end of the target's axis the approach comes in from.
+    pub end: End,
     /// Times the approach gave up inserting and went back to pre-dock.
     pub retries: u32,
     /// Approaches from behind and from in front that failed: their insert
@@ -245,11 +282,11 @@ const REACH_GROWTH: f64 = 1.5;
 const MAX_REACH: f64 = 3.0;
 
 impl Approach {
-    /// An approach from `side` (−1 behind the target, +1 in front).
-    pub fn new(side: f64) -> Self {
+    /// An approach from `end` of the target's axis.
+    pub fn new(end: End) -> Self {
         Approach {
             phase: ApproachPhase::Predock,
-            side: if side > 0.0 { 1.0 } else { -1.0 },
+            end,
             retries: 0,
             failed: [0, 0],
             aim: [0.0, 0.0],
@@ -312,11 +349,11 @@ impl Approach {
             }
     }
 
-    /// Chooses the side the approach comes from (−1 behind, +1 in front);
-    /// only while the robot is still in the far field.
-    pub fn set_side(&mut self, side: f64) {
+    /// Chooses the end the approach comes in from; only while the robot is
+    /// still in the far field.
+    pub fn set_end(&mut self, end: End) {
         if self.far_field() {
-            self.side = if side > 0.0 { 1.0 } else { -1.0 };
+            self.end = end;
         }
     }
 
@@ -353,7 +390,7 @@ impl Approach {
         g: &ControlParams,
     ) -> [f64; 2] {
         let e = target.relative(robot);
-        let along = e.x * self.side; // > 0 on the approach side
+        let along = e.x * self.end.sign(); // > 0 on the approach side
         let heading_err = wrap_angle(e.theta);
         let width = g.corridor_width + g.corridor_slope * along.max(0.0);
         let in_corridor = along >= -g.settle_distance
@@ -385,7 +422,7 @@ impl Approach {
             if lost || self.settle > g.settle_ticks {
                 self.phase = ApproachPhase::Predock;
                 self.retries += 1;
-                self.failed[usize::from(self.side > 0.0)] += 1;
+                self.failed[self.end.index()] += 1;
                 self.aim_scale *= 0.5;
                 self.settle = 0;
                 self.on_axis = false;
@@ -394,7 +431,7 @@ impl Approach {
         let predock_distance = self.predock_distance(g);
         match self.phase {
             ApproachPhase::Predock => {
-                let predock = target.transform_point([self.side * predock_distance, 0.0]);
+                let predock = target.transform_point([self.end.sign() * predock_distance, 0.0]);
                 let to_predock = dist(robot.position(), predock);
                 if !self.on_axis && to_predock <= g.lookahead {
                     self.on_axis = true; // near the pre-dock point: follow the axis
@@ -425,15 +462,16 @@ impl Approach {
                     }
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
                     // (driving or backing up, by the Eq. 2 wrap).
-                    let pose = target.compose(&Pose::new(self.side * predock_distance, 0.0, 0.0));
+                    let pose =
+                        target.compose(&Pose::new(self.end.sign() * predock_distance, 0.0, 0.0));
                     align_keeping_way(robot, &pose, &AlignGains::from(g), &mut self.way)
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the
                     // target, driving the way the robot must finally face.
                     let reach = (g.lookahead * g.lookahead - e.y * e.y).max(0.0).sqrt();
-                    let carrot = target.transform_point([self.side * (along - reach), 0.0]);
+                    let carrot = target.transform_point([self.end.sign() * (along - reach), 0.0]);
                     self.aim = carrot;
-                    pure_pursuit(robot, carrot, -self.side, speed, g.lookahead)
+                    pure_pursuit(robot, carrot, -self.end.sign(), speed, g.lookahead)
                 }
             }
             ApproachPhase::Insert => {
@@ -589,7 +627,7 @@ mod tests {
             Pose::new(-0.05, 0.001, 0.31),
         ] {
             let mut p = start;
-            let mut a = Approach::new(-1.0);
+            let mut a = Approach::new(End::Behind);
             let dt = 0.01;
             for _ in 0..6000 {
                 // what the controller's completion check would do
@@ -646,7 +684,7 @@ mod tests {
         let g = approach_gains();
         let target = Pose::new(0.0, 0.0, 0.0);
         let blocked = Pose::new(-0.003, 0.003, -0.13); // 3 mm short, 7.5°
-        let mut a = Approach::new(-1.0);
+        let mut a = Approach::new(End::Behind);
         // at the pre-dock pose: onto the axis, then inserting
         let predock = Pose::new(-g.predock_distance, 0.0, 0.0);
         a.command(&predock, &target, true, 0.04, &g);
@@ -671,7 +709,7 @@ mod tests {
     fn a_stalled_far_field_moves_the_pre_dock_pose_out() {
         let g = approach_gains();
         let target = Pose::new(0.0, 0.0, 0.0);
-        let mut a = Approach::new(-1.0);
+        let mut a = Approach::new(End::Behind);
         let stuck = Pose::new(-0.13, 0.03, 1.6); // 3 cm off the point, abeam
         let before = a.predock_distance(&g);
         for _ in 0..FAR_STALL * g.settle_ticks + 2 {
@@ -680,7 +718,7 @@ mod tests {
         assert_eq!(a.retries, 1);
         assert!((a.predock_distance(&g) - REACH_GROWTH * before).abs() < 1e-12);
         // progress keeps it where it is
-        let mut b = Approach::new(-1.0);
+        let mut b = Approach::new(End::Behind);
         for k in 0..FAR_STALL * g.settle_ticks + 2 {
             let moving = Pose::new(-0.5 + 0.001 * k as f64, 0.0, 0.0);
             b.command(&moving, &target, true, 0.04, &g);
@@ -696,11 +734,11 @@ mod tests {
     fn dropping_off_the_axis_twice_moves_the_pre_dock_pose_out() {
         let g = approach_gains();
         let target = Pose::new(0.0, 0.0, 0.0);
-        let before = Approach::new(-1.0).predock_distance(&g);
+        let before = Approach::new(End::Behind).predock_distance(&g);
         // at the pre-dock point, facing across the axis; then 6 cm off it
         let at_point = Pose::new(-before, 0.01, 1.5);
         let off_axis = Pose::new(-before, 3.0 * g.lookahead, 1.5);
-        let mut a = Approach::new(-1.0);
+        let mut a = Approach::new(End::Behind);
         for drop in 1..=2 {
             a.command(&at_point, &target, true, 0.04, &g);
             assert!(!a.far_field(), "on the axis at the point");
@@ -723,7 +761,7 @@ mod tests {
         let target = Pose::new(0.0, 0.0, 0.0);
         let robot = Pose::new(-0.01, 0.0, 0.0); // on the axis, inserting
         let omega = |aim: f64| {
-            let mut a = Approach::new(-1.0);
+            let mut a = Approach::new(End::Behind);
             a.set_lateral_aim(aim, 0.0);
             a.command(&robot, &target, false, 0.0, &g)[1]
         };
@@ -744,7 +782,7 @@ mod tests {
         let target = Pose::new(0.0, 0.0, 0.0);
         let omega = |x: f64, taper: f64| {
             let robot = Pose::new(x, -0.003, 0.0); // on the aim line, inserting
-            let mut a = Approach::new(-1.0);
+            let mut a = Approach::new(End::Behind);
             a.set_lateral_aim(-0.003, taper);
             a.command(&robot, &target, false, 0.04, &g)[1]
         };
@@ -770,7 +808,7 @@ mod tests {
             // 4 cm behind, 5 mm right of the axis (5 mm from the face of a
             // neighbour on the left), turned 0.1 rad towards it
             let mut robot = Pose::new(-0.04, -0.005, 0.1);
-            let mut a = Approach::new(-1.0);
+            let mut a = Approach::new(End::Behind);
             a.set_neighbour_side(1.0);
             a.set_lateral_aim(-g.neighbour_clearance, 0.0);
             let dt = 0.01;

@@ -11,6 +11,7 @@
 //! it already touches while the other way is open:
 //! it turns round and keeps to that way (`choose_way`).
 
+use super::align::End;
 use crate::geometry::{separation, Pose};
 
 /// Samples along a corridor.
@@ -30,12 +31,12 @@ pub struct Corridor {
 }
 
 impl Corridor {
-    /// The corridor into `target` from `side` over `length` m.
-    pub fn new(target: &Pose, side: f64, length: f64) -> Self {
+    /// The corridor into `target` from its `end` over `length` m.
+    pub fn new(target: &Pose, end: End, length: f64) -> Self {
         let poses = (0..=STEPS)
             .map(|k| {
                 target.compose(&Pose::new(
-                    side * length * k as f64 / STEPS as f64,
+                    end.sign() * length * k as f64 / STEPS as f64,
                     0.0,
                     0.0,
                 ))
@@ -136,7 +137,7 @@ mod tests {
     #[test]
     fn a_robot_on_the_axis_leaves_by_the_shorter_way() {
         // corridor behind a target at the origin, 0.1 m long
-        let c = [Corridor::new(&Pose::new(0.0, 0.0, 0.0), -1.0, 0.1)];
+        let c = [Corridor::new(&Pose::new(0.0, 0.0, 0.0), End::Behind, 0.1)];
         let shorter = |p: &Pose| choose_way(ways_out(0.05, p, &c, 0.01).unwrap(), None, |_| false);
         // across the corridor, facing +y, 2 cm left of the axis: forward out
         let p = Pose::new(-0.05, 0.02, std::f64::consts::FRAC_PI_2);

@@ -21,7 +21,7 @@ pub mod motion;
 
 pub use config::{MissionConfig, StageConfig, StageKind};
 
-use crate::control::align::Approach;
+use crate::control::align::{Approach, End};
 use crate::control::{ConfigurationController, ControlError, ControlParams, PairPhase, TickReport};
 use crate::events::EventKind;
 use crate::geometry::{Pose, RobotBody};
@@ -393,7 +393,7 @@ impl Mission {
                 let targets = self
                     .names
                     .iter()
-                    .map(|n| g.targets.get(n).map(|p| (*p, Approach::new(-1.0))))
+                    .map(|n| g.targets.get(n).map(|p| (*p, Approach::new(End::Behind))))
                     .collect();
                 Active::Goto(targets, vec![false; self.names.len()], Box::new(params))
             }

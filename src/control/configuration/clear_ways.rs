@@ -43,11 +43,11 @@ impl ConfigurationController {
                 if self.placed[parent] {
                     let goal = poses[parent].compose(&pairs[k].relative);
                     let a = &self.approach[k];
-                    Corridor::new(&goal, a.side, a.predock_distance(&prm))
+                    Corridor::new(&goal, a.end, a.predock_distance(&prm))
                 } else {
                     let a = &self.pre_approach[k];
-                    let tp = self.staged_target(parent, poses, a.side);
-                    Corridor::new(&tp, a.side, a.predock_distance(&prm))
+                    let tp = self.staged_target(parent, poses, a.end);
+                    Corridor::new(&tp, a.end, a.predock_distance(&prm))
                 }
             })
             .collect();

@@ -38,7 +38,7 @@
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
 
-use super::align::{jacobian_pinv, pure_pursuit, Approach};
+use super::align::{jacobian_pinv, pure_pursuit, Approach, End};
 use super::assembly::{member_commands, Member};
 
 use super::barrier::{barrier_rows, BarrierScene};
@@ -224,10 +224,10 @@ const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
 const ROUTE_SPEED: f64 = 0.08;
 /// An approach changes sides only for a corridor cheaper by more than this
-/// (`approach_side`'s cost: steps along a face); with mocap noise, two
+/// (`approach_end`'s cost: steps along a face); with mocap noise, two
 /// nearly equal sides took turns every tick, and so did the robot's route.
 const SIDE_MARGIN: f64 = 2.0;
-/// Cost (as `approach_side` counts steps along a face) added to a side for
+/// Cost (as `approach_end` counts steps along a face) added to an end for
 /// each approach from it that ended in an unplanned coupling: the same way
 /// in, tried again, ended the same way (a column head backed in along the
 /// root's column, latched to the root half a body off, was released and
@@ -360,8 +360,8 @@ impl ConfigurationController {
             robots,
             plan,
             qp: MaintenanceQp::new(),
-            approach: vec![Approach::new(-1.0); pair_count],
-            pre_approach: vec![Approach::new(-1.0); pair_count],
+            approach: vec![Approach::new(End::Behind); pair_count],
+            pre_approach: vec![Approach::new(End::Behind); pair_count],
             windows: vec![PairWindow::default(); pair_count],
             last_now: None,
             release: vec![None; n],

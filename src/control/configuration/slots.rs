@@ -115,8 +115,8 @@ impl ConfigurationController {
     /// Goal pair `k`'s approaches and its window of relative poses start
     /// afresh (its robots or its orientation changed).
     pub(super) fn restart_pair(&mut self, k: usize) {
-        self.approach[k] = Approach::new(self.approach[k].side);
-        self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+        self.approach[k] = Approach::new(self.approach[k].end);
+        self.pre_approach[k] = Approach::new(self.pre_approach[k].end);
         self.windows[k].clear();
     }
 

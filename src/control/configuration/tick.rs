@@ -65,7 +65,7 @@ impl ConfigurationController {
                         && e.x.abs() < f * axial
                         && wrap_angle(e.theta).abs() < f * prm.place_heading
                 };
-                let tilted = self.staged_target(parent, poses, self.pre_approach[k].side);
+                let tilted = self.staged_target(parent, poses, self.pre_approach[k].end);
                 let straight = self.staged_target_tilted(parent, poses, 0.0);
                 if placed_by_itself
                     && !placed_within(tilted, DISPLACED)
@@ -77,7 +77,7 @@ impl ConfigurationController {
                     // not join; it places itself again, and its child
                     // waits.
                     self.placed[parent] = false;
-                    self.pre_approach[k] = Approach::new(self.pre_approach[k].side);
+                    self.pre_approach[k] = Approach::new(self.pre_approach[k].end);
                 }
                 if !self.placed[parent]
                     && (placed_within(tilted, 1.0) || placed_within(straight, 1.0))
@@ -143,12 +143,12 @@ impl ConfigurationController {
             // unless the other side's corridor is clearer.
             let parent_seen_from_target = pairs[k].relative.inverse();
             let goal = poses[parent].compose(&pairs[k].relative);
-            let default = -parent_seen_from_target.x.signum();
-            let side = self.approach_side(&goal, child, Some(parent), poses, default, [0, 0]);
-            self.approach[k] = Approach::new(side);
+            let default = End::of(-parent_seen_from_target.x.signum());
+            let end = self.approach_end(&goal, child, Some(parent), poses, default, [0, 0]);
+            self.approach[k] = Approach::new(end);
             let staged = self.staged_target_tilted(parent, poses, 0.0);
-            let side = self.approach_side(&staged, parent, None, poses, -1.0, [0, 0]);
-            self.pre_approach[k] = Approach::new(side);
+            let end = self.approach_end(&staged, parent, None, poses, End::Behind, [0, 0]);
+            self.pre_approach[k] = Approach::new(end);
             self.busy[parent] = true;
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;
@@ -172,8 +172,8 @@ impl ConfigurationController {
                 let min_speed = self.min_speed(child);
                 if self.approach[k].far_field() {
                     let a = self.approach[k];
-                    let (side, predock) = self.way_in(&goal, child, Some(parent), poses, &a);
-                    self.approach[k].set_side(side);
+                    let (end, predock) = self.way_in(&goal, child, Some(parent), poses, &a);
+                    self.approach[k].set_end(end);
                     self.approach[k].set_predock(predock);
                 }
                 let side = if can_steer {
@@ -203,11 +203,11 @@ impl ConfigurationController {
                 if self.pre_approach[k].far_field() {
                     let straight = self.staged_target_tilted(parent, poses, 0.0);
                     let a = self.pre_approach[k];
-                    let (side, predock) = self.way_in(&straight, parent, None, poses, &a);
-                    self.pre_approach[k].set_side(side);
+                    let (end, predock) = self.way_in(&straight, parent, None, poses, &a);
+                    self.pre_approach[k].set_end(end);
                     self.pre_approach[k].set_predock(predock);
                 }
-                let tp = self.staged_target(parent, poses, self.pre_approach[k].side);
+                let tp = self.staged_target(parent, poses, self.pre_approach[k].end);
                 // No side press here: a placement must end in its pose.
                 self.pre_approach[k].set_neighbour_side(0.0);
                 target[parent] =
@@ -504,7 +504,7 @@ impl ConfigurationController {
                     if placed {
                         poses[parent].compose(&pairs[k].relative)
                     } else {
-                        self.staged_target(parent, poses, a.side)
+                        self.staged_target(parent, poses, a.end)
                     }
                 });
                 PairReport {

@@ -15,8 +15,8 @@ impl ConfigurationController {
     /// face. `side` is the side its approach comes from (−1 behind: it
     /// drives forward, so it turns towards the column it will join; +1 in
     /// front: it backs in, so it turns away, and its tail leads the press).
-    pub(super) fn staged_target(&self, robot: usize, poses: &[Pose], side: f64) -> Pose {
-        self.staged_target_tilted(robot, poses, -side.signum() * self.params.staging_tilt)
+    pub(super) fn staged_target(&self, robot: usize, poses: &[Pose], end: End) -> Pose {
+        self.staged_target_tilted(robot, poses, -end.sign() * self.params.staging_tilt)
     }
 
     /// `staged_target` with the column turned by `staging_tilt` rad.
@@ -43,24 +43,23 @@ impl ConfigurationController {
         poses[root].compose(&g_root.relative(&staged))
     }
 
-    /// The side (−1 behind, +1 in front, along the target's axis) from which
-    /// `robot` comes into `target` (to couple with `partner`, whose body a
+    /// The end of `target`'s axis from which `robot` comes into it (to couple with `partner`, whose body a
     /// corridor may not pass through): the one whose corridor (the pre-dock
     /// distance straight into the target) runs along or through other
     /// robots' bodies least by more than `SIDE_MARGIN`, else `default` (the
-    /// side taken so far, once there is one). Sliding along a face passes
+    /// end taken so far, once there is one). Sliding along a face passes
     /// connection points that match at the wrong offset, and a body in the
     /// corridor blocks it. Each approach from a side that ended in an
     /// unplanned coupling (`failed`: behind, in front) adds `FAILED_SIDE`.
-    pub(super) fn approach_side(
+    pub(super) fn approach_end(
         &self,
         target: &Pose,
         robot: usize,
         partner: Option<usize>,
         poses: &[Pose],
-        default: f64,
+        default: End,
         failed: [u32; 2],
-    ) -> f64 {
+    ) -> End {
         let side = self.plan.body.side;
         let steps = 20;
         // Bodies whose centres are further than this from a point are more
@@ -73,11 +72,11 @@ impl ConfigurationController {
             .enumerate()
             .filter(|(j, q)| *j != robot && q.distance(target) <= reach)
             .collect();
-        let cost = |s: f64| -> f64 {
+        let cost = |end: End| -> f64 {
             let mut c = 0.0;
             for k in 1..=steps {
                 let t = self.params.predock_distance * k as f64 / steps as f64;
-                let p = target.compose(&Pose::new(s * t, 0.0, 0.0));
+                let p = target.compose(&Pose::new(end.sign() * t, 0.0, 0.0));
                 for &(j, q) in &candidates {
                     if p.distance(q) > near {
                         continue;
@@ -95,21 +94,21 @@ impl ConfigurationController {
             c
         };
         let (back, front) = (
-            cost(-1.0) + FAILED_SIDE * failed[0] as f64,
-            cost(1.0) + FAILED_SIDE * failed[1] as f64,
+            cost(End::Behind) + FAILED_SIDE * failed[End::Behind.index()] as f64,
+            cost(End::InFront) + FAILED_SIDE * failed[End::InFront.index()] as f64,
         );
         if back + SIDE_MARGIN < front {
-            -1.0
+            End::Behind
         } else if front + SIDE_MARGIN < back {
-            1.0
+            End::InFront
         } else {
             default
         }
     }
 
     /// The way into `target` for an approach still in its far field: the
-    /// side it comes from (`approach_side`, keeping `kept` unless the other
-    /// is clearly better) and how far out its pre-dock pose lies
+    /// end it comes in from (`approach_end`, keeping the one taken unless
+    /// the other is clearly better) and how far out its pre-dock pose lies
     /// (`clear_predock`).
     pub(super) fn way_in(
         &self,
@@ -118,12 +117,12 @@ impl ConfigurationController {
         partner: Option<usize>,
         poses: &[Pose],
         a: &Approach,
-    ) -> (f64, f64) {
-        let side = self.approach_side(target, robot, partner, poses, a.side, a.failed);
-        (side, self.clear_predock(target, side, robot, poses))
+    ) -> (End, f64) {
+        let end = self.approach_end(target, robot, partner, poses, a.end, a.failed);
+        (end, self.clear_predock(target, end, robot, poses))
     }
 
-    /// How far out on `side` of `target` (m) the pre-dock pose must lie
+    /// How far out at `end` of `target` (m) the pre-dock pose must lie
     /// for `robot`'s body there to stand `PREDOCK_CLEARANCE` clear of every
     /// other robot: `predock_distance`, or further out when the target's
     /// axis runs beside robots (an inner slot of a mesh column), so that
@@ -132,7 +131,7 @@ impl ConfigurationController {
     pub(super) fn clear_predock(
         &self,
         target: &Pose,
-        side: f64,
+        end: End,
         robot: usize,
         poses: &[Pose],
     ) -> f64 {
@@ -149,7 +148,7 @@ impl ConfigurationController {
         (0..=steps)
             .map(|k| base * (1.0 + k as f64 / steps as f64))
             .find(|&t| {
-                let p = target.compose(&Pose::new(side * t, 0.0, 0.0));
+                let p = target.compose(&Pose::new(end.sign() * t, 0.0, 0.0));
                 others
                     .iter()
                     .all(|q| separation(l, &p, q) >= PREDOCK_CLEARANCE)
@@ -186,9 +185,9 @@ impl ConfigurationController {
             };
             let retries = a.retries + 1;
             let mut failed = a.failed;
-            failed[usize::from(a.side > 0.0)] += 1;
+            failed[a.end.index()] += 1;
             let aim_scale = (2.0 * a.aim_scale).min(MAX_AIM_SCALE);
-            *a = Approach::new(a.side);
+            *a = Approach::new(a.end);
             a.retries = retries;
             a.failed = failed;
             a.aim_scale = aim_scale;
