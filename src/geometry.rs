@@ -117,10 +117,7 @@ impl Pose {
 
 /// Euclidean distance between two points.
 pub fn dist(a: Vec2, b: Vec2) -> f64 {
-    // Not `hypot`: positions are metres, far from overflow, and the plain
-    // root is several times faster in the tick's pairwise loops.
-    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
-    (dx * dx + dy * dy).sqrt()
+    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 /// The point of the segment `a`–`b` nearest `p`.

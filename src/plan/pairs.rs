@@ -67,6 +67,12 @@ pub fn min_distance_pair(body: &RobotBody, a: &Pose, b: &Pose) -> ([usize; 2], f
     let mut best = ([0, 0], f64::INFINITY);
     for (ka, pa) in wa.iter().enumerate() {
         for (kb, pb) in wb.iter().enumerate() {
+            // A pair clearly further than the best cannot win: skip its
+            // (slow) `hypot`, leaving every decision as `hypot` makes it.
+            let (dx, dy) = (pa[0] - pb[0], pa[1] - pb[1]);
+            if dx * dx + dy * dy > best.1 * best.1 * (1.0 + 1e-9) {
+                continue;
+            }
             let d = dist(*pa, *pb);
             if d < best.1 - 1e-12 {
                 best = ([ka, kb], d);
