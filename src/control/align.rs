@@ -90,14 +90,13 @@ const WAY_BAND: f64 = 0.2;
 /// picks forward or backing up by whether the target lies within ±π/2 of
 /// the heading, so for a target near ±π/2 every bit of mocap noise can
 /// flip it, with ω's sign, while v stays near 0: the robot rocks on the
-/// spot. `way` (+1
-/// forward, −1 backing up) is the way it last drove, and changes only once
-/// the target is `WAY_BAND` past ±π/2.
+/// spot. `way` is the way it last drove, and changes only once the target
+/// is `WAY_BAND` past ±π/2.
 pub fn align_keeping_way(
     robot: &Pose,
     target: &Pose,
     gains: &AlignGains,
-    way: &mut f64,
+    way: &mut Way,
 ) -> [f64; 2] {
     let dx = target.x - robot.x;
     let dy = target.y - robot.y;
@@ -107,11 +106,11 @@ pub fn align_keeping_way(
     let a = wrap_angle(dy.atan2(dx) - robot.theta);
     let half = std::f64::consts::FRAC_PI_2;
     if a.abs() < half - WAY_BAND {
-        *way = 1.0;
+        *way = Way::Forward;
     } else if a.abs() > half + WAY_BAND {
-        *way = -1.0;
+        *way = Way::Backward;
     }
-    let forward = *way > 0.0;
+    let forward = *way == Way::Forward;
     let heading_err = if forward {
         a
     } else {
@@ -157,6 +156,42 @@ pub enum ApproachPhase {
     Insert,
 }
 
+/// Which way a robot drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Way {
+    /// Forward: v > 0.
+    Forward,
+    /// Backing up: v < 0.
+    Backward,
+}
+
+impl Way {
+    /// +1 forward, −1 backing up: the sign of v.
+    pub fn sign(self) -> f64 {
+        match self {
+            Way::Forward => 1.0,
+            Way::Backward => -1.0,
+        }
+    }
+
+    /// The way a speed `v` drives: backing up for v < 0, else forward.
+    pub fn of(v: f64) -> Way {
+        if v < 0.0 {
+            Way::Backward
+        } else {
+            Way::Forward
+        }
+    }
+
+    /// The other way.
+    pub fn reverse(self) -> Way {
+        match self {
+            Way::Forward => Way::Backward,
+            Way::Backward => Way::Forward,
+        }
+    }
+}
+
 /// The end of a target pose's axis a docking approach comes in from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum End {
@@ -183,6 +218,15 @@ impl End {
         match self {
             End::Behind => -1.0,
             End::InFront => 1.0,
+        }
+    }
+
+    /// The way a robot drives along the axis into the target from this
+    /// end: forward from behind, backing up from in front.
+    pub fn way_in(self) -> Way {
+        match self {
+            End::Behind => Way::Forward,
+            End::InFront => Way::Backward,
         }
     }
 
@@ -241,8 +285,8 @@ pub struct Approach {
     /// How far out along the axis the pre-dock pose lies, m; 0 takes
     /// `predock_distance` (see [`Approach::set_predock`]).
     pub predock: f64,
-    /// The way the far field last drove: +1 forward, −1 backing up.
-    way: f64,
+    /// The way the far field last drove.
+    way: Way,
     on_axis: bool,
     /// Insert ticks since the robot last came `settle_distance` closer.
     settle: u32,
@@ -295,7 +339,7 @@ impl Approach {
             aim_taper: 0.0,
             aim_scale: 1.0,
             predock: 0.0,
-            way: 1.0,
+            way: Way::Forward,
             on_axis: false,
             settle: 0,
             best_along: f64::INFINITY,
@@ -471,7 +515,7 @@ impl Approach {
                     let reach = (g.lookahead * g.lookahead - e.y * e.y).max(0.0).sqrt();
                     let carrot = target.transform_point([self.end.sign() * (along - reach), 0.0]);
                     self.aim = carrot;
-                    pure_pursuit(robot, carrot, -self.end.sign(), speed, g.lookahead)
+                    pure_pursuit(robot, carrot, self.end.way_in(), speed, g.lookahead)
                 }
             }
             ApproachPhase::Insert => {
@@ -505,16 +549,16 @@ impl Approach {
     }
 }
 
-/// Pure pursuit of `carrot` at `speed`, driving forward (`dir` = +1) or
-/// backward (−1); a carrot behind the direction of travel gets the tightest
-/// turn, 2/`lookahead`.
+/// Pure pursuit of `carrot` at `speed`, driving `way`; a carrot behind
+/// the direction of travel gets the tightest turn, 2/`lookahead`.
 pub fn pure_pursuit(
     robot: &Pose,
     carrot: [f64; 2],
-    dir: f64,
+    way: Way,
     speed: f64,
     lookahead: f64,
 ) -> [f64; 2] {
+    let dir = way.sign();
     let local = robot.inverse().transform_point(carrot);
     let (cx, cy) = (dir * local[0], dir * local[1]);
     let d2 = (cx * cx + cy * cy).max(1e-12);
@@ -568,16 +612,16 @@ mod tests {
             .map(|r| align_to_pose(r, &target, &gains())[1].signum())
             .collect();
         assert!(plain.contains(&1.0) && plain.contains(&-1.0), "{plain:?}");
-        let mut way = 1.0;
+        let mut way = Way::Forward;
         let kept: Vec<f64> = robots
             .iter()
             .map(|r| align_keeping_way(r, &target, &gains(), &mut way)[1].signum())
             .collect();
         assert!(kept.iter().all(|&w| w == kept[0]), "{kept:?}");
-        assert_eq!(way, 1.0);
+        assert_eq!(way, Way::Forward);
         // well behind (π/2 + 0.3 rad off the heading): it backs up
         let u = align_keeping_way(&Pose::new(0.0, 0.0, -0.3), &target, &gains(), &mut way);
-        assert_eq!(way, -1.0);
+        assert_eq!(way, Way::Backward);
         assert!(u[0] < 0.0, "{u:?}");
     }
 

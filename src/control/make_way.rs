@@ -11,7 +11,7 @@
 //! it already touches while the other way is open:
 //! it turns round and keeps to that way (`choose_way`).
 
-use super::align::End;
+use super::align::{End, Way};
 use crate::geometry::{separation, Pose};
 
 /// Samples along a corridor.
@@ -68,15 +68,15 @@ pub fn ways_out(
     if !blocked(p) {
         return None;
     }
-    let exit = |dir: f64| {
+    let exit = |way: Way| {
         (1..=EXIT_STEPS)
             .map(|k| MAX_EXIT * k as f64 / EXIT_STEPS as f64)
-            .find(|&d| !blocked(&p.compose(&Pose::new(dir * d, 0.0, 0.0))))
+            .find(|&d| !blocked(&p.compose(&Pose::new(way.sign() * d, 0.0, 0.0))))
     };
-    Some([exit(1.0), exit(-1.0)])
+    Some([exit(Way::Forward), exit(Way::Backward)])
 }
 
-/// The way (+1 forward, −1 backward) and length (m) an idle robot leaves
+/// The way and length (m) an idle robot leaves
 /// its corridors by, given `exits` (`ways_out`): the shorter, unless it
 /// pushes into a structure it already touches, which does not give
 /// (`pushing`), while the other way is open and does not; a robot turned
@@ -87,22 +87,28 @@ pub fn ways_out(
 /// way is a turned-round one to keep.
 pub fn choose_way(
     exits: [Option<f64>; 2],
-    kept: Option<f64>,
-    pushing: impl Fn(f64) -> bool,
-) -> Option<(f64, f64, bool)> {
-    let open = |dir: f64| exits[usize::from(dir < 0.0)].map(|d| (dir, d));
-    if let Some((dir, d)) = kept.and_then(open) {
-        return Some((dir, d, true));
+    kept: Option<Way>,
+    pushing: impl Fn(Way) -> bool,
+) -> Option<(Way, f64, bool)> {
+    let open = |way: Way| {
+        let exit = match way {
+            Way::Forward => exits[0],
+            Way::Backward => exits[1],
+        };
+        exit.map(|d| (way, d))
+    };
+    if let Some((way, d)) = kept.and_then(open) {
+        return Some((way, d, true));
     }
-    let (dir, d) = match exits {
-        [Some(f), Some(b)] if b < f => (-1.0, b),
-        [Some(f), _] => (1.0, f),
-        [None, Some(b)] => (-1.0, b),
+    let (way, d) = match exits {
+        [Some(f), Some(b)] if b < f => (Way::Backward, b),
+        [Some(f), _] => (Way::Forward, f),
+        [None, Some(b)] => (Way::Backward, b),
         [None, None] => return None,
     };
-    match open(-dir) {
-        Some((o, od)) if pushing(dir) && !pushing(-dir) => Some((o, od, true)),
-        _ => Some((dir, d, false)),
+    match open(way.reverse()) {
+        Some((o, od)) if pushing(way) && !pushing(way.reverse()) => Some((o, od, true)),
+        _ => Some((way, d, false)),
     }
 }
 
@@ -141,13 +147,13 @@ mod tests {
         let shorter = |p: &Pose| choose_way(ways_out(0.05, p, &c, 0.01).unwrap(), None, |_| false);
         // across the corridor, facing +y, 2 cm left of the axis: forward out
         let p = Pose::new(-0.05, 0.02, std::f64::consts::FRAC_PI_2);
-        let (dir, d, _) = shorter(&p).unwrap();
-        assert_eq!(dir, 1.0);
+        let (way, d, _) = shorter(&p).unwrap();
+        assert_eq!(way, Way::Forward);
         // its body clears the corridor by the margin once its centre is 6 cm off the axis
         assert!((d - 0.045).abs() < 1e-9, "{d}");
         // facing −y from the same spot: backward out
         let p = Pose::new(-0.05, 0.02, -std::f64::consts::FRAC_PI_2);
-        assert_eq!(shorter(&p).unwrap().0, -1.0);
+        assert_eq!(shorter(&p).unwrap().0, Way::Backward);
         // well clear: nothing to do
         assert!(ways_out(0.05, &Pose::new(-0.05, 0.2, 0.0), &c, 0.01).is_none());
     }
@@ -159,30 +165,36 @@ mod tests {
         let exits = [Some(0.05), Some(0.02)];
         assert_eq!(
             choose_way(exits, None, |_| false),
-            Some((-1.0, 0.02, false))
+            Some((Way::Backward, 0.02, false))
         );
         // backward pushes into a structure: forward, kept
         assert_eq!(
-            choose_way(exits, None, |d| d < 0.0),
-            Some((1.0, 0.05, true))
+            choose_way(exits, None, |w| w == Way::Backward),
+            Some((Way::Forward, 0.05, true))
         );
         assert_eq!(
-            choose_way(exits, Some(1.0), |_| false),
-            Some((1.0, 0.05, true))
+            choose_way(exits, Some(Way::Forward), |_| false),
+            Some((Way::Forward, 0.05, true))
         );
         // pushing both ways: the shorter
-        assert_eq!(choose_way(exits, None, |_| true), Some((-1.0, 0.02, false)));
+        assert_eq!(
+            choose_way(exits, None, |_| true),
+            Some((Way::Backward, 0.02, false))
+        );
         // the other way is not open: pushes on
         assert_eq!(
-            choose_way([Some(0.05), None], None, |d| d > 0.0),
-            Some((1.0, 0.05, false))
+            choose_way([Some(0.05), None], None, |w| w == Way::Forward),
+            Some((Way::Forward, 0.05, false))
         );
         // the kept way closed: the shorter again
         assert_eq!(
-            choose_way([None, Some(0.02)], Some(1.0), |_| false),
-            Some((-1.0, 0.02, false))
+            choose_way([None, Some(0.02)], Some(Way::Forward), |_| false),
+            Some((Way::Backward, 0.02, false))
         );
-        assert_eq!(choose_way([None, None], Some(1.0), |_| false), None);
+        assert_eq!(
+            choose_way([None, None], Some(Way::Forward), |_| false),
+            None
+        );
     }
 
     /// Near a robot and driving at it closes on it; driving away, or the

@@ -15,6 +15,7 @@
 //! pops knobs as well), until the two are clear, and then starts its docking
 //! approach again.
 
+use super::align::Way;
 use crate::geometry::{face_normal, wrap_angle, wrap_quarter, Pose, RobotBody};
 use crate::plan::pairs::min_distance_pair;
 
@@ -71,8 +72,8 @@ pub struct Release {
     pub member: usize,
     /// The robot it is coupled with.
     pub other: usize,
-    /// +1 forward, −1 backward, along the releasing robot's heading.
-    pub dir: f64,
+    /// The way the releasing robot pulls out, along its heading.
+    pub way: Way,
     /// When the release started, s.
     pub started: f64,
     /// How many releases of this coupling before it did not separate it.
@@ -97,17 +98,17 @@ impl Release {
         let d = [other_pose.x - member_pose.x, other_pose.y - member_pose.y];
         let (s, c) = leader.theta.sin_cos();
         let ahead = d[0] * c + d[1] * s;
-        let dir = if ahead.abs() > 0.5 * d[0].hypot(d[1]) {
-            -ahead.signum()
+        let way = if ahead.abs() > 0.5 * d[0].hypot(d[1]) {
+            Way::of(-ahead)
         } else if v > 0.0 {
-            -1.0
+            Way::Backward
         } else {
-            1.0
+            Way::Forward
         };
         Release {
             member,
             other,
-            dir,
+            way,
             started: now,
             effort: 0,
         }
@@ -147,7 +148,7 @@ impl Release {
 
     /// The command of the releasing leader: straight, at `speed` (m/s).
     pub fn command(&self, speed: f64) -> [f64; 2] {
-        [self.dir * speed, 0.0]
+        [self.way.sign() * speed, 0.0]
     }
 }
 
@@ -199,10 +200,10 @@ mod tests {
         assert_eq!(r.command(0.05), [-0.05, 0.0]);
         // something behind while reversing: drive forward
         let r = Release::new(&me, 0, &me, 1, &Pose::new(-0.05, 0.0, 0.0), -0.05, 0.0);
-        assert_eq!(r.dir, 1.0);
+        assert_eq!(r.way, Way::Forward);
         // side on while driving forward: shear backwards
         let r = Release::new(&me, 0, &me, 1, &Pose::new(0.0, 0.05, 0.0), 0.05, 0.0);
-        assert_eq!(r.dir, -1.0);
+        assert_eq!(r.way, Way::Backward);
         let b = body();
         let poses = [me, Pose::new(0.05, 0.0, 0.0)];
         assert!(!r.finished(&b, &poses, 0.01, 1.0));

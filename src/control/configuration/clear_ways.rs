@@ -72,24 +72,24 @@ impl ConfigurationController {
                 })
                 .map(|j| poses[j])
                 .collect();
-            let pushing = |dir: f64| {
+            let pushing = |way: Way| {
                 closing_on(
                     side,
                     &[poses[r]],
                     poses[r].theta,
-                    dir * speed,
+                    way.sign() * speed,
                     &touching,
                     TOUCH,
                 )
             };
-            let Some((dir, d, keep)) = choose_way(exits, self.make_way_dir[r], pushing) else {
+            let Some((way, d, keep)) = choose_way(exits, self.make_way_dir[r], pushing) else {
                 continue;
             };
             if keep {
-                kept[r] = Some(dir);
+                kept[r] = Some(way);
             }
-            target[r] = [dir * speed, 0.0];
-            let exit = poses[r].compose(&Pose::new(dir * d, 0.0, 0.0));
+            target[r] = [way.sign() * speed, 0.0];
+            let exit = poses[r].compose(&Pose::new(way.sign() * d, 0.0, 0.0));
             heading_for[r] = Some(Heading {
                 pose: exit,
                 aim: exit.position(),

@@ -38,7 +38,7 @@
 //!   partner's goal offset asks for (the paper's `J⁺(p_j − p_i)` measured
 //!   against the goal's relative pose, which a rigid pair can follow).
 
-use super::align::{jacobian_pinv, pure_pursuit, Approach, End};
+use super::align::{jacobian_pinv, pure_pursuit, Approach, End, Way};
 use super::assembly::{member_commands, Member};
 
 use super::barrier::{barrier_rows, BarrierScene};
@@ -193,9 +193,9 @@ pub struct ConfigurationController {
     /// Per robot leading an assembly: its release from an unplanned
     /// coupling, while it lasts.
     release: Vec<Option<Release>>,
-    /// Per robot making way: the way (±1) it turned round to, kept until
+    /// Per robot making way: the way it turned round to, kept until
     /// it is out of the corridors (`make_way::choose_way`).
-    make_way_dir: Vec<Option<f64>>,
+    make_way_dir: Vec<Option<Way>>,
     /// Robot pairs that sit as engaged knobs hold them, unplanned, and
     /// since when (s).
     touching: std::collections::BTreeMap<[usize; 2], f64>,
@@ -273,8 +273,8 @@ struct KeptRoute {
     path: Vec<[f64; 2]>,
     aim: [f64; 2],
     since: f64,
-    /// The way the robot drives along it: +1 forward, −1 backing up.
-    way: f64,
+    /// The way the robot drives along it.
+    way: Way,
 }
 
 /// Where a moving robot is going this tick (its route's carrot, and what

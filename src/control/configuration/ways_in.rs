@@ -231,19 +231,19 @@ impl ConfigurationController {
             // made, and that way is kept: taken by the sign of each tick's
             // command, a robot whose Eq. 2 asked to turn on the spot went
             // forward one tick and back the next, and rocked there for good.
-            let kept = self.routes[r].as_ref().map_or(1.0, |k| k.way);
+            let kept = self.routes[r].as_ref().map_or(Way::Forward, |k| k.way);
             let fresh = self.routes[r].as_ref().is_none_or(|k| k.since == now_s);
-            let dir = if local[0] < -0.5 * side {
-                -1.0
+            let way = if local[0] < -0.5 * side {
+                Way::Backward
             } else if local[0] > 0.5 * side {
-                1.0
+                Way::Forward
             } else if fresh && target[r][0] != 0.0 {
-                target[r][0].signum()
+                Way::of(target[r][0])
             } else {
                 kept
             };
             if let Some(k) = self.routes[r].as_mut() {
-                k.way = dir;
+                k.way = way;
             }
             // a pilot's start-up speed is above the route's cap
             let slowest = 1.2 * self.min_speed(r);
@@ -251,7 +251,7 @@ impl ConfigurationController {
                 .clamp(slowest, ROUTE_SPEED.max(slowest));
             let region = &self.robots[r].region;
             target[r] = region.fit_curvature(
-                pure_pursuit(&poses[r], carrot, dir, speed, prm.lookahead),
+                pure_pursuit(&poses[r], carrot, way, speed, prm.lookahead),
                 region.v_max,
             );
         }
@@ -322,7 +322,7 @@ impl ConfigurationController {
         }
         let path = route(pose.position(), aim, obstacles, &s);
         let carrot = path.as_ref().map(|p| point_along(p, ROUTE_LOOKAHEAD));
-        let way = self.routes[robot].as_ref().map_or(1.0, |k| k.way);
+        let way = self.routes[robot].as_ref().map_or(Way::Forward, |k| k.way);
         self.routes[robot] = path.map(|path| KeptRoute {
             path,
             aim,
