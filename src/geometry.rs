@@ -320,16 +320,34 @@ pub fn separation(side: f64, a: &Pose, b: &Pose) -> f64 {
     PlacedSquare::new(side, a).separation(&PlacedSquare::new(side, b))
 }
 
+/// Which side of a body, across its heading, something is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// +y of the body's frame.
+    Left,
+    /// −y of the body's frame.
+    Right,
+}
+
+impl Side {
+    /// +1 left, −1 right: the sign of y in the body's frame.
+    pub fn sign(self) -> f64 {
+        match self {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        }
+    }
+}
+
 /// Where a body of side `side` at `q` stands beside one at `b`, side on:
 /// aligned (mod 90°), one body side across and overlapping along `b`'s
-/// axis. `Some(1.0)` on `b`'s left (+y of its frame), `Some(-1.0)` on its
-/// right, `None` when it does not stand beside it.
-pub fn side_on(side: f64, b: &Pose, q: &Pose) -> Option<f64> {
+/// axis; `None` when it does not stand beside it.
+pub fn side_on(side: f64, b: &Pose, q: &Pose) -> Option<Side> {
     let rel = b.relative(q);
     let beside = (rel.y.abs() - side).abs() < 0.2 * side
         && rel.x.abs() < 0.9 * side
         && wrap_quarter(rel.theta).abs() < 0.2;
-    beside.then(|| if rel.y > 0.0 { 1.0 } else { -1.0 })
+    beside.then_some(if rel.y > 0.0 { Side::Left } else { Side::Right })
 }
 
 /// Whether any of `others` stands side on (`side_on`) on `b`'s left and
@@ -342,8 +360,8 @@ pub fn sides_on<'a>(
     let (mut left, mut right) = (false, false);
     for q in others {
         match side_on(side, b, q) {
-            Some(s) if s > 0.0 => left = true,
-            Some(_) => right = true,
+            Some(Side::Left) => left = true,
+            Some(Side::Right) => right = true,
             None => {}
         }
     }

@@ -26,7 +26,7 @@
 //! meeting the connection point are the same thing once the heading matches.
 
 use super::params::ControlParams;
-use crate::geometry::{dist, wrap_angle, wrap_half, Pose};
+use crate::geometry::{dist, wrap_angle, wrap_half, Pose, Side};
 
 /// Gains of the alignment law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -266,10 +266,10 @@ pub struct Approach {
     /// The point the last command steered towards (pre-dock point, pursuit
     /// carrot or the target itself), world frame, m.
     pub aim: [f64; 2],
-    /// Where the target's side neighbours are, in the target frame: +1 a
-    /// robot the target touches on its left, −1 on its right, 0 none or both
-    /// (see [`Approach::set_neighbour_side`]).
-    pub neighbour_side: f64,
+    /// The side of the target (its frame) on which it touches a robot side
+    /// on; `None` on neither or on both (see
+    /// [`Approach::set_neighbour_side`]).
+    pub neighbour_side: Option<Side>,
     /// Where across its axis (target frame, m) the insert phase steers to:
     /// 0 on the axis (see [`Approach::set_lateral_aim`]).
     pub lateral_aim: f64,
@@ -334,7 +334,7 @@ impl Approach {
             retries: 0,
             failed: [0, 0],
             aim: [0.0, 0.0],
-            neighbour_side: 0.0,
+            neighbour_side: None,
             lateral_aim: 0.0,
             aim_taper: 0.0,
             aim_scale: 1.0,
@@ -351,18 +351,11 @@ impl Approach {
     }
 
     /// Tells the approach on which side of the target a robot touches it
-    /// side on (+1 left, −1 right, 0 none or both): the insert phase grazes
+    /// side on (`None`: on neither, or on both): the insert phase grazes
     /// that neighbour's face (`graze_speed`) while its lateral aim holds it
     /// off the axis.
-    pub fn set_neighbour_side(&mut self, side: f64) {
-        // not `signum`: it gives +1 for 0, which pressed every robot left
-        self.neighbour_side = if side > 0.0 {
-            1.0
-        } else if side < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
+    pub fn set_neighbour_side(&mut self, side: Option<Side>) {
+        self.neighbour_side = side;
     }
 
     /// Makes the insert phase steer onto a line `y` m across the target's
@@ -535,8 +528,9 @@ impl Approach {
                 // Beside a neighbour's face, offset from the axis: close on
                 // the face no faster than `graze_speed` (a heading limit
                 // towards it), or the knobs press in where they line up.
-                let side = self.neighbour_side;
-                if side != 0.0 && self.lateral_aim != 0.0 && g.graze_speed > 0.0 {
+                let neighbour = self.neighbour_side.filter(|_| self.lateral_aim != 0.0);
+                if let Some(side) = neighbour.filter(|_| g.graze_speed > 0.0) {
+                    let side = side.sign();
                     let towards = side * v.signum(); // heading sign that closes on it
                     let limit = (g.graze_speed / v.abs().max(1e-9)).min(1.0).asin();
                     if -side * e.y < g.graze_gap && towards * heading_err > limit {
@@ -853,7 +847,7 @@ mod tests {
             // neighbour on the left), turned 0.1 rad towards it
             let mut robot = Pose::new(-0.04, -0.005, 0.1);
             let mut a = Approach::new(End::Behind);
-            a.set_neighbour_side(1.0);
+            a.set_neighbour_side(Some(Side::Left));
             a.set_lateral_aim(-g.neighbour_clearance, 0.0);
             let dt = 0.01;
             let mut fastest = 0.0f64;

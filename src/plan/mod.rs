@@ -626,7 +626,7 @@ mod tests {
                         else {
                             continue;
                         };
-                        let i = usize::from(side > 0.0);
+                        let i = usize::from(side == crate::geometry::Side::Left);
                         any[i] = true;
                         let later = pairs
                             .iter()

@@ -50,7 +50,7 @@ use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, Q
 use super::reassign;
 use super::release::{as_in_goal, engaged, Release};
 use super::route::{carrot_on, point_along, route, segment_clear, RouteSettings};
-use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, CONNECTION_POINTS};
+use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, Side, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
 use crate::robot::{RobotKind, RobotSpec};
 use serde::Serialize;

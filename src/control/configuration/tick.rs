@@ -179,7 +179,7 @@ impl ConfigurationController {
                 let side = if can_steer {
                     self.neighbour_side(&goal, child, &comp, poses)
                 } else {
-                    0.0
+                    None
                 };
                 self.approach[k].set_neighbour_side(side);
                 // Nose to tail: keep clear of the side neighbour's face
@@ -187,10 +187,9 @@ impl ConfigurationController {
                 // last stretch, since the slot itself is flush with that
                 // face (`AIM_TAPER_BODIES`).
                 let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
-                let aim = if nose_to_tail {
-                    -side * prm.neighbour_clearance
-                } else {
-                    0.0
+                let aim = match side {
+                    Some(side) if nose_to_tail => -side.sign() * prm.neighbour_clearance,
+                    _ => 0.0,
                 };
                 let taper = AIM_TAPER_BODIES * self.plan.body.side;
                 self.approach[k].set_lateral_aim(aim, taper);
@@ -209,7 +208,7 @@ impl ConfigurationController {
                 }
                 let tp = self.staged_target(parent, poses, self.pre_approach[k].end);
                 // No side press here: a placement must end in its pose.
-                self.pre_approach[k].set_neighbour_side(0.0);
+                self.pre_approach[k].set_neighbour_side(None);
                 target[parent] =
                     self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
                 heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));

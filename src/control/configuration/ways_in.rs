@@ -258,22 +258,22 @@ impl ConfigurationController {
     }
 
     /// The side (`Approach::set_neighbour_side`) on which `target` touches
-    /// robots of other assemblies than `robot`'s side on: +1 left, −1 right,
-    /// 0 none or both.
+    /// robots of other assemblies than `robot`'s side on; `None` on neither
+    /// or on both.
     pub(super) fn neighbour_side(
         &self,
         target: &Pose,
         robot: usize,
         comp: &[usize],
         poses: &[Pose],
-    ) -> f64 {
+    ) -> Option<Side> {
         let others = (0..poses.len())
             .filter(|&j| comp[j] != comp[robot])
             .map(|j| &poses[j]);
         match crate::geometry::sides_on(self.plan.body.side, target, others) {
-            (true, false) => 1.0,
-            (false, true) => -1.0,
-            _ => 0.0,
+            (true, false) => Some(Side::Left),
+            (false, true) => Some(Side::Right),
+            _ => None,
         }
     }
 
