@@ -81,6 +81,86 @@ fn call(service: u32, call: u32) -> Message {
     Message::Binary(b.into())
 }
 
+/// What a server advertised on connecting.
+struct Advertised {
+    /// Its `capabilities`.
+    capabilities: Vec<Value>,
+    /// Each channel, by topic.
+    channels: HashMap<String, Value>,
+    /// Each service's id, by name.
+    services: HashMap<String, u32>,
+}
+
+/// Reads until serverInfo, a channel for every topic and `services`
+/// services have been advertised.
+async fn advertised(ws: &mut Ws, services: usize) -> Advertised {
+    let mut ad = Advertised {
+        capabilities: Vec::new(),
+        channels: HashMap::new(),
+        services: HashMap::new(),
+    };
+    let mut info = false;
+    while ad.channels.len() < Topic::ALL.len() || ad.services.len() < services || !info {
+        let In::Text(m) = next(ws).await else {
+            continue;
+        };
+        match m["op"].as_str() {
+            Some("serverInfo") => {
+                ad.capabilities = m["capabilities"].as_array().unwrap().clone();
+                info = true;
+            }
+            Some("advertise") => {
+                for c in m["channels"].as_array().unwrap() {
+                    ad.channels
+                        .insert(c["topic"].as_str().unwrap().to_string(), c.clone());
+                }
+            }
+            Some("advertiseServices") => {
+                for s in m["services"].as_array().unwrap() {
+                    ad.services.insert(
+                        s["name"].as_str().unwrap().to_string(),
+                        s["id"].as_u64().unwrap() as u32,
+                    );
+                }
+            }
+            _ => {}
+        }
+    }
+    ad
+}
+
+/// Subscribes to `topics`, each under its index as the subscription id.
+async fn subscribe(ws: &mut Ws, ad: &Advertised, topics: &[Topic]) {
+    let subscriptions: Vec<Value> = topics
+        .iter()
+        .enumerate()
+        .map(|(k, t)| json!({"id": k, "channelId": ad.channels[t.name()]["id"]}))
+        .collect();
+    ws.send(Message::Text(
+        json!({"op": "subscribe", "subscriptions": subscriptions})
+            .to_string()
+            .into(),
+    ))
+    .await
+    .unwrap();
+}
+
+/// The next message on one of `topics` (subscribed by [`subscribe`]),
+/// checked against the recording's schema of its topic.
+async fn next_data(ws: &mut Ws, topics: &[Topic]) -> (Topic, Value) {
+    loop {
+        if let In::Data {
+            subscription,
+            payload,
+        } = next(ws).await
+        {
+            let topic = topics[subscription as usize];
+            common::validate(&topic.schema(), &payload, topic.name()).unwrap();
+            return (topic, payload);
+        }
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_foxglove_client_watches_stops_and_resumes_a_demo() {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
@@ -97,68 +177,27 @@ async fn a_foxglove_client_watches_stops_and_resumes_a_demo() {
     let mut ws = connect(port).await;
 
     // serverInfo, channel and service advertisements
-    let (mut channels, mut services) = (HashMap::new(), HashMap::new());
-    let mut info = None;
-    while channels.len() < Topic::ALL.len() || services.len() < 2 || info.is_none() {
-        let In::Text(m) = next(&mut ws).await else {
-            continue;
-        };
-        match m["op"].as_str() {
-            Some("serverInfo") => info = Some(m),
-            Some("advertise") => {
-                for c in m["channels"].as_array().unwrap() {
-                    channels.insert(c["topic"].as_str().unwrap().to_string(), c.clone());
-                }
-            }
-            Some("advertiseServices") => {
-                for s in m["services"].as_array().unwrap() {
-                    services.insert(
-                        s["name"].as_str().unwrap().to_string(),
-                        s["id"].as_u64().unwrap() as u32,
-                    );
-                }
-            }
-            _ => {}
-        }
-    }
-    let caps = info.unwrap()["capabilities"].clone();
+    let ad = advertised(&mut ws, 2).await;
+    let services = &ad.services;
     assert!(
-        caps.as_array().unwrap().contains(&json!("services")),
-        "{caps}"
+        ad.capabilities.contains(&json!("services")),
+        "{:?}",
+        ad.capabilities
     );
     for t in Topic::ALL {
-        let c = &channels[t.name()];
+        let c = &ad.channels[t.name()];
         assert_eq!(c["encoding"], "json");
         assert_eq!(c["schemaName"], t.schema_name());
         let schema: Value = serde_json::from_str(c["schema"].as_str().unwrap()).unwrap();
         assert_eq!(schema, t.schema(), "{}: the recording's schema", t.name());
     }
     let topics = [Topic::Scene, Topic::Tick, Topic::Commands];
-    let subscriptions: Vec<Value> = topics
-        .iter()
-        .enumerate()
-        .map(|(k, t)| json!({"id": k, "channelId": channels[t.name()]["id"]}))
-        .collect();
-    ws.send(Message::Text(
-        json!({"op": "subscribe", "subscriptions": subscriptions})
-            .to_string()
-            .into(),
-    ))
-    .await
-    .unwrap();
+    subscribe(&mut ws, &ad, &topics).await;
 
     // scene and tick messages arrive and validate; a moving command too
     let (mut scenes, mut ticks, mut moving) = (0, 0, false);
     while scenes < 2 || ticks < 10 || !moving {
-        let In::Data {
-            subscription,
-            payload,
-        } = next(&mut ws).await
-        else {
-            continue;
-        };
-        let topic = topics[subscription as usize];
-        common::validate(&topic.schema(), &payload, topic.name()).unwrap();
+        let (topic, payload) = next_data(&mut ws, &topics).await;
         match topic {
             Topic::Scene => scenes += 1,
             Topic::Tick => ticks += 1,
@@ -312,41 +351,14 @@ async fn the_sim_lab_shows_its_true_world_and_its_latches() {
     let run = tokio::spawn(lab.run(stopped));
     let mut ws = connect(view.address().port()).await;
 
-    let mut channels = HashMap::new();
-    let mut info = None;
-    while channels.len() < Topic::ALL.len() || info.is_none() {
-        let In::Text(m) = next(&mut ws).await else {
-            continue;
-        };
-        match m["op"].as_str() {
-            Some("serverInfo") => info = Some(m),
-            Some("advertise") => {
-                for c in m["channels"].as_array().unwrap() {
-                    channels.insert(c["topic"].as_str().unwrap().to_string(), c["id"].clone());
-                }
-            }
-            Some("advertiseServices") => panic!("the lab offers no services: {m}"),
-            _ => {}
-        }
-    }
-    let caps = info.unwrap()["capabilities"].clone();
+    let ad = advertised(&mut ws, 0).await;
     assert!(
-        !caps.as_array().unwrap().contains(&json!("services")),
-        "{caps}"
+        !ad.capabilities.contains(&json!("services")) && ad.services.is_empty(),
+        "the lab offers no services: {:?}",
+        ad.capabilities
     );
     let topics = [Topic::Scene, Topic::Event];
-    let subscriptions: Vec<Value> = topics
-        .iter()
-        .enumerate()
-        .map(|(k, t)| json!({"id": k, "channelId": channels[t.name()]}))
-        .collect();
-    ws.send(Message::Text(
-        json!({"op": "subscribe", "subscriptions": subscriptions})
-            .to_string()
-            .into(),
-    ))
-    .await
-    .unwrap();
+    subscribe(&mut ws, &ad, &topics).await;
 
     let driver = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let send = |cmd: puzzleswarm::drive::WheelCommand| {
@@ -356,15 +368,7 @@ async fn the_sim_lab_shows_its_true_world_and_its_latches() {
     };
     let (mut scene, mut latched) = (None, None);
     while scene.is_none() || latched.is_none() {
-        let In::Data {
-            subscription,
-            payload,
-        } = next(&mut ws).await
-        else {
-            continue;
-        };
-        let topic = topics[subscription as usize];
-        common::validate(&topic.schema(), &payload, topic.name()).unwrap();
+        let (topic, payload) = next_data(&mut ws, &topics).await;
         match topic {
             Topic::Scene if scene.is_none() => {
                 scene = Some(payload);

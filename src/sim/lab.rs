@@ -281,22 +281,13 @@ impl Lab {
         let robots = cfg
             .robots
             .iter()
-            .map(|r| {
-                let c = Calibration::for_kind(r.kind);
-                SimRobot {
-                    name: r.name.clone(),
-                    kind: r.kind,
-                    pose: r.pose,
-                    plant: r.plant.unwrap_or(Plant {
-                        k_v: c.k_v,
-                        k_omega: c.k_omega,
-                        m_min: c.m_min,
-                        gain: [1.0, 1.0],
-                        swapped_leads: c.swap_wheels,
-                    }),
-                    command: WheelCommand::STOP,
-                    wheel: [0.0, 0.0],
-                }
+            .map(|r| SimRobot {
+                name: r.name.clone(),
+                kind: r.kind,
+                pose: r.pose,
+                plant: r.plant.unwrap_or(Plant::nominal(r.kind)),
+                command: WheelCommand::STOP,
+                wheel: [0.0, 0.0],
             })
             .collect();
         Ok(Lab {

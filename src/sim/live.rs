@@ -128,22 +128,14 @@ impl LabView {
 mod tests {
     use super::*;
     use crate::geometry::Pose;
-    use crate::robot::Calibration;
     use crate::sim::world::{Plant, SimRobot, WorldParams};
 
     fn robot(name: &str, pose: Pose) -> SimRobot {
-        let c = Calibration::for_kind(RobotKind::NonPilot);
         SimRobot {
             name: name.into(),
             kind: RobotKind::NonPilot,
             pose,
-            plant: Plant {
-                k_v: c.k_v,
-                k_omega: c.k_omega,
-                m_min: c.m_min,
-                gain: [1.0, 1.0],
-                swapped_leads: false,
-            },
+            plant: Plant::nominal(RobotKind::NonPilot),
             command: crate::drive::WheelCommand::STOP,
             wheel: [0.0, 0.0],
         }

@@ -131,6 +131,21 @@ fn unit_gain() -> [f64; 2] {
     [1.0, 1.0]
 }
 
+impl Plant {
+    /// The plant a robot of `kind` has when it is exactly as the paper's
+    /// calibration (Eq. 10) says, its leads wired as the lab wires them.
+    pub fn nominal(kind: RobotKind) -> Plant {
+        let c = crate::robot::Calibration::for_kind(kind);
+        Plant {
+            k_v: c.k_v,
+            k_omega: c.k_omega,
+            m_min: c.m_min,
+            gain: unit_gain(),
+            swapped_leads: c.swap_wheels,
+        }
+    }
+}
+
 /// One simulated robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimRobot {

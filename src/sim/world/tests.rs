@@ -1,21 +1,13 @@
 //! Tests of `sim::world`.
 
 use super::*;
-use crate::robot::Calibration;
 
 fn robot(pose: Pose) -> SimRobot {
-    let c = Calibration::for_kind(RobotKind::NonPilot);
     SimRobot {
         name: "r".into(),
         kind: RobotKind::NonPilot,
         pose,
-        plant: Plant {
-            k_v: c.k_v,
-            k_omega: c.k_omega,
-            m_min: c.m_min,
-            gain: [1.0, 1.0],
-            swapped_leads: false,
-        },
+        plant: Plant::nominal(RobotKind::NonPilot),
         command: WheelCommand::STOP,
         wheel: [0.0, 0.0],
     }
