@@ -84,9 +84,16 @@ pub(crate) fn describe(e: &dyn std::error::Error) -> String {
     s
 }
 
-fn unix_ns(t: SystemTime) -> u64 {
+/// `t` in ns since the Unix epoch (0 before it).
+pub fn unix_ns(t: SystemTime) -> u64 {
     t.duration_since(SystemTime::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// The log time (ns since the Unix epoch) of station time `t` (s) in a run
+/// that started at `start_unix_ns`.
+pub fn log_time_ns(start_unix_ns: u64, t: f64) -> u64 {
+    start_unix_ns.saturating_add((t.max(0.0) * 1e9) as u64)
 }
 
 impl Recorder {
@@ -234,7 +241,7 @@ impl Recorder {
 
     /// The MCAP log time of station time `t` (s), ns since the Unix epoch.
     pub fn log_time(&self, t: f64) -> u64 {
-        self.start_unix_ns.saturating_add((t.max(0.0) * 1e9) as u64)
+        log_time_ns(self.start_unix_ns, t)
     }
 
     /// Whether a write error has stopped the recording.

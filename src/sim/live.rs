@@ -16,6 +16,7 @@ use crate::events::{Event, EventKind};
 use crate::geometry::RobotBody;
 use crate::live::LiveView;
 use crate::record::channels::{scene_update, SceneExtras};
+use crate::record::writer::{log_time_ns, unix_ns};
 use crate::record::Topic;
 use crate::robot::RobotKind;
 use std::sync::Arc;
@@ -78,9 +79,7 @@ impl LabView {
     pub fn new(view: Arc<LiveView>, world: &World) -> Self {
         LabView {
             view,
-            start_unix_ns: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos() as u64),
+            start_unix_ns: unix_ns(std::time::SystemTime::now()),
             names: world.robots.iter().map(|r| r.name.clone()).collect(),
             kinds: world.robots.iter().map(|r| r.kind).collect(),
             body: RobotBody::new(world.params.body_side),
@@ -91,8 +90,8 @@ impl LabView {
 
     fn put(&self, topic: Topic, t: f64, msg: &impl serde::Serialize) {
         if let Ok(bytes) = serde_json::to_vec(msg) {
-            let at = self.start_unix_ns.saturating_add((t.max(0.0) * 1e9) as u64);
-            self.view.publish(topic, at, &bytes);
+            self.view
+                .publish(topic, log_time_ns(self.start_unix_ns, t), &bytes);
         }
     }
 
@@ -118,7 +117,7 @@ impl LabView {
             pairs: &[],
             held: Vec::new(),
         };
-        let at = self.start_unix_ns.saturating_add((t.max(0.0) * 1e9) as u64);
+        let at = log_time_ns(self.start_unix_ns, t);
         let scene = scene_update(at, &self.names, &self.kinds, &self.body, &poses, &extras);
         self.put(Topic::Scene, t, &scene);
     }

@@ -10,6 +10,7 @@ use crate::record::channels::{
     SceneExtras, TickMessage,
 };
 use crate::record::reader::encode_base64;
+use crate::record::writer::{log_time_ns, unix_ns};
 use crate::record::{RecordSummary, Recorder, Topic};
 use serde::Serialize;
 use std::net::SocketAddr;
@@ -40,9 +41,7 @@ impl Tape {
     pub(crate) fn new(rec: Option<Recorder>, live: Option<Arc<LiveView>>, cfg: &LabConfig) -> Self {
         let start_unix_ns = match &rec {
             Some(r) => r.log_time(0.0),
-            None => std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos() as u64),
+            None => unix_ns(std::time::SystemTime::now()),
         };
         Tape {
             rec,
@@ -64,7 +63,7 @@ impl Tape {
     }
 
     fn log_time(&self, t: f64) -> u64 {
-        self.start_unix_ns.saturating_add((t.max(0.0) * 1e9) as u64)
+        log_time_ns(self.start_unix_ns, t)
     }
 
     /// One message to every sink that takes it, serialised once.
