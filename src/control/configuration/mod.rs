@@ -40,7 +40,6 @@
 
 use super::align::{jacobian_pinv, pure_pursuit, Approach, End, Way};
 use super::assembly::{member_commands, Member};
-
 use super::barrier::{barrier_rows, BarrierScene};
 use super::coupling::{self, PairWindow};
 use super::give_way::{who_waits, GiveWaySettings, Mover};

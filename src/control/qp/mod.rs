@@ -10,8 +10,8 @@
 //! - per maintained pair, Eq. 6 on the linearised contact positions of Eq. 5
 //!   after Δt: `|c_i − c_j| ≤ ε + s` on x and y (4 rows), and `s ≥ 0`.
 //!
-//! - per barrier row (`control::barrier`), `−∇h·u ≤ γ·max(h, 0)` between
-//!   two robots that may not touch (1 row, met by u = 0).
+//! - per barrier row (`control::barrier`), `−∇h·u ≤ max(γ·h, c)` between
+//!   two robots of different assemblies (1 row, met by u = 0).
 //!
 //! The slack makes the problem feasible by construction (u = 0, large s);
 //! a pair whose slack is not zero is reported as violated. A solver failure
