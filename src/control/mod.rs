@@ -10,6 +10,7 @@ pub mod coupling;
 pub mod give_way;
 pub mod make_way;
 pub mod params;
+pub mod pilot_path;
 pub mod qp;
 pub mod reassign;
 pub mod release;
