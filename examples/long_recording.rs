@@ -99,6 +99,7 @@ fn main() {
                     heading_error: 0.0,
                     approach: None,
                     retries: 0,
+                    pilot: None,
                     target: None,
                 })
                 .collect(),

@@ -45,6 +45,7 @@ fn main() {
     println!("{}", plant.describe());
     let mut latches: Vec<[usize; 2]> = Vec::new();
     let mut phases: Vec<PairPhase> = Vec::new();
+    let mut pilots: Vec<Option<puzzleswarm::control::PilotStage>> = Vec::new();
     let mut m_min: Vec<i32> = Vec::new();
     let mut hard = 0;
     let mut next_dump = 0.0;
@@ -78,6 +79,12 @@ fn main() {
                 );
             }
         }
+        for (k, p) in r.pairs.iter().enumerate() {
+            if pilots.get(k).copied().flatten() != p.pilot {
+                println!("{:7.2} pair {k} pilot {:?}", world.time, p.pilot);
+            }
+        }
+        pilots = r.pairs.iter().map(|p| p.pilot).collect();
         phases = r.pairs.iter().map(|p| p.phase).collect();
         for swap in &r.reassigned {
             let now: Vec<[usize; 2]> = r.pairs.iter().map(|p| p.robots).collect();

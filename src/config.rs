@@ -545,6 +545,7 @@ impl LabConfig {
             pins,
             heading: self.goal.heading,
             body: RobotBody::new(self.goal.body_side),
+            arena: self.safety.arena,
         })
     }
 

@@ -17,6 +17,7 @@ pub mod release;
 pub mod route;
 
 pub use configuration::{
-    ConfigurationController, ControlError, PairPhase, PairReport, TickOutput, TickReport,
+    ConfigurationController, ControlError, PairPhase, PairReport, PilotStage, TickOutput,
+    TickReport,
 };
 pub use params::ControlParams;

@@ -130,6 +130,9 @@ pub struct ControlParams {
     /// Collision avoidance as barrier rows of the QP (`[control.barrier]`,
     /// `control::barrier`).
     pub barrier: crate::control::barrier::BarrierParams,
+    /// A pilot's own move to its slot (`[control.pilot]`,
+    /// `control::pilot_path`).
+    pub pilot: crate::control::pilot_path::PilotParams,
 }
 
 impl Default for ControlParams {
@@ -176,6 +179,7 @@ impl Default for ControlParams {
             mu_omega: 0.01,
             startup: crate::drive::StartupParams::default(),
             barrier: crate::control::barrier::BarrierParams::default(),
+            pilot: crate::control::pilot_path::PilotParams::default(),
         }
     }
 }
@@ -255,6 +259,7 @@ impl ControlParams {
             return Err("control.qp_max_iter must be at least 1".into());
         }
         self.barrier.validate()?;
+        self.pilot.validate()?;
         self.startup.validate()
     }
 }

@@ -14,10 +14,112 @@
 
 use super::align::{pure_pursuit, Way};
 use crate::geometry::{wrap_angle, PlacedSquare, Pose};
-use crate::robot::FeasibilityRegion;
+use crate::robot::RobotSpec;
 use reeds_shepp_lib as rs;
+use serde::{Deserialize, Serialize};
 
-/// How paths are chosen (`[control.pilot]` gives the radius margin).
+/// Gains of a pilot's own move to its slot (`[control.pilot]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PilotParams {
+    /// The path's arcs are this many times wider than the tightest turn
+    /// the pilot can make at its top speed ([`turn_radius`]): headroom for
+    /// the feedback, ≥ 1.
+    pub radius_margin: f64,
+    /// The pre-dock pose lies this far (m) out along the slot's axis; the
+    /// last straight stretch from there is driven on the axis.
+    pub standoff: f64,
+    /// Gap kept from every other robot's body along the path, m.
+    pub clearance: f64,
+    /// Length a cusp costs in the choice of path, m.
+    pub cusp_cost: f64,
+    /// Distance ahead the follower steers to, m.
+    pub lookahead: f64,
+    /// The pre-dock pose counts as reached within this distance (m) ...
+    pub arrive: f64,
+    /// ... and this heading error, rad.
+    pub arrive_heading: f64,
+    /// Further than this (m) from the path, or from the axis on the last
+    /// stretch, the pilot plans a new path from where it is.
+    pub off_path: f64,
+    /// When no path is clear, planning is tried again after this long, s.
+    pub retry_after: f64,
+}
+
+impl Default for PilotParams {
+    fn default() -> Self {
+        PilotParams {
+            radius_margin: 1.25,
+            standoff: 0.25,
+            clearance: 0.02,
+            cusp_cost: 0.3,
+            lookahead: 0.1,
+            arrive: 0.015,
+            arrive_heading: 0.06,
+            off_path: 0.05,
+            retry_after: 1.0,
+        }
+    }
+}
+
+impl PilotParams {
+    /// Checks the gains; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.radius_margin.is_finite() && self.radius_margin >= 1.0) {
+            return Err(format!(
+                "control.pilot.radius_margin = {} must be at least 1",
+                self.radius_margin
+            ));
+        }
+        for (key, v) in [
+            ("standoff", self.standoff),
+            ("lookahead", self.lookahead),
+            ("arrive", self.arrive),
+            ("arrive_heading", self.arrive_heading),
+            ("off_path", self.off_path),
+            ("retry_after", self.retry_after),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!(
+                    "control.pilot.{key} = {v} must be a positive number"
+                ));
+            }
+        }
+        for (key, v) in [("clearance", self.clearance), ("cusp_cost", self.cusp_cost)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "control.pilot.{key} = {v} must be zero or positive"
+                ));
+            }
+        }
+        if self.arrive >= self.off_path {
+            return Err("control.pilot.arrive must be below control.pilot.off_path".into());
+        }
+        Ok(())
+    }
+
+    /// The path settings for pilot `spec` driving at `v` (m/s).
+    pub fn path_settings(&self, spec: &RobotSpec, v: f64) -> PathSettings {
+        PathSettings {
+            radius: self.radius_margin * turn_radius(spec, v),
+            clearance: self.clearance,
+            cusp_cost: self.cusp_cost,
+            step: 0.01,
+        }
+    }
+
+    /// The follower's tolerances.
+    pub fn follow_settings(&self) -> FollowSettings {
+        FollowSettings {
+            lookahead: self.lookahead,
+            arrive: self.arrive,
+            arrive_heading: self.arrive_heading,
+            off_path: self.off_path,
+        }
+    }
+}
+
+/// How paths are chosen ([`PilotParams::path_settings`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathSettings {
     /// Turning radius of every arc, m.
@@ -41,9 +143,23 @@ pub struct Workspace<'a> {
     pub obstacles: &'a [Pose],
 }
 
-/// The tightest turn the region allows: radius = v/ω on its O–A edge, m.
-pub fn min_turn_radius(region: &FeasibilityRegion) -> f64 {
-    1.0 / region.slope_start()
+/// The tightest turn (radius, m) a robot driving at `v` (m/s, ≠ 0) can
+/// make: the region's (v/ω on its O–A edge), or wider where the inner
+/// wheel would fall below the start-up PWM. With both wheels at least
+/// `M_min` and `S = 2|v|/k_v` their sum (Eq. 10), `|ω|/|v| ≤ 2·k_ω/k_v ·
+/// (S − 2·M_min)/S`: a pilot of the paper turns no tighter than about 1 m
+/// at its top speed, and not at all at its start-up speed.
+pub fn turn_radius(spec: &RobotSpec, v: f64) -> f64 {
+    let c = &spec.calibration;
+    let sum = 2.0 * v.abs() / c.k_v;
+    let m_min = f64::from(c.m_min.max(0));
+    let by_pwm = 2.0 * c.k_omega / c.k_v * ((sum - 2.0 * m_min) / sum).max(0.0);
+    let kappa = by_pwm.min(spec.region.slope_start());
+    if kappa > 0.0 {
+        1.0 / kappa
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// One piece of a path: a straight or an arc of one curvature, driven one
@@ -188,18 +304,89 @@ pub fn candidates(start: Pose, goal: Pose, radius: f64) -> Vec<PilotPath> {
         .collect()
 }
 
-/// The cheapest path from `start` to `goal` that stays in `space`, or
-/// `None` when no Reeds–Shepp word does (then the pilot must be placed by
-/// hand, or wait for a clearer scene).
+/// Spacing of the grid of via poses tried when no single word is clear, m.
+const VIA_STEP: f64 = 0.25;
+/// Headings of the via poses (evenly spaced over the circle).
+const VIA_HEADINGS: usize = 4;
+/// Via poses whose pair of words is checked, cheapest first: enough to
+/// find a way round a crowded middle, few enough to stay a few ms.
+const VIA_TRIED: usize = 48;
+/// Without an arena, via poses lie within this of the start, m.
+const VIA_REACH: f64 = 1.0;
+
+/// The cheapest path from `start` to `goal` that stays in `space`: one
+/// Reeds–Shepp word, or where none is clear (an arena too small for the
+/// turn, robots in the way) two words through a via pose of a grid over
+/// the arena, which allows up to five cusps. `None` when neither is (then
+/// the pilot must be placed by hand, or wait for a clearer scene).
 pub fn plan(
     start: Pose,
     goal: Pose,
     settings: &PathSettings,
     space: &Workspace,
 ) -> Option<PilotPath> {
-    let mut words = candidates(start, goal, settings.radius);
-    let cost = |p: &PilotPath| p.length() + settings.cusp_cost * p.cusps() as f64;
-    words.sort_by(|a, b| cost(a).total_cmp(&cost(b)));
+    if let Some(p) = first_clear(sorted_words(start, goal, settings), settings, space) {
+        return Some(p);
+    }
+    let [lo, hi] = space.arena.unwrap_or([
+        [start.x - VIA_REACH, start.y - VIA_REACH],
+        [start.x + VIA_REACH, start.y + VIA_REACH],
+    ]);
+    let cells = |a: f64, b: f64| ((b - a) / VIA_STEP).floor().max(0.0) as usize;
+    let mut vias: Vec<(f64, Pose)> = Vec::new();
+    for i in 0..=cells(lo[0], hi[0]) {
+        for j in 0..=cells(lo[1], hi[1]) {
+            for h in 0..VIA_HEADINGS {
+                let theta = std::f64::consts::TAU * h as f64 / VIA_HEADINGS as f64;
+                let via = Pose::new(
+                    lo[0] + VIA_STEP * i as f64,
+                    lo[1] + VIA_STEP * j as f64,
+                    wrap_angle(theta),
+                );
+                if !clear(&via, space, settings.clearance) {
+                    continue;
+                }
+                let best = |a: Pose, b: Pose| {
+                    candidates(a, b, settings.radius)
+                        .iter()
+                        .map(|p| cost(p, settings))
+                        .fold(f64::INFINITY, f64::min)
+                };
+                let c = best(start, via) + best(via, goal);
+                if c.is_finite() {
+                    vias.push((c, via));
+                }
+            }
+        }
+    }
+    vias.sort_by(|a, b| a.0.total_cmp(&b.0));
+    vias.into_iter().take(VIA_TRIED).find_map(|(_, via)| {
+        let a = first_clear(sorted_words(start, via, settings), settings, space)?;
+        let b = first_clear(sorted_words(via, goal, settings), settings, space)?;
+        let mut segments = a.segments;
+        segments.extend(b.segments);
+        Some(PilotPath { start, segments })
+    })
+}
+
+/// A path's length plus its cusps' cost, m.
+fn cost(p: &PilotPath, settings: &PathSettings) -> f64 {
+    p.length() + settings.cusp_cost * p.cusps() as f64
+}
+
+/// The words from `a` to `b`, cheapest first.
+fn sorted_words(a: Pose, b: Pose, settings: &PathSettings) -> Vec<PilotPath> {
+    let mut words = candidates(a, b, settings.radius);
+    words.sort_by(|x, y| cost(x, settings).total_cmp(&cost(y, settings)));
+    words
+}
+
+/// The first of `words` whose samples all stay in `space`.
+fn first_clear(
+    words: Vec<PilotPath>,
+    settings: &PathSettings,
+    space: &Workspace,
+) -> Option<PilotPath> {
     words.into_iter().find(|p| {
         p.samples(settings.step)
             .iter()
@@ -374,12 +561,24 @@ mod tests {
         }
     }
 
-    /// The pilot's region of the paper (Sec. V-A) turns no tighter than
-    /// 0.61 m: the planned arcs at the default margin are wider.
+    /// A pilot of the paper (k_v 0.0024, k_ω 0.0033, M_min 40) at 0.15 m/s
+    /// has a PWM sum of 125: the inner wheel at 40 leaves a difference of
+    /// 45, a turn of radius 1.01 m, wider than its region's 0.61 m; below
+    /// twice the start-up PWM it cannot turn at all; a robot whose
+    /// start-up PWM is 0 turns as its region allows.
     #[test]
-    fn the_radius_follows_the_region() {
-        let r = min_turn_radius(&FeasibilityRegion::for_kind(RobotKind::Pilot));
-        assert!((r - 0.34 / 0.561).abs() < 1e-9, "{r}");
+    fn the_radius_follows_the_start_up_pwm_and_the_region() {
+        let mut pilot = RobotSpec::with_defaults("p", RobotKind::Pilot);
+        pilot.calibration.m_min = 40;
+        let r = turn_radius(&pilot, 0.15);
+        assert!(
+            (r - 125.0 / (2.0 * 0.0033 / 0.0024 * 45.0)).abs() < 1e-9,
+            "{r}"
+        );
+        assert!(turn_radius(&pilot, 0.09).is_infinite());
+        pilot.calibration.m_min = 0;
+        let free = turn_radius(&pilot, 0.15);
+        assert!((free - 0.34 / 0.561).abs() < 1e-9, "{free}");
     }
 
     /// In a 2 m arena, a robot standing on the shortest word's way makes
@@ -417,11 +616,32 @@ mod tests {
         assert!(plan(start, goal, &settings(), &tiny).is_none());
     }
 
+    /// Half a turn in a 1.2 m arena at a 0.9 m radius: no single word
+    /// fits, two through a via pose do.
+    #[test]
+    fn a_turn_too_wide_for_the_arena_goes_through_a_via_pose() {
+        let start = Pose::new(0.0, 0.0, 0.0);
+        let goal = Pose::new(0.1, 0.1, std::f64::consts::PI);
+        let space = Workspace {
+            arena: Some([[-0.6, -0.6], [0.6, 0.6]]),
+            side: 0.05,
+            obstacles: &[],
+        };
+        let s = settings();
+        assert!(first_clear(sorted_words(start, goal, &s), &s, &space).is_none());
+        let p = plan(start, goal, &s, &space).expect("a path through a via pose");
+        assert!(p.end().distance(&goal) < 1e-6);
+        assert!(p
+            .samples(0.01)
+            .iter()
+            .all(|(_, q)| clear(q, &space, 0.0099)));
+    }
+
     /// A unicycle that follows the path inside the region reaches the end;
     /// one pushed off it is told to plan again.
     #[test]
     fn following_reaches_the_end_and_a_push_asks_for_a_new_path() {
-        let region = FeasibilityRegion::for_kind(RobotKind::Pilot);
+        let region = crate::robot::FeasibilityRegion::for_kind(RobotKind::Pilot);
         let start = Pose::new(0.0, 0.0, 0.0);
         let goal = Pose::new(0.2, 0.3, std::f64::consts::PI);
         let space = Workspace {

@@ -93,6 +93,9 @@ pub struct GoalSettings {
     pub heading: GoalHeading,
     /// Body.
     pub body: RobotBody,
+    /// The floor a pilot's own path must stay on (`safety.arena`, m);
+    /// `None`: anywhere.
+    pub arena: Option<[[f64; 2]; 2]>,
 }
 
 impl GoalSettings {
@@ -367,14 +370,17 @@ impl Mission {
                         .map(|&r| self.specs[r].name.as_str())
                         .collect();
                     self.warnings.push(format!(
-                        "{}: pilot(s) {} are not the root and may not move until coupled \
-                         with a non-pilot (pilot rule), so this stage finishes only if \
-                         they already stand where the goal puts them",
+                        "{}: pilot(s) {} are not the root, cannot dock by themselves \
+                         (only a pilot at a leaf of the goal, joining nose to tail, does) \
+                         and may not move until coupled with a non-pilot (pilot rule), so \
+                         this stage finishes only if they already stand where the goal \
+                         puts them",
                         self.stage_label(),
                         names.join(", ")
                     ));
                 }
                 ctl.set_stopwatch(self.stopwatch);
+                ctl.set_arena(self.goal.arena);
                 self.ctl = Some(ctl);
                 self.coupled = true;
                 Active::Form

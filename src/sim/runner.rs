@@ -82,6 +82,11 @@ pub struct FormationCase {
     pub starts: Option<Vec<Pose>>,
 }
 
+/// The floor of every bench run, `[[x_min, y_min], [x_max, y_max]]` (m): 2 m
+/// × 2 m round the start square (issue #24; a pilot's own path stays on it,
+/// and the safety rules stop a robot that leaves it).
+pub const BENCH_ARENA: [[f64; 2]; 2] = [[-1.0, -1.0], [1.0, 1.0]];
+
 impl FormationCase {
     /// A case with the defaults of `bench formation`.
     pub fn new(goal: &str, pilots: usize, seed: u64) -> Self {
@@ -101,7 +106,10 @@ impl FormationCase {
             world: WorldParams::default(),
             mocap: MocapParams::default(),
             control: ControlParams::default(),
-            safety: SafetyParams::default(),
+            safety: SafetyParams {
+                arena: Some(BENCH_ARENA),
+                ..SafetyParams::default()
+            },
             starts: None,
         }
     }

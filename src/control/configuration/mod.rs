@@ -55,7 +55,11 @@ use crate::robot::{RobotKind, RobotSpec};
 use serde::Serialize;
 use thiserror::Error;
 
+use pilots::PilotMove;
+pub use pilots::PilotStage;
+
 mod clear_ways;
+mod pilots;
 mod slots;
 mod tick;
 mod ways_in;
@@ -117,6 +121,10 @@ pub struct PairReport {
     pub approach: Option<super::align::ApproachPhase>,
     /// Docking retries so far.
     pub retries: u32,
+    /// While a lone pilot docks by itself (`control::pilot_path`): where
+    /// it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pilot: Option<PilotStage>,
     /// While executing: the pose its moving robot drives to this tick — the
     /// child's slot beside its parent, or, while the parent is being
     /// placed, the parent's staging pose (world frame, m/rad).
@@ -206,6 +214,13 @@ pub struct ConfigurationController {
     fits: std::collections::BTreeMap<[usize; 2], f64>,
     /// Per robot: the route it is following round other robots, if any.
     routes: Vec<Option<KeptRoute>>,
+    /// The floor a pilot's own path must stay on (`safety.arena`).
+    arena: Option<[[f64; 2]; 2]>,
+    /// Per goal pair: its lone pilot's own move, while it docks by itself.
+    pilot_moves: Vec<PilotMove>,
+    /// Paths planned for pilots since the start (a first one per docking,
+    /// and one more each time a pilot drifted off its path).
+    pub pilot_paths: u64,
     /// Total QP fallbacks since the start.
     pub fallbacks: u64,
     /// Total pop-outs (connected pairs found broken) since the start.
@@ -308,6 +323,9 @@ struct Steps {
     reassigned: Vec<[usize; 2]>,
     /// The connection bias is added to the targets (missions), not blended.
     bias_added: bool,
+    /// Lone pilots driving by themselves this tick (exempt from the pilot
+    /// rule's brake).
+    driven_pilots: Vec<usize>,
 }
 
 /// Per robot of `n`: a label shared by the robots of one assembly, the
@@ -369,6 +387,9 @@ impl ConfigurationController {
             release_tries: Default::default(),
             fits: Default::default(),
             routes: vec![None; n],
+            arena: None,
+            pilot_moves: vec![PilotMove::Planning { failed_at: None }; pair_count],
+            pilot_paths: 0,
             fallbacks: 0,
             pop_outs: 0,
             releases: 0,
@@ -395,6 +416,12 @@ impl ConfigurationController {
         let kinds: Vec<RobotKind> = robots.iter().map(|r| r.kind).collect();
         let plan = crate::plan::make_plan(goal, &kinds, poses, body, heading)?;
         Self::new(plan, robots, params, poses)
+    }
+
+    /// Sets the floor (`[[x_min, y_min], [x_max, y_max]]`, m) a pilot's own
+    /// path must stay on; `None`: anywhere.
+    pub fn set_arena(&mut self, arena: Option<[[f64; 2]; 2]>) {
+        self.arena = arena;
     }
 
     /// The plan being executed.
@@ -464,16 +491,27 @@ impl ConfigurationController {
         (done, self.phase.len())
     }
 
-    /// Pilots other than the root that are not yet coupled to the root's
-    /// assembly. The pilot rule keeps each still until it is coupled with a
-    /// non-pilot, and an assembly built round it can only translate, so the
-    /// goal forms only if they already stand where the goal puts them
-    /// (`docs/architecture.md`, "Known limit: two pilots").
+    /// Pilots other than the root, not yet coupled to the root's assembly,
+    /// that cannot dock by themselves (only a pilot that ends the goal's
+    /// tree nose to tail drives to its slot: `pilots`). The pilot rule keeps
+    /// the others still until they are coupled with a non-pilot, and an
+    /// assembly built round one can only translate, so the goal forms only
+    /// if they already stand where the goal puts them
+    /// (`docs/architecture.md`, "Two pilots").
     pub fn stranded_pilots(&self) -> Vec<usize> {
         let comp = assemblies(self.robots.len(), &self.plan.pairs, &self.phase);
         let root = comp[self.plan.root];
+        let docks_itself = |r: usize| {
+            let pairs = &self.plan.pairs;
+            pairs
+                .iter()
+                .any(|p| p.robots[1] == r && self.pilot_docks(p, true))
+                && pairs.iter().all(|p| p.robots[0] != r)
+        };
         (0..comp.len())
-            .filter(|&r| self.robots[r].kind == RobotKind::Pilot && comp[r] != root)
+            .filter(|&r| {
+                self.robots[r].kind == RobotKind::Pilot && comp[r] != root && !docks_itself(r)
+            })
             .collect()
     }
 

@@ -146,6 +146,7 @@ impl ConfigurationController {
             let default = End::of(-parent_seen_from_target.x.signum());
             let end = self.approach_end(&goal, child, Some(parent), poses, default, [0, 0]);
             self.approach[k] = Approach::new(end);
+            self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
             let staged = self.staged_target_tilted(parent, poses, 0.0);
             let end = self.approach_end(&staged, parent, None, poses, End::Behind, [0, 0]);
             self.pre_approach[k] = Approach::new(end);
@@ -161,12 +162,19 @@ impl ConfigurationController {
         let mut target = vec![[0.0f64; 2]; n];
         let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
         let mut heading_for: Vec<Option<Heading>> = vec![None; n];
+        let mut driven_pilots = Vec::new();
         for (k, p) in pairs.iter().enumerate() {
             if self.phase[k] != PairPhase::Executing {
                 continue;
             }
             let [parent, child] = p.robots;
-            if self.placed[parent] {
+            if self.placed[parent] && self.pilot_docks(p, comp_size[comp[child]] == 1) {
+                // A lone pilot drives to its slot by itself (`pilots`); the
+                // filters below leave it alone (no `heading_for`).
+                let goal = poses[parent].compose(&p.relative);
+                target[child] = self.pilot_dock(now_s, k, p, &goal, poses);
+                driven_pilots.push(child);
+            } else if self.placed[parent] {
                 let goal = poses[parent].compose(&p.relative);
                 let can_steer = comp_size[comp[child]] == 1;
                 let min_speed = self.min_speed(child);
@@ -285,6 +293,7 @@ impl ConfigurationController {
             released,
             reassigned,
             bias_added: false,
+            driven_pilots,
         };
         Ok(self.finish(dt, pairs, poses, target, stopped, steps))
     }
@@ -425,7 +434,10 @@ impl ConfigurationController {
         }
         let mut locked = stopped;
         for r in 0..n {
-            if self.robots[r].kind == RobotKind::Pilot && !comp_has_nonpilot[comp[r]] {
+            if self.robots[r].kind == RobotKind::Pilot
+                && !comp_has_nonpilot[comp[r]]
+                && !steps.driven_pilots.contains(&r)
+            {
                 locked[r] = true;
             }
             if locked[r] {
@@ -513,6 +525,8 @@ impl ConfigurationController {
                     heading_error: h,
                     approach: executing.then_some(a.phase),
                     retries: a.retries,
+                    pilot: (executing && steps.driven_pilots.contains(&pairs[k].robots[1]))
+                        .then(|| self.pilot_moves[k].stage()),
                     target,
                 }
             })
