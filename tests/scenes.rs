@@ -227,3 +227,66 @@ fn barrier_rows_bound_how_fast_robots_close_on_each_other() {
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(without > 0.01, "the scenes never close fast: {without}");
 }
+
+/// Two pilots, `line:2` pinned front and back, in a 2 m arena: the back
+/// pilot stands 0.3 m off, facing away. It plans its own path to the
+/// pre-dock pose on the front pilot's axis (`control::pilot_path`),
+/// follows it, and then drives in along the axis: plain unicycles
+/// integrated with the commands end with it on the axis, short of the
+/// slot by less than the body, heading as the goal wants. The front pilot
+/// (the root) never moves.
+#[test]
+fn a_back_pilot_drives_to_its_slot_by_itself() {
+    use puzzleswarm::control::PilotStage;
+    let body = RobotBody::default();
+    let mut goal = Goal::parse("line:2", &body).unwrap();
+    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
+    let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.3, 2.5)];
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&[RobotKind::Pilot; 2]),
+        &start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        ControlParams::default(),
+    )
+    .unwrap();
+    c.set_arena(Some([[-1.0, -1.0], [1.0, 1.0]]));
+    assert!(
+        c.stranded_pilots().is_empty(),
+        "the back pilot docks itself"
+    );
+    let root = c.plan().root;
+    let pilot = 1 - root;
+    let pair = c.plan().pairs[0].clone();
+    let mut poses = start.to_vec();
+    let mut stages = Vec::new();
+    let mut t = 0.0;
+    let slot = |poses: &[Pose]| poses[root].compose(&pair.relative);
+    while t < 90.0 {
+        let out = c.tick(t, &poses).unwrap();
+        let stage = out.report.pairs[0].pilot;
+        if stages.last() != Some(&stage) {
+            stages.push(stage);
+        }
+        assert_eq!(out.commands[root], [0.0, 0.0], "the root stays put");
+        poses[pilot] = poses[pilot].unicycle_step(out.commands[pilot], DT);
+        t += DT;
+        // In the slot's frame: stop once it is within 5 mm of the slot.
+        let e = slot(&poses).inverse().compose(&poses[pilot]);
+        if stage == Some(PilotStage::Final) && e.x.abs() < 0.005 {
+            break;
+        }
+    }
+    let e = slot(&poses).inverse().compose(&poses[pilot]);
+    assert!(
+        stages.contains(&Some(PilotStage::Coarse)) && stages.contains(&Some(PilotStage::Final)),
+        "{stages:?}"
+    );
+    assert!(
+        e.x.abs() < 0.005 && e.y.abs() < 0.003,
+        "{e:?} after {t:.1} s"
+    );
+    assert!(e.theta.abs() < 0.05, "{e:?}");
+    assert_eq!(poses[root], start[root]);
+}

@@ -247,9 +247,9 @@ impl PilotPath {
     }
 }
 
-/// Whether the body at `p` is inside `space` and `clearance` from every
-/// obstacle.
-fn clear(p: &Pose, space: &Workspace, clearance: f64) -> bool {
+/// Whether the body at `p` is inside `space` and at least `gaps[k]` (m)
+/// from obstacle k.
+fn clear_by(p: &Pose, space: &Workspace, gaps: impl Fn(usize) -> f64) -> bool {
     if let Some([lo, hi]) = space.arena {
         let h = space.side / 2.0;
         let corners = p.transform_points([[h, h], [h, -h], [-h, -h], [-h, h]]);
@@ -264,7 +264,26 @@ fn clear(p: &Pose, space: &Workspace, clearance: f64) -> bool {
     space
         .obstacles
         .iter()
-        .all(|o| me.separation(&PlacedSquare::new(space.side, o)) >= clearance)
+        .enumerate()
+        .all(|(k, o)| me.separation(&PlacedSquare::new(space.side, o)) >= gaps(k))
+}
+
+/// Whether the body at `p` is inside `space` and `clearance` from every
+/// obstacle.
+fn clear(p: &Pose, space: &Workspace, clearance: f64) -> bool {
+    clear_by(p, space, |_| clearance)
+}
+
+/// How near (m) a path from `start` may come to each obstacle:
+/// `clearance`, or where the start is already nearer, what it has less a
+/// millimetre (a pilot beside a robot may drive away from it, not closer).
+fn allowed_gaps(start: &Pose, space: &Workspace, clearance: f64) -> Vec<f64> {
+    let me = PlacedSquare::new(space.side, start);
+    space
+        .obstacles
+        .iter()
+        .map(|o| clearance.min(me.separation(&PlacedSquare::new(space.side, o)) - 0.001))
+        .collect()
 }
 
 /// The Reeds–Shepp words from `start` to `goal` at `radius`, as paths that
@@ -325,6 +344,9 @@ pub fn plan(
     settings: &PathSettings,
     space: &Workspace,
 ) -> Option<PilotPath> {
+    if !(settings.radius.is_finite() && settings.radius > 0.0) {
+        return None; // a robot that cannot turn at this speed
+    }
     if let Some(p) = first_clear(sorted_words(start, goal, settings), settings, space) {
         return Some(p);
     }
@@ -381,16 +403,18 @@ fn sorted_words(a: Pose, b: Pose, settings: &PathSettings) -> Vec<PilotPath> {
     words
 }
 
-/// The first of `words` whose samples all stay in `space`.
+/// The first of `words` (all from one start) whose samples all stay in
+/// `space` ([`allowed_gaps`]).
 fn first_clear(
     words: Vec<PilotPath>,
     settings: &PathSettings,
     space: &Workspace,
 ) -> Option<PilotPath> {
+    let gaps = allowed_gaps(&words.first()?.start, space, settings.clearance);
     words.into_iter().find(|p| {
         p.samples(settings.step)
             .iter()
-            .all(|(_, q)| clear(q, space, settings.clearance))
+            .all(|(_, q)| clear_by(q, space, |k| gaps[k]))
     })
 }
 
@@ -614,6 +638,27 @@ mod tests {
             ..open
         };
         assert!(plan(start, goal, &settings(), &tiny).is_none());
+    }
+
+    /// A pilot starting 5 mm from a robot, less than the clearance, still
+    /// gets a path that takes it away, never nearer than it stands.
+    #[test]
+    fn a_pilot_starting_near_a_robot_may_leave_it() {
+        let start = Pose::new(0.0, 0.0, 0.0);
+        let obstacle = [Pose::new(0.055, 0.0, 0.0)];
+        let space = Workspace {
+            arena: Some(ARENA),
+            side: 0.05,
+            obstacles: &obstacle,
+        };
+        let goal = Pose::new(-0.4, 0.0, 0.0);
+        let p = plan(start, goal, &settings(), &space).expect("backs away");
+        let me = |q: &Pose| PlacedSquare::new(0.05, q);
+        let gap = |q: &Pose| me(q).separation(&me(&obstacle[0]));
+        assert!(p.samples(0.005).iter().all(|(_, q)| gap(q) >= 0.004 - 1e-9));
+        // Through the robot: no path.
+        assert!(plan(start, Pose::new(0.4, 0.0, 0.0), &settings(), &space)
+            .is_none_or(|p| p.samples(0.005).iter().all(|(_, q)| gap(q) >= 0.004 - 1e-9)));
     }
 
     /// Half a turn in a 1.2 m arena at a 0.9 m radius: no single word
