@@ -9,6 +9,7 @@
 pub mod assign;
 pub mod goal;
 pub mod heads;
+pub mod leaves;
 pub mod pairs;
 
 pub use goal::{Goal, GoalSlot, PilotPins};
@@ -278,6 +279,14 @@ pub fn make_plan(
     let tol = 1e-6 * body.side.max(1e-3);
     let shortest = edges.first().map_or(0.0, |e| e.2);
     heads::prefer_end_heads(&slot_poses, body, &mut edges, root_slot, shortest, tol);
+    let mut other_pilots: Vec<usize> = pilot_slots
+        .into_iter()
+        .filter(|&s| s != root_slot)
+        .collect();
+    other_pilots.sort_unstable();
+    other_pilots.dedup();
+    let touch = 1.25f64.sqrt() * body.side;
+    leaves::pilots_as_leaves(&slot_poses, body, &mut edges, &other_pilots, touch, tol);
 
     // Orient the tree away from the root: BFS over slots.
     let mut adjacency = vec![Vec::new(); n];
