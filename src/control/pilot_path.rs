@@ -29,6 +29,9 @@ pub struct PilotParams {
     /// The pre-dock pose lies this far (m) out along the slot's axis; the
     /// last straight stretch from there is driven on the axis.
     pub standoff: f64,
+    /// Before its pair's turn the pilot waits this far (m) out along its
+    /// slot's axis, out of the way of the robots docking before it.
+    pub wait_standoff: f64,
     /// Gap kept from every other robot's body along the path, m.
     pub clearance: f64,
     /// Length a cusp costs in the choice of path, m.
@@ -42,8 +45,15 @@ pub struct PilotParams {
     /// Further than this (m) from the path, or from the axis on the last
     /// stretch, the pilot plans a new path from where it is.
     pub off_path: f64,
-    /// When no path is clear, planning is tried again after this long, s.
+    /// When no path is clear, planning is tried again after this long, s;
+    /// a pilot that has waited this long three times over for a robot on
+    /// its path plans a new one round it.
     pub retry_after: f64,
+    /// The pilot waits while another robot's body is nearer than this (m)
+    /// to where its body will be over the next `yield_ahead` of its path.
+    pub yield_gap: f64,
+    /// How far along its path (m) a pilot looks for robots in its way.
+    pub yield_ahead: f64,
 }
 
 impl Default for PilotParams {
@@ -51,6 +61,7 @@ impl Default for PilotParams {
         PilotParams {
             radius_margin: 1.25,
             standoff: 0.25,
+            wait_standoff: 0.4,
             clearance: 0.02,
             cusp_cost: 0.3,
             lookahead: 0.1,
@@ -58,6 +69,8 @@ impl Default for PilotParams {
             arrive_heading: 0.06,
             off_path: 0.05,
             retry_after: 1.0,
+            yield_gap: 0.01,
+            yield_ahead: 0.15,
         }
     }
 }
@@ -73,11 +86,13 @@ impl PilotParams {
         }
         for (key, v) in [
             ("standoff", self.standoff),
+            ("wait_standoff", self.wait_standoff),
             ("lookahead", self.lookahead),
             ("arrive", self.arrive),
             ("arrive_heading", self.arrive_heading),
             ("off_path", self.off_path),
             ("retry_after", self.retry_after),
+            ("yield_ahead", self.yield_ahead),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
@@ -85,7 +100,11 @@ impl PilotParams {
                 ));
             }
         }
-        for (key, v) in [("clearance", self.clearance), ("cusp_cost", self.cusp_cost)] {
+        for (key, v) in [
+            ("clearance", self.clearance),
+            ("cusp_cost", self.cusp_cost),
+            ("yield_gap", self.yield_gap),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!(
                     "control.pilot.{key} = {v} must be zero or positive"
@@ -272,6 +291,22 @@ fn clear_by(p: &Pose, space: &Workspace, gaps: impl Fn(usize) -> f64) -> bool {
 /// obstacle.
 fn clear(p: &Pose, space: &Workspace, clearance: f64) -> bool {
     clear_by(p, space, |_| clearance)
+}
+
+/// Whether any of `space`'s obstacles is nearer than `gap` (m) to the
+/// body at any of `poses`, ahead of a pilot at `now` (an obstacle already
+/// nearer than `gap` only if it gets nearer still).
+pub fn in_the_way(now: &Pose, poses: &[Pose], space: &Workspace, gap: f64) -> bool {
+    let gaps = allowed_gaps(now, space, gap);
+    let bodies: Vec<PlacedSquare> = space
+        .obstacles
+        .iter()
+        .map(|o| PlacedSquare::new(space.side, o))
+        .collect();
+    poses.iter().any(|p| {
+        let me = PlacedSquare::new(space.side, p);
+        bodies.iter().zip(&gaps).any(|(b, g)| me.separation(b) < *g)
+    })
 }
 
 /// How near (m) a path from `start` may come to each obstacle:
@@ -471,6 +506,32 @@ impl Follower {
     /// The segment being driven.
     pub fn segment(&self) -> usize {
         self.segment
+    }
+
+    /// Poses of the path from the foot point of a pilot at `pose` on, at
+    /// most `step` (m) apart, for `distance` (m) or to the path's end.
+    pub fn ahead(&self, pose: &Pose, distance: f64, step: f64) -> Vec<Pose> {
+        let mut out = Vec::new();
+        let mut left = distance;
+        for k in self.segment..self.path.segments.len() {
+            let seg = self.path.segments[k];
+            let from = self.corners[k];
+            let along = if k == self.segment {
+                foot(&seg, &from, pose).0
+            } else {
+                0.0
+            };
+            let span = (seg.length - along).min(left).max(0.0);
+            let n = (span / step).ceil() as usize;
+            for i in 0..=n {
+                out.push(seg.advance(&from, along + span * i as f64 / n.max(1) as f64));
+            }
+            left -= span;
+            if left <= 0.0 {
+                break;
+            }
+        }
+        out
     }
 
     /// The command for a pilot at `pose` driving at `speed` (m/s, > 0).

@@ -1,12 +1,13 @@
 //! The pilot rule as this lab applies it (issue #24): about precision, not
 //! motion. A lone pilot that must dock nose to tail to an assembly it
-//! cannot be brought to drives there itself: a coarse path to a pre-dock
-//! pose on its slot's axis (`control::pilot_path`), then the last straight
-//! stretch along the axis at its start-up speed, where the knobs' chamfer
-//! does the rest.
+//! cannot be brought to drives there itself: before its pair's turn, out
+//! of the others' way to a waiting pose far out on its slot's axis; at its
+//! turn, a coarse path to a pre-dock pose on that axis
+//! (`control::pilot_path`), then the last straight stretch along the axis
+//! at its start-up speed, where the knobs' chamfer does the rest.
 
 use super::*;
-use crate::control::pilot_path::{plan, Follow, Follower, Workspace};
+use crate::control::pilot_path::{in_the_way, plan, Follow, Follower, Workspace};
 
 /// Where a pilot docking by itself is, per goal pair.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,10 +17,13 @@ pub(super) enum PilotMove {
         /// When the last search found no clear path.
         failed_at: Option<f64>,
     },
-    /// On the coarse path to the pre-dock pose.
-    Coarse(Follower),
+    /// On the coarse path to the pre-dock pose; since when (s) it has
+    /// waited for a robot in its way, if it is waiting.
+    Coarse(Follower, Option<f64>),
     /// On the slot's axis: the last straight stretch.
     Final,
+    /// Before its pair's turn: standing at its waiting pose.
+    Waiting,
 }
 
 /// What a pilot docking by itself is doing, for the tick report.
@@ -32,14 +36,17 @@ pub enum PilotStage {
     Coarse,
     /// On the slot's axis, driving in.
     Final,
+    /// Out of the way on its slot's axis until its pair's turn.
+    Waiting,
 }
 
 impl PilotMove {
     pub(super) fn stage(&self) -> PilotStage {
         match self {
             PilotMove::Planning { .. } => PilotStage::Planning,
-            PilotMove::Coarse(_) => PilotStage::Coarse,
+            PilotMove::Coarse(..) => PilotStage::Coarse,
             PilotMove::Final => PilotStage::Final,
+            PilotMove::Waiting => PilotStage::Waiting,
         }
     }
 }
@@ -60,6 +67,38 @@ impl ConfigurationController {
         End::of(-p.relative.inverse().x)
     }
 
+    /// Where the slot of goal pair `p`'s child is (world frame), from the
+    /// root, which never moves, and the goal's slots.
+    pub(super) fn slot_from_root(&self, p: &GoalPair, poses: &[Pose]) -> Pose {
+        let plan = &self.plan;
+        let root_slot = plan.slot_poses[plan.robot_slot[plan.root]];
+        poses[plan.root].compose(&root_slot.relative(&plan.slot_poses[p.slots[1]]))
+    }
+
+    /// Before its pair's turn, the lone pilot of goal pair `k` drives out
+    /// of the others' way to a waiting pose `wait_standoff` out along its
+    /// slot's axis and stands there; `None` once it stands (braked by the
+    /// pilot rule).
+    pub(super) fn pilot_wait(
+        &mut self,
+        now_s: f64,
+        k: usize,
+        p: &GoalPair,
+        poses: &[Pose],
+    ) -> Option<[f64; 2]> {
+        if self.pilot_moves[k] == PilotMove::Waiting {
+            return None;
+        }
+        let slot = self.slot_from_root(p, poses);
+        let out = self.params.pilot.wait_standoff;
+        let u = self.pilot_drive(now_s, k, p, &slot, out, poses);
+        if self.pilot_moves[k] == PilotMove::Final {
+            self.pilot_moves[k] = PilotMove::Waiting;
+            return None;
+        }
+        Some(u)
+    }
+
     /// The command (v, ω) of the lone pilot of goal pair `k` docking into
     /// `goal`, its slot (world frame), at `now_s`.
     pub(super) fn pilot_dock(
@@ -70,10 +109,28 @@ impl ConfigurationController {
         goal: &Pose,
         poses: &[Pose],
     ) -> [f64; 2] {
+        if self.pilot_moves[k] == PilotMove::Waiting {
+            self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
+        }
+        let out = self.params.pilot.standoff;
+        self.pilot_drive(now_s, k, p, goal, out, poses)
+    }
+
+    /// The path to the pose `out` (m) along `goal`'s axis on the pilot's
+    /// side, then the last stretch into `goal`.
+    fn pilot_drive(
+        &mut self,
+        now_s: f64,
+        k: usize,
+        p: &GoalPair,
+        goal: &Pose,
+        out: f64,
+        poses: &[Pose],
+    ) -> [f64; 2] {
         let prm = self.params.pilot;
         let child = p.robots[1];
         let end = Self::pilot_end(p);
-        let pre_dock = goal.compose(&Pose::new(end.sign() * prm.standoff, 0.0, 0.0));
+        let pre_dock = goal.compose(&Pose::new(end.sign() * out, 0.0, 0.0));
         let pose = poses[child];
         // The path at the top speed, where the pilot turns tightest.
         let speed = self.top_speed(child);
@@ -96,7 +153,7 @@ impl ConfigurationController {
                     match plan(pose, pre_dock, &settings, &space) {
                         Some(path) => {
                             self.pilot_paths += 1;
-                            self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path));
+                            self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path), None);
                         }
                         None => {
                             self.pilot_moves[k] = PilotMove::Planning {
@@ -106,7 +163,28 @@ impl ConfigurationController {
                         }
                     }
                 }
-                PilotMove::Coarse(follower) => {
+                PilotMove::Coarse(follower, waiting) => {
+                    // A robot in the way ahead: wait (braked, an obstacle
+                    // the others' barrier rows keep clear of) and, after a
+                    // while, plan round it.
+                    let ahead = follower.ahead(&pose, prm.yield_ahead, 0.01);
+                    let others: Vec<Pose> = (0..poses.len())
+                        .filter(|&r| r != child)
+                        .map(|r| poses[r])
+                        .collect();
+                    let space = Workspace {
+                        arena: None,
+                        side: self.plan.body.side,
+                        obstacles: &others,
+                    };
+                    if in_the_way(&pose, &ahead, &space, prm.yield_gap) {
+                        let since = *waiting.get_or_insert(now_s);
+                        if now_s - since > 3.0 * prm.retry_after {
+                            self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
+                        }
+                        return [0.0, 0.0];
+                    }
+                    *waiting = None;
                     match follower.command(&pose, speed, &prm.follow_settings()) {
                         Follow::Drive(u) => return u,
                         Follow::Arrived => self.pilot_moves[k] = PilotMove::Final,
@@ -119,10 +197,9 @@ impl ConfigurationController {
                     // The pilot in its slot's frame: x along the axis (the
                     // slot at 0, the pre-dock pose at ±standoff), y across.
                     let e = goal.inverse().compose(&pose);
-                    let out = end.sign() * e.x;
                     if e.y.abs() > prm.off_path
                         || wrap_angle(e.theta).abs() > 4.0 * prm.arrive_heading
-                        || out > prm.standoff + prm.off_path
+                        || end.sign() * e.x > out + prm.off_path
                     {
                         self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
                         continue;
@@ -133,6 +210,7 @@ impl ConfigurationController {
                     let slow = self.min_speed(child);
                     return pure_pursuit(&pose, carrot, way, slow, prm.lookahead);
                 }
+                PilotMove::Waiting => return [0.0, 0.0],
             }
         }
     }

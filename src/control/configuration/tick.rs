@@ -224,6 +224,19 @@ impl ConfigurationController {
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;
         }
+        // Lone pilots whose pairs wait their turn get out of the way.
+        for (k, p) in pairs.iter().enumerate() {
+            let child = p.robots[1];
+            if self.phase[k] == PairPhase::Pending
+                && self.pilot_docks(p, comp_size[comp[child]] == 1)
+                && child != self.plan.root
+            {
+                if let Some(u) = self.pilot_wait(now_s, k, p, poses) {
+                    target[child] = u;
+                    driven_pilots.push(child);
+                }
+            }
+        }
         // Steering commands keep their path but slow to what the region allows.
         for r in 0..n {
             if self.busy[r] {
@@ -525,7 +538,9 @@ impl ConfigurationController {
                     heading_error: h,
                     approach: executing.then_some(a.phase),
                     retries: a.retries,
-                    pilot: (executing && steps.driven_pilots.contains(&pairs[k].robots[1]))
+                    pilot: (self.phase[k] != PairPhase::Connected
+                        && (steps.driven_pilots.contains(&pairs[k].robots[1])
+                            || self.pilot_moves[k] == PilotMove::Waiting))
                         .then(|| self.pilot_moves[k].stage()),
                     target,
                 }
