@@ -21,6 +21,10 @@ pub enum EventKind {
     StageFailed,
     /// Every stage finished.
     MissionDone,
+    /// A pilot found no path of its own to its slot: the operator is asked
+    /// to put it there by hand (detail: which pilot, where and how
+    /// precisely), then `ctl resume` or the mocap seeing it there goes on.
+    PlacePilot,
     /// Calibration sweep: the swept robot was first seen (detail: the plan
     /// as JSON).
     CalibratePlan,
@@ -76,6 +80,7 @@ impl EventKind {
                 | EventKind::StreamBack
                 | EventKind::OperatorStop
                 | EventKind::OperatorResume
+                | EventKind::PlacePilot
                 | EventKind::StageFailed
                 | EventKind::Fault
                 | EventKind::TimeLimit

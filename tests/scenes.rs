@@ -290,3 +290,59 @@ fn a_back_pilot_drives_to_its_slot_by_itself() {
     assert!(e.theta.abs() < 0.05, "{e:?}");
     assert_eq!(poses[root], start[root]);
 }
+
+/// The same two pilots in an arena too small for any of the back pilot's
+/// turns (0.9 m × 0.6 m, arcs of 1.3 m): after `place_after` searches it
+/// asks to be put at its pre-dock pose by hand, braked meanwhile; put
+/// there, it goes on by itself and drives in along the slot's axis.
+#[test]
+fn a_pilot_with_no_path_asks_to_be_placed_and_goes_on_once_it_is() {
+    use puzzleswarm::control::PilotStage;
+    let body = RobotBody::default();
+    let mut goal = Goal::parse("line:2", &body).unwrap();
+    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
+    let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.2, 2.5)];
+    let mut params = ControlParams::default();
+    params.pilot.place_after = 2;
+    params.pilot.retry_after = 0.5;
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&[RobotKind::Pilot; 2]),
+        &start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        params,
+    )
+    .unwrap();
+    c.set_arena(Some([[-0.6, -0.3], [0.3, 0.3]]));
+    let root = c.plan().root;
+    let pilot = 1 - root;
+    let pair = c.plan().pairs[0].clone();
+    let mut poses = start.to_vec();
+    let mut t = 0.0;
+    while c.placements().is_empty() {
+        assert!(t < 5.0, "never asked to be placed");
+        let out = c.tick(t, &poses).unwrap();
+        assert_eq!(out.commands[pilot], [0.0, 0.0], "no path: it stands");
+        t += DT;
+    }
+    let asked = c.placements()[0];
+    assert_eq!(asked.robot, pilot);
+    let slot = poses[root].compose(&pair.relative);
+    let pre_dock = slot.compose(&Pose::new(-params.pilot.standoff, 0.0, 0.0));
+    assert!(
+        asked.pose.distance(&pre_dock) < 1e-9,
+        "{asked:?} vs {pre_dock:?}"
+    );
+    // Still where it was: still asked for, still standing.
+    let out = c.tick(t, &poses).unwrap();
+    assert_eq!(out.report.pairs[0].pilot, Some(PilotStage::Placing));
+    assert_eq!(out.commands[pilot], [0.0, 0.0]);
+    // Put there by hand (5 mm and 1° off): it drives in along the axis.
+    t += DT;
+    poses[pilot] = pre_dock.compose(&Pose::new(0.005, 0.0, 0.017));
+    let out = c.tick(t, &poses).unwrap();
+    assert!(c.placements().is_empty());
+    assert_eq!(out.report.pairs[0].pilot, Some(PilotStage::Final));
+    assert!(out.commands[pilot][0] > 0.0, "{:?}", out.commands[pilot]);
+}

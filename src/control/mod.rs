@@ -17,7 +17,7 @@ pub mod release;
 pub mod route;
 
 pub use configuration::{
-    ConfigurationController, ControlError, PairPhase, PairReport, PilotStage, TickOutput,
-    TickReport,
+    ConfigurationController, ControlError, PairPhase, PairReport, PilotStage, Placement,
+    TickOutput, TickReport,
 };
 pub use params::ControlParams;

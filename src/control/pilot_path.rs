@@ -54,6 +54,10 @@ pub struct PilotParams {
     pub yield_gap: f64,
     /// How far along its path (m) a pilot looks for robots in its way.
     pub yield_ahead: f64,
+    /// After this many searches in a row that found no clear path, the
+    /// operator is asked to put the pilot at its pose by hand (the `place`
+    /// step: `place-pilot` event, `ctl status`), ≥ 1.
+    pub place_after: u32,
 }
 
 impl Default for PilotParams {
@@ -71,6 +75,7 @@ impl Default for PilotParams {
             retry_after: 1.0,
             yield_gap: 0.01,
             yield_ahead: 0.15,
+            place_after: 5,
         }
     }
 }
@@ -110,6 +115,9 @@ impl PilotParams {
                     "control.pilot.{key} = {v} must be zero or positive"
                 ));
             }
+        }
+        if self.place_after == 0 {
+            return Err("control.pilot.place_after must be at least 1".into());
         }
         if self.arrive >= self.off_path {
             return Err("control.pilot.arrive must be below control.pilot.off_path".into());

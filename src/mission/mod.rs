@@ -22,7 +22,9 @@ pub mod motion;
 pub use config::{MissionConfig, StageConfig, StageKind};
 
 use crate::control::align::{Approach, End};
-use crate::control::{ConfigurationController, ControlError, ControlParams, PairPhase, TickReport};
+use crate::control::{
+    ConfigurationController, ControlError, ControlParams, PairPhase, Placement, TickReport,
+};
 use crate::events::EventKind;
 use crate::geometry::{Pose, RobotBody};
 use crate::plan::{Goal, GoalHeading, PilotPins};
@@ -148,6 +150,9 @@ pub struct Mission {
     first_formed_at: Option<f64>,
     /// The last tick's commands (held through a frame missing a pose).
     last_commands: Vec<[f64; 2]>,
+    /// Pilots the operator has been asked to put in place (`place-pilot`
+    /// events), so each request is announced once.
+    asked_to_place: Vec<usize>,
     /// Warnings of the stage being started, for its `stage-warning` events.
     warnings: Vec<String>,
 }
@@ -213,6 +218,7 @@ impl Mission {
             stopwatch: None,
             coupled: false,
             warnings: Vec::new(),
+            asked_to_place: Vec::new(),
             results,
             status: StageStatus::Running,
             first_formed_at: None,
@@ -478,6 +484,9 @@ impl Mission {
         } else {
             self.run_stage(stage, t, poses)?
         };
+        if matches!(stage.kind, StageKind::Form(_)) {
+            self.announce_placements(t, &mut events);
+        }
         match outcome {
             Some(detail) => {
                 if matches!(stage.kind, StageKind::Form(_)) && self.first_formed_at.is_none() {
@@ -512,6 +521,44 @@ impl Mission {
                 })
             }
         }
+    }
+
+    /// Pilots waiting to be put in place by hand (issue #24's `place`
+    /// step), with their names.
+    pub fn placements(&self) -> Vec<(String, Placement)> {
+        if !matches!(self.active, Some(Active::Form)) {
+            return Vec::new();
+        }
+        self.ctl
+            .as_ref()
+            .map(|c| c.placements())
+            .unwrap_or_default()
+            .into_iter()
+            .map(|p| (self.specs[p.robot].name.clone(), p))
+            .collect()
+    }
+
+    /// A `place-pilot` event for each pilot newly waiting to be placed.
+    fn announce_placements(&mut self, t: f64, events: &mut Vec<MissionEvent>) {
+        let asked = self.placements();
+        for (name, p) in &asked {
+            if self.asked_to_place.contains(&p.robot) {
+                continue;
+            }
+            let detail = format!(
+                "{}: pilot {name} finds no path of its own to its slot: put it at \
+                 x = {:.3} m, y = {:.3} m, heading {:.1}° (within {:.0} mm and {:.1}°), \
+                 then it goes on by itself (or `ctl resume`)",
+                self.stage_label(),
+                p.pose.x,
+                p.pose.y,
+                p.pose.theta.to_degrees(),
+                p.tolerance_m * 1e3,
+                p.tolerance_rad.to_degrees()
+            );
+            events.push(self.event(t, EventKind::PlacePilot, detail));
+        }
+        self.asked_to_place = asked.iter().map(|(_, p)| p.robot).collect();
     }
 
     /// How far the current stage got, for a failure message.
@@ -557,6 +604,11 @@ impl Mission {
         match (&stage.kind, self.active.as_mut()) {
             (StageKind::Form(_), Some(Active::Form)) => {
                 let ctl = self.ctl.as_mut().ok_or_else(no_assembly)?;
+                if resume {
+                    // `ctl resume`: the pilots asked for are in place.
+                    ctl.placed_by_hand();
+                    self.resume = false;
+                }
                 let out = ctl.tick(t, poses)?;
                 let done = out.report.formed.then(|| {
                     format!(

@@ -25,8 +25,10 @@ fn coupled() -> Vec<Pose> {
     vec![Pose::new(0.0, 0.0, 0.0), Pose::new(-0.05, 0.0, 0.0)]
 }
 
-/// A second pilot, not the root, may never move to its slot: the form
-/// stage says so when it starts (and not with one pilot).
+/// A second pilot, not the root, that cannot dock by itself (the middle
+/// of a line cannot be a leaf of the tree) may never move to its slot: the
+/// form stage says so when it starts (and not with one pilot, nor with a
+/// second pilot at the line's end, which drives to its slot itself).
 #[test]
 fn a_form_stage_warns_of_a_pilot_that_cannot_reach_its_slot() {
     let warnings = |kinds: &[RobotKind], poses: &[Pose]| {
@@ -57,7 +59,14 @@ fn a_form_stage_warns_of_a_pilot_that_cannot_reach_its_slot() {
     ];
     let (p, np) = (RobotKind::Pilot, RobotKind::NonPilot);
     assert!(warnings(&[p, np, np], &apart).is_empty());
-    let two = warnings(&[p, np, p], &apart);
+    assert!(warnings(&[p, np, p], &apart).is_empty());
+    // robot 2 nearest the middle slot, robot 0 the front one
+    let middle = [
+        Pose::new(0.2, 0.0, 0.0),
+        Pose::new(-0.2, 0.0, 0.0),
+        Pose::new(0.0, 0.01, 0.0),
+    ];
+    let two = warnings(&[p, np, p], &middle);
     assert_eq!(two.len(), 1, "{two:?}");
     assert!(two[0].contains("pilot rule"), "{two:?}");
     // already standing in a line, coupled: nothing to warn about
@@ -178,4 +187,54 @@ fn goto_brings_each_named_robot_to_its_pose() {
             "{p:?} vs {w:?}"
         );
     }
+}
+
+/// A second pilot with no path of its own in a tiny arena: the form stage
+/// announces where to put it once (a `place-pilot` event), lists it in
+/// `placements`, and `ctl resume` (the operator: "it is in place") lets it
+/// go on from where it stands, near enough its slot's axis.
+#[test]
+fn a_pilot_to_be_placed_by_hand_is_announced_once_and_resume_lets_it_go_on() {
+    let cfg: MissionConfig = toml::from_str("[[stage]]\nkind = \"form\"\n").unwrap();
+    let mut params = ControlParams::default();
+    params.pilot.place_after = 1;
+    params.pilot.retry_after = 0.1;
+    let mut m = Mission::new(
+        cfg,
+        GoalSettings {
+            shape: "line:2".into(),
+            pins: "front,back".parse().unwrap(),
+            heading: GoalHeading::Fixed(0.0),
+            body: RobotBody::new(0.05),
+            arena: Some([[-0.6, -0.3], [0.3, 0.3]]),
+        },
+        RobotSpec::roster(&[RobotKind::Pilot; 2]),
+        params,
+    );
+    let poses = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.2, 2.5)];
+    let mut announced = Vec::new();
+    for k in 0..100 {
+        let out = m.tick(0.01 * k as f64, &poses, &[true; 2], false).unwrap();
+        announced.extend(
+            out.events
+                .into_iter()
+                .filter(|e| e.kind == EventKind::PlacePilot),
+        );
+    }
+    assert_eq!(announced.len(), 1, "{announced:?}");
+    assert!(
+        announced[0].detail.contains("put it at"),
+        "{}",
+        announced[0].detail
+    );
+    assert_eq!(m.placements().len(), 1);
+    // Put 3 cm further out than asked (outside the tolerance): still asked
+    // for, until the operator resumes.
+    let by_hand = [poses[0], Pose::new(-0.33, 0.0, 0.0)];
+    m.tick(1.0, &by_hand, &[true; 2], false).unwrap();
+    assert_eq!(m.placements().len(), 1);
+    m.resume();
+    let out = m.tick(1.01, &by_hand, &[true; 2], false).unwrap();
+    assert!(m.placements().is_empty(), "resume: it goes on");
+    assert!(out.commands[1][0] > 0.0, "drives in: {:?}", out.commands[1]);
 }

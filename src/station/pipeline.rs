@@ -427,7 +427,7 @@ impl Pipeline {
             );
         }
         for e in &out.events {
-            if e.kind == EventKind::StageWarning {
+            if matches!(e.kind, EventKind::StageWarning | EventKind::PlacePilot) {
                 tracing::warn!("{}", e.detail);
             } else {
                 tracing::info!("{}", e.detail);
@@ -637,6 +637,15 @@ impl Pipeline {
             "slow_ticks": self.stats.slow_ticks,
             "dropped_datagrams": self.stats.dropped(),
             "robots": robots,
+            "place_pilots": self.mission.as_ref().map(Mission::placements).unwrap_or_default()
+                .iter()
+                .map(|(name, p)| serde_json::json!({
+                    "name": name,
+                    "pose": [p.pose.x, p.pose.y, p.pose.theta],
+                    "tolerance_m": p.tolerance_m,
+                    "tolerance_rad": p.tolerance_rad,
+                }))
+                .collect::<Vec<_>>(),
         })
     }
 

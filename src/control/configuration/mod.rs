@@ -56,7 +56,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use pilots::PilotMove;
-pub use pilots::PilotStage;
+pub use pilots::{PilotStage, Placement};
 
 mod clear_ways;
 mod pilots;
@@ -388,7 +388,7 @@ impl ConfigurationController {
             fits: Default::default(),
             routes: vec![None; n],
             arena: None,
-            pilot_moves: vec![PilotMove::Planning { failed_at: None }; pair_count],
+            pilot_moves: vec![PilotMove::START; pair_count],
             pilot_paths: 0,
             fallbacks: 0,
             pop_outs: 0,

@@ -12,10 +12,21 @@ use crate::control::pilot_path::{in_the_way, plan, Follow, Follower, Workspace};
 /// Where a pilot docking by itself is, per goal pair.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum PilotMove {
-    /// Looking for a path; none was clear at `failed_at` (s).
+    /// Looking for a path; none was clear at `failed_at` (s), `failures`
+    /// times in a row.
     Planning {
         /// When the last search found no clear path.
         failed_at: Option<f64>,
+        /// Searches in a row that found none.
+        failures: u32,
+    },
+    /// No path of its own: waiting to be put at `pose` by hand (or for a
+    /// clear path, searched for again every `retry_after` from `tried`).
+    Placing {
+        /// Where the operator is asked to put it (world frame).
+        pose: Pose,
+        /// When a path was last searched for, s.
+        tried: f64,
     },
     /// On the coarse path to the pre-dock pose; since when (s) it has
     /// waited for a robot in its way, if it is waiting.
@@ -38,20 +49,73 @@ pub enum PilotStage {
     Final,
     /// Out of the way on its slot's axis until its pair's turn.
     Waiting,
+    /// No path of its own: to be put at its pose by hand.
+    Placing,
 }
 
 impl PilotMove {
+    /// A first search for a path.
+    pub(super) const START: PilotMove = PilotMove::Planning {
+        failed_at: None,
+        failures: 0,
+    };
+
     pub(super) fn stage(&self) -> PilotStage {
         match self {
             PilotMove::Planning { .. } => PilotStage::Planning,
             PilotMove::Coarse(..) => PilotStage::Coarse,
             PilotMove::Final => PilotStage::Final,
             PilotMove::Waiting => PilotStage::Waiting,
+            PilotMove::Placing { .. } => PilotStage::Placing,
         }
     }
 }
 
+/// A pilot the operator is asked to put in place by hand (issue #24's
+/// `place` step): it found no path of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Placement {
+    /// The pilot.
+    pub robot: usize,
+    /// Where to put it (world frame, m and rad).
+    pub pose: Pose,
+    /// Within this distance of `pose` (m) ...
+    pub tolerance_m: f64,
+    /// ... and this heading error (rad) the pilot counts as placed.
+    pub tolerance_rad: f64,
+}
+
 impl ConfigurationController {
+    /// Pilots waiting to be put in place by hand, and where.
+    pub fn placements(&self) -> Vec<Placement> {
+        let prm = self.params.pilot;
+        self.plan
+            .pairs
+            .iter()
+            .zip(&self.pilot_moves)
+            .filter_map(|(p, m)| match m {
+                PilotMove::Placing { pose, .. } => Some(Placement {
+                    robot: p.robots[1],
+                    pose: *pose,
+                    tolerance_m: prm.arrive,
+                    tolerance_rad: prm.arrive_heading,
+                }),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The operator says the pilots asked for are in place (`ctl resume`):
+    /// each drives its last stretch from where it stands (and asks again
+    /// if it stands off its slot's axis with no path).
+    pub fn placed_by_hand(&mut self) {
+        for m in &mut self.pilot_moves {
+            if matches!(m, PilotMove::Placing { .. }) {
+                *m = PilotMove::Final;
+            }
+        }
+    }
+
     /// Whether the child of goal pair `p` is a lone pilot that docks by
     /// itself (nose to tail: along its own axis).
     pub(super) fn pilot_docks(&self, p: &GoalPair, alone: bool) -> bool {
@@ -110,7 +174,7 @@ impl ConfigurationController {
         poses: &[Pose],
     ) -> [f64; 2] {
         if self.pilot_moves[k] == PilotMove::Waiting {
-            self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
+            self.pilot_moves[k] = PilotMove::START;
         }
         let out = self.params.pilot.standoff;
         self.pilot_drive(now_s, k, p, goal, out, poses)
@@ -134,53 +198,71 @@ impl ConfigurationController {
         let pose = poses[child];
         // The path at the top speed, where the pilot turns tightest.
         let speed = self.top_speed(child);
+        let settings = prm.path_settings(&self.robots[child], speed);
+        let others: Vec<Pose> = (0..poses.len())
+            .filter(|&r| r != child)
+            .map(|r| poses[r])
+            .collect();
+        let space = Workspace {
+            arena: self.arena,
+            side: self.plan.body.side,
+            obstacles: &others,
+        };
         loop {
             match &mut self.pilot_moves[k] {
-                PilotMove::Planning { failed_at } => {
+                PilotMove::Placing { pose: at, tried } => {
+                    let e = at.relative(&pose);
+                    if e.x.hypot(e.y) < prm.arrive && wrap_angle(e.theta).abs() < prm.arrive_heading
+                    {
+                        self.pilot_moves[k] = PilotMove::Final;
+                        continue;
+                    }
+                    *at = pre_dock;
+                    if now_s - *tried < prm.retry_after {
+                        return [0.0, 0.0];
+                    }
+                    *tried = now_s;
+                    let Some(path) = plan(pose, pre_dock, &settings, &space) else {
+                        return [0.0, 0.0];
+                    };
+                    self.pilot_paths += 1;
+                    self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path), None);
+                }
+                PilotMove::Planning {
+                    failed_at,
+                    failures,
+                } => {
                     if failed_at.is_some_and(|t| now_s - t < prm.retry_after) {
                         return [0.0, 0.0];
                     }
-                    let others: Vec<Pose> = (0..poses.len())
-                        .filter(|&r| r != child)
-                        .map(|r| poses[r])
-                        .collect();
-                    let space = Workspace {
-                        arena: self.arena,
-                        side: self.plan.body.side,
-                        obstacles: &others,
-                    };
-                    let settings = prm.path_settings(&self.robots[child], speed);
-                    match plan(pose, pre_dock, &settings, &space) {
-                        Some(path) => {
-                            self.pilot_paths += 1;
-                            self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path), None);
-                        }
-                        None => {
-                            self.pilot_moves[k] = PilotMove::Planning {
-                                failed_at: Some(now_s),
-                            };
-                            return [0.0, 0.0];
-                        }
+                    let failures = *failures + 1;
+                    if let Some(path) = plan(pose, pre_dock, &settings, &space) {
+                        self.pilot_paths += 1;
+                        self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path), None);
+                        continue;
                     }
+                    self.pilot_moves[k] = if failures >= prm.place_after {
+                        PilotMove::Placing {
+                            pose: pre_dock,
+                            tried: now_s,
+                        }
+                    } else {
+                        PilotMove::Planning {
+                            failed_at: Some(now_s),
+                            failures,
+                        }
+                    };
+                    return [0.0, 0.0];
                 }
                 PilotMove::Coarse(follower, waiting) => {
                     // A robot in the way ahead: wait (braked, an obstacle
                     // the others' barrier rows keep clear of) and, after a
                     // while, plan round it.
                     let ahead = follower.ahead(&pose, prm.yield_ahead, 0.01);
-                    let others: Vec<Pose> = (0..poses.len())
-                        .filter(|&r| r != child)
-                        .map(|r| poses[r])
-                        .collect();
-                    let space = Workspace {
-                        arena: None,
-                        side: self.plan.body.side,
-                        obstacles: &others,
-                    };
                     if in_the_way(&pose, &ahead, &space, prm.yield_gap) {
                         let since = *waiting.get_or_insert(now_s);
                         if now_s - since > 3.0 * prm.retry_after {
-                            self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
+                            self.pilot_moves[k] = PilotMove::START;
                         }
                         return [0.0, 0.0];
                     }
@@ -188,9 +270,7 @@ impl ConfigurationController {
                     match follower.command(&pose, speed, &prm.follow_settings()) {
                         Follow::Drive(u) => return u,
                         Follow::Arrived => self.pilot_moves[k] = PilotMove::Final,
-                        Follow::OffPath => {
-                            self.pilot_moves[k] = PilotMove::Planning { failed_at: None }
-                        }
+                        Follow::OffPath => self.pilot_moves[k] = PilotMove::START,
                     }
                 }
                 PilotMove::Final => {
@@ -201,7 +281,7 @@ impl ConfigurationController {
                         || wrap_angle(e.theta).abs() > 4.0 * prm.arrive_heading
                         || end.sign() * e.x > out + prm.off_path
                     {
-                        self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
+                        self.pilot_moves[k] = PilotMove::START;
                         continue;
                     }
                     // The carrot on the axis, a lookahead further in.

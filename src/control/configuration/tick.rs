@@ -146,7 +146,7 @@ impl ConfigurationController {
             let default = End::of(-parent_seen_from_target.x.signum());
             let end = self.approach_end(&goal, child, Some(parent), poses, default, [0, 0]);
             self.approach[k] = Approach::new(end);
-            self.pilot_moves[k] = PilotMove::Planning { failed_at: None };
+            self.pilot_moves[k] = PilotMove::START;
             let staged = self.staged_target_tilted(parent, poses, 0.0);
             let end = self.approach_end(&staged, parent, None, poses, End::Behind, [0, 0]);
             self.pre_approach[k] = Approach::new(end);
