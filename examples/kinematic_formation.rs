@@ -63,6 +63,7 @@ fn main() {
                 params,
             )
             .unwrap();
+            c.set_arena(Some(puzzleswarm::sim::runner::BENCH_ARENA));
             let mut poses = start;
             let mut t = 0.0;
             let mut formed = false;

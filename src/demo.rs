@@ -179,6 +179,9 @@ pub async fn run_demo(opts: &DemoOptions) -> Result<DemoOutcome, DemoError> {
     let mut cfg = station_config(&lab, goal, SocketAddr::from(([127, 0, 0, 1], free_port()?)));
     cfg.mission = opts.mission.clone();
     cfg.live.listen = opts.live;
+    // The bench's floor: a pilot's own path stays on it, and a robot that
+    // leaves it is stopped.
+    cfg.safety.arena = Some(crate::sim::runner::BENCH_ARENA);
     tracing::info!(
         "demo: {} robots ({} pilot(s)) at random starts (seed {}), goal {}; control socket {}",
         n,
