@@ -9,6 +9,9 @@
 use super::*;
 use crate::control::pilot_path::{in_the_way, plan, Follow, Follower, Workspace};
 
+/// Stages a pilot may pass through in one tick (`pilot_drive`).
+const MAX_STAGES_PER_TICK: usize = 6;
+
 /// Where a pilot docking by itself is, per goal pair.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum PilotMove {
@@ -208,7 +211,9 @@ impl ConfigurationController {
             side: self.plan.body.side,
             obstacles: &others,
         };
-        loop {
+        // A few changes of stage per tick at most (plan → follow → last
+        // stretch); a tick never spins.
+        for _ in 0..MAX_STAGES_PER_TICK {
             match &mut self.pilot_moves[k] {
                 PilotMove::Placing { pose: at, tried } => {
                     let e = at.relative(&pose);
@@ -293,5 +298,6 @@ impl ConfigurationController {
                 PilotMove::Waiting => return [0.0, 0.0],
             }
         }
+        [0.0, 0.0]
     }
 }
