@@ -228,6 +228,29 @@ fn barrier_rows_bound_how_fast_robots_close_on_each_other() {
     assert!(without > 0.01, "the scenes never close fast: {without}");
 }
 
+/// `line:2` of two pilots pinned front and back, starting at `start`, in
+/// `arena`.
+fn two_pilots(
+    start: &[Pose],
+    params: ControlParams,
+    arena: [[f64; 2]; 2],
+) -> ConfigurationController {
+    let body = RobotBody::default();
+    let mut goal = Goal::parse("line:2", &body).unwrap();
+    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&[RobotKind::Pilot; 2]),
+        start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        params,
+    )
+    .unwrap();
+    c.set_arena(Some(arena));
+    c
+}
+
 /// Two pilots, `line:2` pinned front and back, in a 2 m arena: the back
 /// pilot stands 0.3 m off, facing away. It plans its own path to the
 /// pre-dock pose on the front pilot's axis (`control::pilot_path`),
@@ -238,20 +261,9 @@ fn barrier_rows_bound_how_fast_robots_close_on_each_other() {
 #[test]
 fn a_back_pilot_drives_to_its_slot_by_itself() {
     use puzzleswarm::control::PilotStage;
-    let body = RobotBody::default();
-    let mut goal = Goal::parse("line:2", &body).unwrap();
-    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
     let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.3, 2.5)];
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(&[RobotKind::Pilot; 2]),
-        &start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        ControlParams::default(),
-    )
-    .unwrap();
-    c.set_arena(Some([[-1.0, -1.0], [1.0, 1.0]]));
+    let arena = [[-1.0, -1.0], [1.0, 1.0]];
+    let mut c = two_pilots(&start, ControlParams::default(), arena);
     assert!(
         c.stranded_pilots().is_empty(),
         "the back pilot docks itself"
@@ -298,23 +310,11 @@ fn a_back_pilot_drives_to_its_slot_by_itself() {
 #[test]
 fn a_pilot_with_no_path_asks_to_be_placed_and_goes_on_once_it_is() {
     use puzzleswarm::control::PilotStage;
-    let body = RobotBody::default();
-    let mut goal = Goal::parse("line:2", &body).unwrap();
-    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
     let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.2, 2.5)];
     let mut params = ControlParams::default();
     params.pilot.place_after = 2;
     params.pilot.retry_after = 0.5;
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(&[RobotKind::Pilot; 2]),
-        &start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        params,
-    )
-    .unwrap();
-    c.set_arena(Some([[-0.6, -0.3], [0.3, 0.3]]));
+    let mut c = two_pilots(&start, params, [[-0.6, -0.3], [0.3, 0.3]]);
     let root = c.plan().root;
     let pilot = 1 - root;
     let pair = c.plan().pairs[0].clone();
