@@ -274,59 +274,86 @@ impl PilotPath {
     }
 }
 
-/// Whether the body at `p` is inside `space` and at least `gaps[k]` (m)
-/// from obstacle k.
-fn clear_by(p: &Pose, space: &Workspace, gaps: impl Fn(usize) -> f64) -> bool {
-    if let Some([lo, hi]) = space.arena {
-        let h = space.side / 2.0;
-        let corners = p.transform_points([[h, h], [h, -h], [-h, -h], [-h, h]]);
-        if corners
-            .iter()
-            .any(|c| c[0] < lo[0] || c[1] < lo[1] || c[0] > hi[0] || c[1] > hi[1])
-        {
-            return false;
-        }
-    }
-    let me = PlacedSquare::new(space.side, p);
-    space
-        .obstacles
-        .iter()
-        .enumerate()
-        .all(|(k, o)| me.separation(&PlacedSquare::new(space.side, o)) >= gaps(k))
+/// A workspace with its obstacles' bodies placed once, for the many
+/// samples of a search.
+struct Placed<'a> {
+    space: &'a Workspace<'a>,
+    bodies: Vec<PlacedSquare>,
 }
 
-/// Whether the body at `p` is inside `space` and `clearance` from every
-/// obstacle.
-fn clear(p: &Pose, space: &Workspace, clearance: f64) -> bool {
-    clear_by(p, space, |_| clearance)
+impl<'a> Placed<'a> {
+    fn new(space: &'a Workspace<'a>) -> Self {
+        let bodies = space
+            .obstacles
+            .iter()
+            .map(|o| PlacedSquare::new(space.side, o))
+            .collect();
+        Placed { space, bodies }
+    }
+
+    /// Whether some obstacle k is nearer than `gaps(k)` (m) to the body at
+    /// `p`.
+    fn nearer(&self, p: &Pose, gaps: impl Fn(usize) -> f64) -> bool {
+        let me = PlacedSquare::new(self.space.side, p);
+        self.bodies
+            .iter()
+            .enumerate()
+            .any(|(k, b)| me.separation(b) < gaps(k))
+    }
+
+    /// Whether the body at `p` is inside the arena and at least `gaps(k)`
+    /// (m) from obstacle k.
+    fn clear_by(&self, p: &Pose, gaps: impl Fn(usize) -> f64) -> bool {
+        if let Some([lo, hi]) = self.space.arena {
+            let h = self.space.side / 2.0;
+            let corners = p.transform_points([[h, h], [h, -h], [-h, -h], [-h, h]]);
+            if corners
+                .iter()
+                .any(|c| c[0] < lo[0] || c[1] < lo[1] || c[0] > hi[0] || c[1] > hi[1])
+            {
+                return false;
+            }
+        }
+        !self.nearer(p, gaps)
+    }
+
+    /// Whether the body at `p` is inside the arena and `clearance` from
+    /// every obstacle.
+    fn clear(&self, p: &Pose, clearance: f64) -> bool {
+        self.clear_by(p, |_| clearance)
+    }
+
+    /// How near (m) a path from `start` may come to each obstacle:
+    /// `clearance`, or where the start is already nearer, what it has less
+    /// a millimetre (a pilot beside a robot may drive away from it, not
+    /// closer).
+    fn allowed_gaps(&self, start: &Pose, clearance: f64) -> Vec<f64> {
+        let me = PlacedSquare::new(self.space.side, start);
+        self.bodies
+            .iter()
+            .map(|b| clearance.min(me.separation(b) - 0.001))
+            .collect()
+    }
+
+    /// The first of `words` (all from one start) whose samples all stay in
+    /// the workspace ([`Placed::allowed_gaps`]).
+    fn first_clear(&self, words: Vec<PilotPath>, settings: &PathSettings) -> Option<PilotPath> {
+        let gaps = self.allowed_gaps(&words.first()?.start, settings.clearance);
+        words.into_iter().find(|p| {
+            p.samples(settings.step)
+                .iter()
+                .all(|(_, q)| self.clear_by(q, |k| gaps[k]))
+        })
+    }
 }
 
 /// Whether any of `space`'s obstacles is nearer than `gap` (m) to the
 /// body at any of `poses`, ahead of a pilot at `now` (an obstacle already
 /// nearer than `gap` only if it gets nearer still).
 pub fn in_the_way(now: &Pose, poses: &[Pose], space: &Workspace, gap: f64) -> bool {
-    let gaps = allowed_gaps(now, space, gap);
-    let bodies: Vec<PlacedSquare> = space
-        .obstacles
-        .iter()
-        .map(|o| PlacedSquare::new(space.side, o))
-        .collect();
-    poses.iter().any(|p| {
-        let me = PlacedSquare::new(space.side, p);
-        bodies.iter().zip(&gaps).any(|(b, g)| me.separation(b) < *g)
-    })
-}
-
-/// How near (m) a path from `start` may come to each obstacle:
-/// `clearance`, or where the start is already nearer, what it has less a
-/// millimetre (a pilot beside a robot may drive away from it, not closer).
-fn allowed_gaps(start: &Pose, space: &Workspace, clearance: f64) -> Vec<f64> {
-    let me = PlacedSquare::new(space.side, start);
-    space
-        .obstacles
-        .iter()
-        .map(|o| clearance.min(me.separation(&PlacedSquare::new(space.side, o)) - 0.001))
-        .collect()
+    let placed = Placed::new(space);
+    let gaps = placed.allowed_gaps(now, gap);
+    poses.iter().any(|p| placed.nearer(p, |k| gaps[k]))
 }
 
 /// The Reeds–Shepp words from `start` to `goal` at `radius`, as paths that
@@ -390,7 +417,8 @@ pub fn plan(
     if !(settings.radius.is_finite() && settings.radius > 0.0) {
         return None; // a robot that cannot turn at this speed
     }
-    if let Some(p) = first_clear(sorted_words(start, goal, settings), settings, space) {
+    let placed = Placed::new(space);
+    if let Some(p) = placed.first_clear(sorted_words(start, goal, settings), settings) {
         return Some(p);
     }
     let [lo, hi] = space.arena.unwrap_or([
@@ -408,7 +436,7 @@ pub fn plan(
                     lo[1] + VIA_STEP * j as f64,
                     wrap_angle(theta),
                 );
-                if !clear(&via, space, settings.clearance) {
+                if !placed.clear(&via, settings.clearance) {
                     continue;
                 }
                 let best = |a: Pose, b: Pose| {
@@ -426,8 +454,8 @@ pub fn plan(
     }
     vias.sort_by(|a, b| a.0.total_cmp(&b.0));
     vias.into_iter().take(VIA_TRIED).find_map(|(_, via)| {
-        let a = first_clear(sorted_words(start, via, settings), settings, space)?;
-        let b = first_clear(sorted_words(via, goal, settings), settings, space)?;
+        let a = placed.first_clear(sorted_words(start, via, settings), settings)?;
+        let b = placed.first_clear(sorted_words(via, goal, settings), settings)?;
         let mut segments = a.segments;
         segments.extend(b.segments);
         Some(PilotPath { start, segments })
@@ -444,21 +472,6 @@ fn sorted_words(a: Pose, b: Pose, settings: &PathSettings) -> Vec<PilotPath> {
     let mut words = candidates(a, b, settings.radius);
     words.sort_by(|x, y| cost(x, settings).total_cmp(&cost(y, settings)));
     words
-}
-
-/// The first of `words` (all from one start) whose samples all stay in
-/// `space` ([`allowed_gaps`]).
-fn first_clear(
-    words: Vec<PilotPath>,
-    settings: &PathSettings,
-    space: &Workspace,
-) -> Option<PilotPath> {
-    let gaps = allowed_gaps(&words.first()?.start, space, settings.clearance);
-    words.into_iter().find(|p| {
-        p.samples(settings.step)
-            .iter()
-            .all(|(_, q)| clear_by(q, space, |k| gaps[k]))
-    })
 }
 
 /// What following a path asks for this tick.
@@ -506,16 +519,6 @@ impl Follower {
         }
     }
 
-    /// The path followed.
-    pub fn path(&self) -> &PilotPath {
-        &self.path
-    }
-
-    /// The segment being driven.
-    pub fn segment(&self) -> usize {
-        self.segment
-    }
-
     /// Poses of the path from the foot point of a pilot at `pose` on, at
     /// most `step` (m) apart, for `distance` (m) or to the path's end.
     pub fn ahead(&self, pose: &Pose, distance: f64, step: f64) -> Vec<Pose> {
@@ -549,10 +552,10 @@ impl Follower {
             if self.segment >= last {
                 let end = self.corners[last];
                 let e = end.relative(pose);
-                return if e.x.hypot(e.y) < s.arrive && wrap_angle(e.theta).abs() < s.arrive_heading
-                {
+                let off = e.x.hypot(e.y);
+                return if off < s.arrive && wrap_angle(e.theta).abs() < s.arrive_heading {
                     Follow::Arrived
-                } else if e.x.hypot(e.y) > s.off_path {
+                } else if off > s.off_path {
                     Follow::OffPath
                 } else {
                     // Short of the end or past it: straight back onto it.
@@ -606,7 +609,7 @@ fn foot(seg: &Segment, from: &Pose, p: &Pose) -> (f64, f64) {
     if seg.curvature == 0.0 {
         let local = from.inverse().transform_point(p.position());
         let along = (seg.way.sign() * local[0]).clamp(0.0, seg.length);
-        return (along, dist_to(seg.advance(from, along), p));
+        return (along, seg.advance(from, along).distance(p));
     }
     // The arc's centre, and the angle swept from `from` to the robot.
     let r = 1.0 / seg.curvature;
@@ -616,11 +619,7 @@ fn foot(seg: &Segment, from: &Pose, p: &Pose) -> (f64, f64) {
     let a = (p.y - centre[1]).atan2(p.x - centre[0]);
     let swept = wrap_angle(a - a0) * seg.way.sign() * seg.curvature.signum();
     let along = (swept * r.abs()).clamp(0.0, seg.length);
-    (along, dist_to(seg.advance(from, along), p))
-}
-
-fn dist_to(a: Pose, b: &Pose) -> f64 {
-    a.distance(b)
+    (along, seg.advance(from, along).distance(p))
 }
 
 #[cfg(test)]

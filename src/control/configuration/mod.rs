@@ -218,9 +218,6 @@ pub struct ConfigurationController {
     arena: Option<[[f64; 2]; 2]>,
     /// Per goal pair: its lone pilot's own move, while it docks by itself.
     pilot_moves: Vec<PilotMove>,
-    /// Paths planned for pilots since the start (a first one per docking,
-    /// and one more each time a pilot drifted off its path).
-    pub pilot_paths: u64,
     /// Total QP fallbacks since the start.
     pub fallbacks: u64,
     /// Total pop-outs (connected pairs found broken) since the start.
@@ -389,7 +386,6 @@ impl ConfigurationController {
             routes: vec![None; n],
             arena: None,
             pilot_moves: vec![PilotMove::START; pair_count],
-            pilot_paths: 0,
             fallbacks: 0,
             pop_outs: 0,
             releases: 0,

@@ -230,7 +230,6 @@ impl ConfigurationController {
                     let Some(path) = plan(pose, pre_dock, &settings, &space) else {
                         return [0.0, 0.0];
                     };
-                    self.pilot_paths += 1;
                     self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path), None);
                 }
                 PilotMove::Planning {
@@ -242,7 +241,6 @@ impl ConfigurationController {
                     }
                     let failures = *failures + 1;
                     if let Some(path) = plan(pose, pre_dock, &settings, &space) {
-                        self.pilot_paths += 1;
                         self.pilot_moves[k] = PilotMove::Coarse(Follower::new(path), None);
                         continue;
                     }

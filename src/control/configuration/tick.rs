@@ -229,7 +229,6 @@ impl ConfigurationController {
             let child = p.robots[1];
             if self.phase[k] == PairPhase::Pending
                 && self.pilot_docks(p, comp_size[comp[child]] == 1)
-                && child != self.plan.root
             {
                 if let Some(u) = self.pilot_wait(now_s, k, p, poses) {
                     target[child] = u;

@@ -73,9 +73,9 @@ fn the_path_stays_inside_the_arena_and_clear_of_robots() {
     assert!(shortest
         .samples(0.01)
         .iter()
-        .any(|(_, q)| !clear(q, &space, 0.01)));
+        .any(|(_, q)| !Placed::new(&space).clear(q, 0.01)));
     for (_, q) in p.samples(0.005) {
-        assert!(clear(&q, &space, 0.0099), "{q:?}");
+        assert!(Placed::new(&space).clear(&q, 0.0099), "{q:?}");
     }
     let tiny = Workspace {
         arena: Some([[-0.33, -0.03], [0.23, 0.33]]),
@@ -117,13 +117,15 @@ fn a_turn_too_wide_for_the_arena_goes_through_a_via_pose() {
         obstacles: &[],
     };
     let s = settings();
-    assert!(first_clear(sorted_words(start, goal, &s), &s, &space).is_none());
+    assert!(Placed::new(&space)
+        .first_clear(sorted_words(start, goal, &s), &s)
+        .is_none());
     let p = plan(start, goal, &s, &space).expect("a path through a via pose");
     assert!(p.end().distance(&goal) < 1e-6);
     assert!(p
         .samples(0.01)
         .iter()
-        .all(|(_, q)| clear(q, &space, 0.0099)));
+        .all(|(_, q)| Placed::new(&space).clear(q, 0.0099)));
 }
 
 /// A unicycle that follows the path inside the region reaches the end;
