@@ -15,6 +15,7 @@
 //! the tree stays a minimum spanning tree.
 
 use super::pairs::min_distance_pair;
+use super::GoalPair;
 use crate::geometry::{side_on, Pose, RobotBody};
 
 /// A tree edge: its two slots, their connection points and its length (m).
@@ -85,6 +86,76 @@ pub fn prefer_end_heads(
         if let Some((near, far)) = best.1 {
             let (points, _) = min_distance_pair(body, &slot_poses[near], &slot_poses[far]);
             edges[k] = ([near, far], points, length);
+        }
+    }
+}
+
+/// Whether pair `to` is reached from pair `from` over `depends_on`.
+pub(super) fn depends(pairs: &[GoalPair], from: usize, to: usize) -> bool {
+    let mut seen = vec![false; pairs.len()];
+    let mut stack = vec![from];
+    while let Some(k) = stack.pop() {
+        if k == to {
+            return true;
+        }
+        if !std::mem::replace(&mut seen[k], true) {
+            stack.extend(&pairs[k].depends_on);
+        }
+    }
+    false
+}
+
+/// A head the exchange could not move to its column's end (a second
+/// pilot's leaf may force it, `leaves`) stands beside two slots of its
+/// parent's column, one ahead and one behind. Coming in along its axis
+/// past a neighbour already in place, it meets that neighbour's connection
+/// points face to face half a body off its goal and latches there; past an
+/// empty slot it meets nothing. So the head comes in while that second
+/// neighbour's slot is still empty: the pair that docks it waits for the
+/// pairs that place the head (its column pairs, or the cross pair itself
+/// where the head is alone in its column), unless that would make a cycle.
+pub fn flanked_heads_first(
+    pairs: &mut [GoalPair],
+    slot_poses: &[Pose],
+    body: &RobotBody,
+    shortest: f64,
+    tol: f64,
+    pilot_slots: &[usize],
+) {
+    for k in 0..pairs.len() {
+        if pairs[k].goal_distance <= shortest + tol {
+            continue;
+        }
+        let [parent, head] = pairs[k].slots;
+        let at_head = |q: usize| side_on(body.side, &slot_poses[head], &slot_poses[q]);
+        let Some(side) = at_head(parent) else {
+            continue;
+        };
+        let placing: Vec<usize> = match (0..pairs.len())
+            .filter(|&j| pairs[j].slots[0] == head)
+            .collect::<Vec<_>>()
+        {
+            column if column.is_empty() => vec![k],
+            column => column,
+        };
+        if !placing
+            .iter()
+            .all(|&j| pilot_slots.contains(&pairs[j].slots[1]))
+        {
+            continue;
+        }
+        for q in (0..slot_poses.len()).filter(|&q| q != parent && q != head) {
+            if at_head(q) != Some(side) {
+                continue;
+            }
+            let Some(docks_q) = pairs.iter().position(|p| p.slots[1] == q) else {
+                continue;
+            };
+            for &j in &placing {
+                if !pairs[docks_q].depends_on.contains(&j) && !depends(pairs, j, docks_q) {
+                    pairs[docks_q].depends_on.push(j);
+                }
+            }
         }
     }
 }

@@ -368,6 +368,14 @@ pub fn make_plan(
     }
 
     inner_columns_first(&mut goal_pairs, &slot_poses, &depth, body);
+    heads::flanked_heads_first(
+        &mut goal_pairs,
+        &slot_poses,
+        body,
+        shortest,
+        tol,
+        &other_pilots,
+    );
 
     let stage_depth = (0..n).map(|r| depth[robot_slot[r]]).collect();
     let stage_anchor = (0..n).map(|r| slot_robot[anchor[robot_slot[r]]]).collect();
@@ -544,6 +552,60 @@ mod tests {
         assert_eq!(plan.root, 3);
     }
 
+    /// With a front and a back pilot, mesh:2,2's back pilot is a leaf
+    /// behind the other column's head, which stands beside both slots of
+    /// the root's column: the slot behind the root is docked only after the
+    /// pilot's pair, so that the head comes in past an empty slot.
+    #[test]
+    fn a_head_beside_two_slots_comes_in_before_the_second() {
+        let body = RobotBody::default();
+        let mut rng = Pcg64::seed_from_u64(3);
+        for _ in 0..10 {
+            let mut goal = Goal::parse("mesh:2,2", &body).unwrap();
+            goal.pin_pilots("front,back".parse().unwrap()).unwrap();
+            let poses = random_poses(&mut rng, 4);
+            let plan =
+                make_plan(&goal, &kinds(4, 2), &poses, &body, GoalHeading::default()).unwrap();
+            let pairs = &plan.pairs;
+            let root_slot = plan.robot_slot[plan.root];
+            let shortest = pairs[0].goal_distance;
+            let cross = pairs
+                .iter()
+                .position(|p| p.goal_distance > shortest + 1e-9)
+                .unwrap();
+            let [parent, head] = pairs[cross].slots;
+            assert_eq!(
+                parent, root_slot,
+                "the head joins the root's column at the root"
+            );
+            let pilot_pair = pairs.iter().position(|p| p.slots[0] == head).unwrap();
+            let pilot = plan.slot_robot[pairs[pilot_pair].slots[1]];
+            assert_eq!(
+                kinds(4, 2)[pilot],
+                RobotKind::Pilot,
+                "the pilot hangs on the head"
+            );
+            let behind_root = pairs
+                .iter()
+                .position(|p| p.slots[0] == root_slot && p.slots[1] != head)
+                .unwrap();
+            assert!(
+                side_on(
+                    body.side,
+                    &plan.slot_poses[head],
+                    &plan.slot_poses[pairs[behind_root].slots[1]]
+                )
+                .is_some(),
+                "the head stands beside the slot behind the root"
+            );
+            assert!(
+                heads::depends(pairs, behind_root, pilot_pair),
+                "the slot behind the root waits for the head's column"
+            );
+            assert!(!heads::depends(pairs, pilot_pair, behind_root));
+        }
+    }
+
     /// Applying a rigid motion G to every robot (and turning the goal heading
     /// with it) leaves the assignment and pairs unchanged and moves the
     /// aligned goal by G.
@@ -604,23 +666,8 @@ mod tests {
                 )
                 .unwrap();
                 let pairs = &plan.pairs;
-                // after[k]: whether pair q depends on pair k, directly or not
-                let after = |k: usize, q: usize| {
-                    let mut stack = vec![q];
-                    let mut seen = vec![false; pairs.len()];
-                    while let Some(x) = stack.pop() {
-                        for &d in &pairs[x].depends_on {
-                            if d == k {
-                                return true;
-                            }
-                            if !seen[d] {
-                                seen[d] = true;
-                                stack.push(d);
-                            }
-                        }
-                    }
-                    false
-                };
+                // whether pair q depends on pair k, directly or not
+                let after = |k: usize, q: usize| q != k && heads::depends(pairs, q, k);
                 let shortest = pairs[0].goal_distance;
                 for (k, p) in pairs.iter().enumerate() {
                     if p.goal_distance > shortest + 1e-9 {
