@@ -346,3 +346,73 @@ fn a_pilot_with_no_path_asks_to_be_placed_and_goes_on_once_it_is() {
     assert_eq!(out.report.pairs[0].pilot, Some(PilotStage::Final));
     assert!(out.commands[pilot][0] > 0.0, "{:?}", out.commands[pilot]);
 }
+
+/// mesh:2,2 with pilots pinned front and back in a 2 m arena: the back
+/// pilot hangs on the other column's head, which first places itself
+/// beside the root. Meanwhile the pilot does not stand: it drives to its
+/// waiting pose `wait_standoff` out on its slot's axis, so that its own
+/// coarse path is done before the head is in place.
+#[test]
+fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
+    use puzzleswarm::control::PilotStage;
+    let body = RobotBody::default();
+    let mut goal = Goal::parse("mesh:2,2", &body).unwrap();
+    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.6, -0.5, 0.3),
+        Pose::new(-0.05, 0.3, -0.4),
+        Pose::new(0.05, -0.3, 0.2),
+    ];
+    let kinds = [
+        RobotKind::Pilot,
+        RobotKind::Pilot,
+        RobotKind::NonPilot,
+        RobotKind::NonPilot,
+    ];
+    let params = ControlParams::default();
+    let mut c = ConfigurationController::for_goal(
+        &goal,
+        RobotSpec::roster(&kinds),
+        &start,
+        &body,
+        GoalHeading::Fixed(0.0),
+        params,
+    )
+    .unwrap();
+    c.set_arena(Some([[-1.0, -1.0], [1.0, 1.0]]));
+    let root = c.plan().root;
+    let pilot = 1 - root;
+    let k = c
+        .plan()
+        .pairs
+        .iter()
+        .position(|p| p.robots[1] == pilot)
+        .unwrap();
+    let pair = c.plan().pairs[k].clone();
+    let head = pair.robots[0];
+    assert_eq!(kinds[head], RobotKind::NonPilot);
+    let mut poses = start.to_vec();
+    let mut t = 0.0;
+    let out = c.tick(t, &poses).unwrap();
+    assert_eq!(out.report.pairs[k].phase, PairPhase::Executing);
+    assert_ne!(out.commands[head], [0.0, 0.0], "the head places itself");
+    assert_ne!(out.commands[pilot], [0.0, 0.0], "the pilot does not stand");
+    // Only the pilot moves (plain unicycle): it ends at its waiting pose.
+    loop {
+        t += DT;
+        let out = c.tick(t, &poses).unwrap();
+        if out.report.pairs[k].pilot == Some(PilotStage::Waiting) {
+            break;
+        }
+        assert!(t < 60.0, "never reached its waiting pose");
+        poses[pilot] = poses[pilot].unicycle_step(out.commands[pilot], DT);
+    }
+    let root_slot = c.plan().slot_poses[c.plan().robot_slot[root]];
+    let slot = poses[root].compose(&root_slot.relative(&c.plan().slot_poses[pair.slots[1]]));
+    let e = slot.inverse().compose(&poses[pilot]);
+    assert!(
+        (e.x.abs() - params.pilot.wait_standoff).abs() < 0.03 && e.y.abs() < 0.02,
+        "{e:?} after {t:.1} s"
+    );
+}

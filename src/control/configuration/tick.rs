@@ -220,6 +220,14 @@ impl ConfigurationController {
                 target[parent] =
                     self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
                 heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));
+                // A lone pilot to dock to it meanwhile drives to its
+                // waiting pose, as before its pair's turn.
+                if self.pilot_docks(p, comp_size[comp[child]] == 1) {
+                    if let Some(u) = self.pilot_wait(now_s, k, p, poses) {
+                        target[child] = u;
+                        driven_pilots.push(child);
+                    }
+                }
             }
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;
