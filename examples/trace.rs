@@ -48,6 +48,7 @@ fn main() {
     let mut pilots: Vec<Option<puzzleswarm::control::PilotStage>> = Vec::new();
     let mut m_min: Vec<i32> = Vec::new();
     let mut hard = 0;
+    let mut before: Vec<puzzleswarm::geometry::Pose> = Vec::new();
     let mut next_dump = 0.0;
     let mut next_pair = 0.0;
     let out = run_formation_observed(&case, &mut |world: &World, tick| {
@@ -63,10 +64,28 @@ fn main() {
             println!("{:7.2} POP {l:?}", world.time);
         }
         latches = now;
+        // A hard collision names the robots that closed on each other into
+        // contact (within 1 mm now, nearer than a step before).
+        let side = puzzleswarm::geometry::RobotBody::default().side;
+        let now_poses: Vec<puzzleswarm::geometry::Pose> =
+            world.robots.iter().map(|r| r.pose).collect();
         if world.hard_collisions > hard {
             hard = world.hard_collisions;
-            println!("{:7.2} HARD collision", world.time);
+            let gap = |p: &[puzzleswarm::geometry::Pose], a: usize, b: usize| {
+                puzzleswarm::geometry::separation(side, &p[a], &p[b])
+            };
+            let n = now_poses.len();
+            let closed: Vec<[usize; 2]> = (0..n)
+                .flat_map(|a| (a + 1..n).map(move |b| [a, b]))
+                .filter(|&[a, b]| {
+                    before.len() == n
+                        && gap(&now_poses, a, b) < 1e-3
+                        && gap(&now_poses, a, b) < gap(&before, a, b)
+                })
+                .collect();
+            println!("{:7.2} HARD collision (closing {closed:?})", world.time);
         }
+        before = now_poses;
         let r = &tick.report;
         for (k, p) in r.pairs.iter().enumerate() {
             if phases.get(k) != Some(&p.phase) {
