@@ -214,12 +214,12 @@ fn qp_case(n: usize) -> (Vec<QpRobot>, Vec<MaintainedPair>, QpSettings) {
         .collect();
     let p = ControlParams::default();
     let st = QpSettings {
-        epsilon: p.epsilon,
-        weight_v: p.weight_v,
-        weight_omega: p.weight_omega,
-        slack_quadratic: p.slack_quadratic,
-        slack_linear: p.slack_linear,
-        max_iter: p.qp_max_iter,
+        epsilon: p.qp.epsilon,
+        weight_v: p.qp.weight_v,
+        weight_omega: p.qp.weight_omega,
+        slack_quadratic: p.qp.slack_quadratic,
+        slack_linear: p.qp.slack_linear,
+        max_iter: p.qp.qp_max_iter,
     };
     (robots, pairs, st)
 }

@@ -81,7 +81,9 @@ fn control_tables(table: &mut toml::Table) -> Vec<(String, &mut toml::Table)> {
     out
 }
 
-/// Refuses a table that names a removed key, naming its key path.
+/// Refuses a table that names a removed key, or a key of the flat
+/// `[control]` table of earlier builds where it no longer is, naming its key
+/// path and where it went.
 fn refuse_removed(table: &mut toml::Table) -> Result<(), ConfigError> {
     for (path, control) in control_tables(table) {
         if let Some((key, why)) = REMOVED_CONTROL_KEYS
@@ -90,8 +92,39 @@ fn refuse_removed(table: &mut toml::Table) -> Result<(), ConfigError> {
         {
             return Err(invalid(format!("{path}.{key}"), *why));
         }
+        if let Some((key, moved)) = control
+            .keys()
+            .find_map(|k| ControlParams::table_of(k).map(|t| (k, t)))
+        {
+            return Err(invalid(
+                format!("{path}.{key}"),
+                format!(
+                    "moved to the `{moved}` table of [control] ([control.{moved}] in a lab \
+                     file, `{moved} = {{ ... }}` in a stage's control; docs/configuration.md)"
+                ),
+            ));
+        }
     }
     Ok(())
+}
+
+/// Moves every key of the flat `[control]` table of earlier builds in
+/// `control` into the table it belongs to now.
+fn move_flat_keys(control: &mut toml::Table) {
+    let flat: Vec<(String, &'static str)> = control
+        .keys()
+        .filter_map(|k| ControlParams::table_of(k).map(|t| (k.clone(), t)))
+        .collect();
+    for (key, table) in flat {
+        if let Some(v) = control.remove(&key) {
+            if let toml::Value::Table(t) = control
+                .entry(table)
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            {
+                t.insert(key, v);
+            }
+        }
+    }
 }
 
 /// The text of the file at `path`.
@@ -318,8 +351,9 @@ impl LabConfig {
     }
 
     /// Parses the configuration a recording holds: as [`from_toml`](Self::from_toml),
-    /// except that keys since removed ([`REMOVED_CONTROL_KEYS`]) are dropped,
-    /// so recordings of earlier builds still read and replay.
+    /// except that keys since removed ([`REMOVED_CONTROL_KEYS`]) are dropped
+    /// and keys of the flat `[control]` table of earlier builds are moved to
+    /// their tables, so recordings of earlier builds still read and replay.
     pub fn from_recorded_toml(text: &str) -> Result<Self, ConfigError> {
         let mut table: toml::Table =
             toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
@@ -327,6 +361,7 @@ impl LabConfig {
             for (key, _) in REMOVED_CONTROL_KEYS {
                 control.remove(*key);
             }
+            move_flat_keys(control);
         }
         table
             .try_into()
@@ -437,7 +472,7 @@ impl LabConfig {
         }
         self.check_goal(&self.goal()?, &self.goal.shape, "goal.shape")?;
         self.control.validate().map_err(|m| {
-            // the message starts with the key, e.g. "control.k_bias = 3 must ..."
+            // the message starts with the key, e.g. "control.align.k_bias = 3 must ..."
             let key = m.split_whitespace().next().unwrap_or("control").to_string();
             invalid(key, m)
         })?;
@@ -627,7 +662,9 @@ mod tests {
                 .starts_with("robot[1].address")
         );
         assert!(err(&MINIMAL.replace("kind = \"pilot\"", "kind = \"pilot\"\ncalibration = { k_v = -1.0, k_omega = 0.01, m_min = 60, m_max = 250 }")).starts_with("robot[0].calibration: k_v"));
-        assert!(err(&format!("{MINIMAL}\n[control]\nk_bias = 3.0\n")).contains("k_bias"));
+        assert!(
+            err(&format!("{MINIMAL}\n[control.align]\nk_bias = 3.0\n")).contains("align.k_bias")
+        );
         assert!(err(&MINIMAL.replace(
             "shape = \"line:2\"",
             "shape = \"line:2\"\npin_pilots = \"front,back\""
@@ -660,12 +697,17 @@ mod tests {
         let (key, message) = refused(&old);
         assert_eq!(key, "control.side_press");
         assert!(message.contains("removed"), "{message}");
-        let staged = old.replace("side_press = 0.05", "")
+        let staged = old.replace("side_press = 0.05\nk_rho = 2.0", "")
             + "[[mission.stage]]\nkind = \"form\"\ncontrol = { staging_distance = 0.02 }\n";
         assert_eq!(
             refused(&staged).0,
             "mission.stage[0].control.staging_distance"
         );
+        // a key of the flat table of earlier builds names its table now
+        let flat = format!("{MINIMAL}\n[control]\nk_rho = 2.0\n");
+        let (key, message) = refused(&flat);
+        assert_eq!(key, "control.k_rho");
+        assert!(message.contains("[control.align]"), "{message}");
         // a replaced key names what replaced it
         let slow = format!("{MINIMAL}\n[control]\nslow_distance = 0.03\n");
         let (key, message) = refused(&slow);
@@ -673,7 +715,7 @@ mod tests {
         assert!(message.contains("[control.barrier]"), "{message}");
         assert!(LabConfig::from_recorded_toml(&slow).is_ok());
         let cfg = LabConfig::from_recorded_toml(&old).unwrap();
-        assert_eq!(cfg.control.k_rho, 2.0, "the other keys are kept");
+        assert_eq!(cfg.control.align.k_rho, 2.0, "the other keys are kept");
         assert!(LabConfig::from_recorded_toml(&staged).is_ok());
     }
 
@@ -682,10 +724,10 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("puzzleswarm-control-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let good = dir.join("good.toml");
-        std::fs::write(&good, "[control]\nk_rho = 3.0\n").unwrap();
+        std::fs::write(&good, "[control.align]\nk_rho = 3.0\n").unwrap();
         let p = LabConfig::control_from_file(&good).unwrap();
-        assert_eq!(p.k_rho, 3.0);
-        assert_eq!(p.k_alpha, ControlParams::default().k_alpha);
+        assert_eq!(p.align.k_rho, 3.0);
+        assert_eq!(p.align.k_alpha, ControlParams::default().align.k_alpha);
         let none = dir.join("none.toml");
         std::fs::write(&none, "[goal]\nshape = \"line:2\"\n").unwrap();
         assert!(LabConfig::control_from_file(&none)

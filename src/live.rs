@@ -8,7 +8,7 @@
 //!   `/operator/resume` take the same path as `puzzleswarm ctl stop|resume`
 //!   (a request to the station's loop, which stops every robot at once; a
 //!   stop always wins); parameters can be read (the run's configuration,
-//!   flattened to dotted keys such as `control.k_rho`), not written.
+//!   flattened to dotted keys such as `control.align.k_rho`), not written.
 //! - **Never in the way of a tick**: publishing queues a message per client
 //!   and returns; a slow or vanished client loses its oldest messages
 //!   (`BACKLOG` per client), never the station's time.
@@ -252,7 +252,7 @@ mod tests {
     #[test]
     fn the_configuration_flattens_to_dotted_parameters() {
         let v = serde_json::json!({
-            "control": {"k_rho": 1.5, "startup": {"enabled": true}},
+            "control": {"align": {"k_rho": 1.5}, "startup": {"enabled": true}},
             "goal": {"shape": "mesh:2,2"},
             "safety": {"arena": [[-1.0, -1.0], [1.0, 1.0]]},
             "robot": [{"name": "p11"}],
@@ -265,7 +265,10 @@ mod tests {
                 .find(|p| p.name == n)
                 .and_then(|p| p.value.clone())
         };
-        assert_eq!(get("control.k_rho"), Some(ParameterValue::Float64(1.5)));
+        assert_eq!(
+            get("control.align.k_rho"),
+            Some(ParameterValue::Float64(1.5))
+        );
         assert_eq!(
             get("control.startup.enabled"),
             Some(ParameterValue::Bool(true))

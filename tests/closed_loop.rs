@@ -44,13 +44,11 @@ fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
     // mesh:2,2's last robot millimetres off, never flush, retrying for good.
     // Nor does anything pull a pair flush as latching knobs do, so a pair
     // counts as connected within the looser 3 mm and 0.04 rad here.
-    let params = ControlParams {
-        graze_speed: 0.0,
-        neighbour_clearance: 0.0,
-        connect_distance: 0.003,
-        connect_heading: 0.04,
-        ..ControlParams::default()
-    };
+    let mut params = ControlParams::default();
+    params.docking.graze_speed = 0.0;
+    params.docking.neighbour_clearance = 0.0;
+    params.coupling.connect_distance = 0.003;
+    params.coupling.connect_heading = 0.04;
     let mut c = controller(spec, kinds, &start, params);
     let mut poses = start;
     let mut t = 0.0;
@@ -110,7 +108,7 @@ fn two_robots_align_one_pair_from_an_unaligned_start() {
     let cb = r.poses[b].transform_point(pair.point_offsets[1]);
     let d = (ca[0] - cb[0]).hypot(ca[1] - cb[1]);
     assert!(
-        d < ControlParams::default().connect_distance,
+        d < ControlParams::default().coupling.connect_distance,
         "contact error {d}"
     );
     assert_eq!(r.controller.phases(), &[PairPhase::Connected]);
@@ -187,10 +185,8 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
     );
     assert_eq!(c.releases, 1);
 
-    let off_params = ControlParams {
-        release_distance: 0.0,
-        ..ControlParams::default()
-    };
+    let mut off_params = ControlParams::default();
+    off_params.release.release_distance = 0.0;
     let mut off = controller("line:2", &kinds, &start, off_params);
     off.tick(0.0, &start).unwrap();
     assert!(off.tick(0.4, &start).unwrap().report.released.is_empty());
@@ -215,10 +211,8 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
     ];
     let kinds = [RobotKind::NonPilot; 4];
     // giving way would stop one of them before the release has to choose
-    let params = ControlParams {
-        give_way_margin: 0.0,
-        ..ControlParams::default()
-    };
+    let mut params = ControlParams::default();
+    params.clearing.give_way_margin = 0.0;
     let mut c = controller("mesh:2,2", &kinds, &start, params);
     // (with a pilot as the root, the head's partner is the root's column
     // mate, which the head now waits for: only one robot would be driven)
@@ -262,7 +256,7 @@ fn a_column_head_standing_straight_in_its_slot_is_placed() {
     let mut kinds = [RobotKind::NonPilot; 4];
     kinds[0] = RobotKind::Pilot;
     let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
-    assert!(ControlParams::default().staging_tilt > 0.02);
+    assert!(ControlParams::default().placing.staging_tilt > 0.02);
     let head_pair = c
         .plan()
         .pairs
@@ -299,7 +293,7 @@ fn a_head_backing_into_its_slot_leads_with_its_tail_into_the_neighbour() {
     ];
     let mut kinds = [RobotKind::NonPilot; 4];
     kinds[0] = RobotKind::Pilot;
-    let tilt = ControlParams::default().staging_tilt;
+    let tilt = ControlParams::default().placing.staging_tilt;
     assert!(tilt > 0.02);
     let mut c = controller("mesh:2,2", &kinds, &start, ControlParams::default());
     let mut poses = start;

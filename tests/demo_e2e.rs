@@ -39,7 +39,9 @@ async fn the_demo_couples_drives_and_decouples_over_loopback() {
     assert!((moved - 0.3).abs() <= 0.03, "drove {moved} m");
     assert_eq!(drive.broken_pairs, 0);
     let worst = drive.max_contact_error_m.unwrap();
-    let threshold = puzzleswarm::control::ControlParams::default().break_distance;
+    let threshold = puzzleswarm::control::ControlParams::default()
+        .coupling
+        .break_distance;
     assert!(worst < threshold, "contact error {worst} m ≥ {threshold} m");
     // No latch popped in the physics world while driving (the lab's clock
     // and the station's start together, within milliseconds).

@@ -210,7 +210,7 @@ async fn a_foxglove_client_watches_stops_and_resumes_a_demo() {
 
     // a parameter read
     ws.send(Message::Text(
-        json!({"op": "getParameters", "parameterNames": ["control.k_rho"], "id": "q"})
+        json!({"op": "getParameters", "parameterNames": ["control.align.k_rho"], "id": "q"})
             .to_string()
             .into(),
     ))
@@ -248,7 +248,7 @@ async fn a_foxglove_client_watches_stops_and_resumes_a_demo() {
     }
     let p = parameter.unwrap();
     assert_eq!(p["id"], "q");
-    assert_eq!(p["parameters"][0]["name"], "control.k_rho");
+    assert_eq!(p["parameters"][0]["name"], "control.align.k_rho");
     assert!(p["parameters"][0]["value"].as_f64().unwrap() > 0.0, "{p}");
 
     // resume: the controller drives again

@@ -88,7 +88,7 @@ async fn a_recorded_run_replays_with_identical_commands() {
         .all(|t| *t > start - 0.05 && *t < back + 0.05));
 
     let mut cfg = rec.config().unwrap();
-    cfg.control.k_rho *= 1.5;
+    cfg.control.align.k_rho *= 1.5;
     let r = replay(&rec, Some(&cfg), Pace::Fast, true).unwrap();
     let d = r
         .first_difference

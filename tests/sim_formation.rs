@@ -51,7 +51,13 @@ fn mesh_2x2_with_a_pilot_forms_in_the_physics_world() {
 /// offset. Both seeds fail to form in 120 s with the clearance 0.
 #[test]
 fn a_robot_docking_beside_a_neighbour_keeps_clear_of_its_face() {
-    assert!(nominal("mesh:2,2", 0, 0).control.neighbour_clearance > 0.0);
+    assert!(
+        nominal("mesh:2,2", 0, 0)
+            .control
+            .docking
+            .neighbour_clearance
+            > 0.0
+    );
     // (seed 2 needs 63 s since routes keep a margin before they are left)
     for seed in [2, 23] {
         forms_cleanly("mesh:2,2", 0, seed, 120.0);

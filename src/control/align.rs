@@ -48,9 +48,9 @@ pub fn jacobian_pinv(theta: f64, d: [f64; 3]) -> [f64; 2] {
 impl From<&ControlParams> for AlignGains {
     fn from(p: &ControlParams) -> Self {
         AlignGains {
-            k_rho: p.k_rho,
-            k_alpha: p.k_alpha,
-            k_beta: p.k_beta,
+            k_rho: p.align.k_rho,
+            k_alpha: p.align.k_alpha,
+            k_beta: p.align.k_beta,
         }
     }
 }
@@ -382,7 +382,7 @@ impl Approach {
             * if self.predock > 0.0 {
                 self.predock
             } else {
-                g.predock_distance
+                g.docking.predock_distance
             }
     }
 
@@ -429,10 +429,10 @@ impl Approach {
         let e = target.relative(robot);
         let along = e.x * self.end.sign(); // > 0 on the approach side
         let heading_err = wrap_angle(e.theta);
-        let width = g.corridor_width + g.corridor_slope * along.max(0.0);
-        let in_corridor = along >= -g.settle_distance
+        let width = g.docking.corridor_width + g.docking.corridor_slope * along.max(0.0);
+        let in_corridor = along >= -g.docking.settle_distance
             && e.y.abs() <= width
-            && heading_err.abs() <= g.corridor_heading;
+            && heading_err.abs() <= g.docking.corridor_heading;
         if !can_steer {
             self.phase = ApproachPhase::Insert;
         }
@@ -443,20 +443,20 @@ impl Approach {
             self.axis_drops = 0;
         }
         if self.phase == ApproachPhase::Insert && can_steer {
-            let lost = along < -4.0 * g.settle_distance
+            let lost = along < -4.0 * g.docking.settle_distance
                 || e.y.abs() > 2.0 * width
-                || heading_err.abs() > 2.0 * g.corridor_heading;
+                || heading_err.abs() > 2.0 * g.docking.corridor_heading;
             // Sitting at the target without the pair completing, or pushing
             // against a body short of it (nose on a tail at an angle the
             // knobs cannot take), both stop the progress: either way the
             // robot backs out and comes in again.
-            if along < self.best_along - g.settle_distance {
+            if along < self.best_along - g.docking.settle_distance {
                 self.best_along = along;
                 self.settle = 0;
             } else {
                 self.settle += 1;
             }
-            if lost || self.settle > g.settle_ticks {
+            if lost || self.settle > g.docking.settle_ticks {
                 self.phase = ApproachPhase::Predock;
                 self.retries += 1;
                 self.failed[self.end.index()] += 1;
@@ -470,12 +470,12 @@ impl Approach {
             ApproachPhase::Predock => {
                 let predock = target.transform_point([self.end.sign() * predock_distance, 0.0]);
                 let to_predock = dist(robot.position(), predock);
-                if !self.on_axis && to_predock <= g.lookahead {
+                if !self.on_axis && to_predock <= g.docking.lookahead {
                     self.on_axis = true; // near the pre-dock point: follow the axis
                 } else if self.on_axis {
                     let too_close = along < 0.5 * predock_distance && !in_corridor;
-                    let lost = e.y.abs() > 2.0 * g.lookahead
-                        || along > predock_distance + 2.0 * g.lookahead;
+                    let lost = e.y.abs() > 2.0 * g.docking.lookahead
+                        || along > predock_distance + 2.0 * g.docking.lookahead;
                     if too_close || lost {
                         self.on_axis = false; // back out to the pre-dock pose
                         self.axis_drops += 1;
@@ -485,7 +485,7 @@ impl Approach {
                         }
                     }
                 }
-                let speed = g.k_rho * 2.0 * g.lookahead;
+                let speed = g.align.k_rho * 2.0 * g.docking.lookahead;
                 self.aim = predock;
                 if !self.on_axis {
                     if to_predock < self.far_best - FAR_PROGRESS {
@@ -494,7 +494,7 @@ impl Approach {
                     } else {
                         self.far_ticks += 1;
                     }
-                    if self.far_ticks > FAR_STALL * g.settle_ticks {
+                    if self.far_ticks > FAR_STALL * g.docking.settle_ticks {
                         self.stalled_far_field();
                     }
                     // Far field: Eq. 2 with θ_bias towards the pre-dock pose
@@ -505,19 +505,21 @@ impl Approach {
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the
                     // target, driving the way the robot must finally face.
-                    let reach = (g.lookahead * g.lookahead - e.y * e.y).max(0.0).sqrt();
+                    let reach = (g.docking.lookahead * g.docking.lookahead - e.y * e.y)
+                        .max(0.0)
+                        .sqrt();
                     let carrot = target.transform_point([self.end.sign() * (along - reach), 0.0]);
                     self.aim = carrot;
-                    pure_pursuit(robot, carrot, self.end.way_in(), speed, g.lookahead)
+                    pure_pursuit(robot, carrot, self.end.way_in(), speed, g.docking.lookahead)
                 }
             }
             ApproachPhase::Insert => {
                 self.aim = target.position();
-                let mut v = -g.k_rho * e.x;
-                if e.x.abs() > g.settle_distance && v.abs() < min_speed {
+                let mut v = -g.align.k_rho * e.x;
+                if e.x.abs() > g.docking.settle_distance && v.abs() < min_speed {
                     v = min_speed.copysign(v);
                 }
-                let l = g.insert_length;
+                let l = g.docking.insert_length;
                 let kept = if self.aim_taper > 0.0 {
                     (e.x.abs() / self.aim_taper).min(1.0)
                 } else {
@@ -529,11 +531,11 @@ impl Approach {
                 // the face no faster than `graze_speed` (a heading limit
                 // towards it), or the knobs press in where they line up.
                 let neighbour = self.neighbour_side.filter(|_| self.lateral_aim != 0.0);
-                if let Some(side) = neighbour.filter(|_| g.graze_speed > 0.0) {
+                if let Some(side) = neighbour.filter(|_| g.docking.graze_speed > 0.0) {
                     let side = side.sign();
                     let towards = side * v.signum(); // heading sign that closes on it
-                    let limit = (g.graze_speed / v.abs().max(1e-9)).min(1.0).asin();
-                    if -side * e.y < g.graze_gap && towards * heading_err > limit {
+                    let limit = (g.docking.graze_speed / v.abs().max(1e-9)).min(1.0).asin();
+                    if -side * e.y < g.docking.graze_gap && towards * heading_err > limit {
                         omega = -2.0 * v.abs() * (heading_err - towards * limit) / l;
                     }
                 }

@@ -1,16 +1,47 @@
-//! Every gain and threshold of the control core, with defaults. Deserialises
-//! from the `[control]` table of a lab's TOML file; unknown keys are errors.
+//! Every gain and threshold of the control core, with defaults, one table
+//! per mechanism. Deserialises from the `[control]` table of a lab's TOML
+//! file (`[control.align]`, `[control.docking]`, ...); unknown keys are
+//! errors.
 
 use serde::{Deserialize, Serialize};
 
 /// Gains and thresholds of the configuration controller (Alg. 3), the pair
-/// alignment (Eq. 2) and the maintenance QP (Eq. 5–8). SI units throughout.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// alignment (Eq. 2) and the maintenance QP (Eq. 5–8), one table per
+/// mechanism. SI units throughout.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlParams {
-    /// ε of Eq. 6: how far (per axis, m) the two points of a maintained
-    /// connection pair may be apart after the next Δt.
-    pub epsilon: f64,
+    /// Couplings judged from the poses (`control::coupling`, Alg. 3 line 14): when a pair counts as connected, and when as broken. (`[control.coupling]`)
+    pub coupling: CouplingParams,
+    /// Eq. 2's gains, θ_bias and the connection bias of Alg. 3 line 11 (`control::align`). (`[control.align]`)
+    pub align: AlignParams,
+    /// A robot's docking approach: pre-dock, on the axis, insert (`control::align::Approach`). (`[control.docking]`)
+    pub docking: DockingParams,
+    /// A column head placing itself beside the structure (staging). (`[control.placing]`)
+    pub placing: PlacingParams,
+    /// Idle robots making way and lone movers giving way (`control::make_way`, `control::give_way`). (`[control.clearing]`)
+    pub clearing: ClearingParams,
+    /// Unplanned couplings pulled apart (`control::release`). (`[control.release]`)
+    pub release: ReleaseParams,
+    /// The maintenance QP (Eq. 5–8) and its time step. (`[control.qp]`)
+    pub qp: QpParams,
+    /// Eq. 10's weights of the PWM mapping (`drive`). (`[control.pwm]`)
+    pub pwm: PwmParams,
+    /// The start-up PWM learned online (`[control.startup]`,
+    /// `drive::startup`).
+    pub startup: crate::drive::StartupParams,
+    /// Collision avoidance as barrier rows of the QP (`[control.barrier]`,
+    /// `control::barrier`).
+    pub barrier: crate::control::barrier::BarrierParams,
+    /// A pilot's own move to its slot (`[control.pilot]`,
+    /// `control::pilot_path`).
+    pub pilot: crate::control::pilot_path::PilotParams,
+}
+
+/// Couplings judged from the poses (`control::coupling`, Alg. 3 line 14): when a pair counts as connected, and when as broken.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CouplingParams {
     /// Alg. 3 line 14: a pair counts as connected when, averaged over
     /// `connect_window`, its connection points are closer than this (m):
     /// flush, as latched knobs hold them (`control::coupling`) ...
@@ -22,6 +53,23 @@ pub struct ControlParams {
     /// A connected pair whose points drift further apart than this (m) is
     /// taken as broken ("popped out") and executed again.
     pub break_distance: f64,
+}
+
+impl Default for CouplingParams {
+    fn default() -> Self {
+        CouplingParams {
+            connect_distance: 0.001,
+            connect_heading: 0.02,
+            connect_window: 0.1,
+            break_distance: 0.012,
+        }
+    }
+}
+
+/// Eq. 2's gains, θ_bias and the connection bias of Alg. 3 line 11 (`control::align`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AlignParams {
     /// Eq. 2 gain on the distance term (1/s): v = k_rho·(J⁺Δc)_v.
     pub k_rho: f64,
     /// Eq. 2 gain on the heading term (1/s): ω = k_alpha·Δθ.
@@ -32,6 +80,23 @@ pub struct ControlParams {
     pub k_beta: f64,
     /// Alg. 3 line 11: weight of the connection bias in the target input.
     pub k_bias: f64,
+}
+
+impl Default for AlignParams {
+    fn default() -> Self {
+        AlignParams {
+            k_rho: 1.5,
+            k_alpha: 4.0,
+            k_beta: -1.5,
+            k_bias: 0.3,
+        }
+    }
+}
+
+/// A robot's docking approach: pre-dock, on the axis, insert (`control::align::Approach`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DockingParams {
     /// Docking: distance from the target, along its axis, to which the
     /// pre-dock phase leads a robot (m).
     pub predock_distance: f64,
@@ -55,12 +120,6 @@ pub struct ControlParams {
     /// Docking: along-axis distance that counts as "at the target" (m), and
     /// the progress that restarts the `settle_ticks` count.
     pub settle_distance: f64,
-    /// A column head placing itself beside the column it will join is
-    /// turned by this much (rad) towards it about its slot's centre, so
-    /// that it presses its knobs in sideways at the end of its drive. A
-    /// head that latched on the way, and so stands straight, counts as
-    /// placed too.
-    pub staging_tilt: f64,
     /// A robot docking nose to tail into a pose that touches another robot
     /// side on steers onto a line this far (m) off the target's axis, away
     /// from that robot, so that its corner does not catch the neighbour's
@@ -75,6 +134,58 @@ pub struct ControlParams {
     pub graze_speed: f64,
     /// See `graze_speed` (m).
     pub graze_gap: f64,
+}
+
+impl Default for DockingParams {
+    fn default() -> Self {
+        DockingParams {
+            predock_distance: 0.1,
+            lookahead: 0.025,
+            insert_length: 0.012,
+            corridor_width: 0.004,
+            corridor_slope: 0.15,
+            corridor_heading: 0.25,
+            settle_ticks: 100,
+            settle_distance: 0.0005,
+            neighbour_clearance: 0.003,
+            graze_speed: 0.0007,
+            graze_gap: 0.006,
+        }
+    }
+}
+
+/// A column head placing itself beside the structure (staging).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlacingParams {
+    /// A column head placing itself beside the column it will join is
+    /// turned by this much (rad) towards it about its slot's centre, so
+    /// that it presses its knobs in sideways at the end of its drive. A
+    /// head that latched on the way, and so stands straight, counts as
+    /// placed too.
+    pub staging_tilt: f64,
+    /// A pre-positioned robot counts as in place within this distance (m)
+    /// across its axis (along it: twice this at its slot, four times this
+    /// at a staging pose, where its column takes the error up later) ...
+    pub place_distance: f64,
+    /// ... and this heading error (rad).
+    pub place_heading: f64,
+}
+
+impl Default for PlacingParams {
+    fn default() -> Self {
+        PlacingParams {
+            staging_tilt: 0.04,
+            place_distance: 0.001,
+            place_heading: 0.015,
+        }
+    }
+}
+
+/// Idle robots making way and lone movers giving way (`control::make_way`, `control::give_way`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClearingParams {
     /// Two lone robots moving at once whose paths, predicted under their
     /// commands for `give_way_horizon`, would bring them within this (m) of
     /// each other: the one further from its target waits (see
@@ -86,6 +197,22 @@ pub struct ControlParams {
     /// robot docks along drives straight out of it (see
     /// `control::make_way`); 0 switches this off.
     pub make_way_margin: f64,
+}
+
+impl Default for ClearingParams {
+    fn default() -> Self {
+        ClearingParams {
+            give_way_margin: 0.01,
+            give_way_horizon: 0.6,
+            make_way_margin: 0.01,
+        }
+    }
+}
+
+/// Unplanned couplings pulled apart (`control::release`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReleaseParams {
     /// Two robots Alg. 3 does not hold together whose connection points
     /// stay within this (m) of each other, face to face and aligned, and
     /// not as their goal slots are, count as an unplanned coupling; the
@@ -98,12 +225,25 @@ pub struct ControlParams {
     /// start-up speed), until their points are twice `release_distance`
     /// apart.
     pub release_speed: f64,
-    /// A pre-positioned robot counts as in place within this distance (m)
-    /// across its axis (along it: twice this at its slot, four times this
-    /// at a staging pose, where its column takes the error up later) ...
-    pub place_distance: f64,
-    /// ... and this heading error (rad).
-    pub place_heading: f64,
+}
+
+impl Default for ReleaseParams {
+    fn default() -> Self {
+        ReleaseParams {
+            release_distance: 0.005,
+            release_after: 0.3,
+            release_speed: 0.05,
+        }
+    }
+}
+
+/// The maintenance QP (Eq. 5–8) and its time step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QpParams {
+    /// ε of Eq. 6: how far (per axis, m) the two points of a maintained
+    /// connection pair may be apart after the next Δt.
+    pub epsilon: f64,
     /// QP weight on the linear-speed error (s²/m²).
     pub weight_v: f64,
     /// QP weight on the turn-rate error (s²/rad²).
@@ -112,109 +252,124 @@ pub struct ControlParams {
     pub slack_quadratic: f64,
     /// Linear penalty on a connection-pair slack (1/m).
     pub slack_linear: f64,
+    /// Iteration cap of the QP solver.
+    pub qp_max_iter: u32,
     /// Δt used on the first tick and whenever the measured one is unusable, s.
     pub nominal_dt: f64,
     /// Measured Δt is clamped into [dt_min, dt_max], s.
     pub dt_min: f64,
     /// See `dt_min`.
     pub dt_max: f64,
-    /// Iteration cap of the QP solver.
-    pub qp_max_iter: u32,
-    /// Eq. 10 weight μ_v on the linear-speed error of the PWM mapping.
-    pub mu_v: f64,
-    /// Eq. 10 weight μ_ω on the turn-rate error of the PWM mapping.
-    pub mu_omega: f64,
-    /// The start-up PWM learned online (`[control.startup]`,
-    /// `drive::startup`).
-    pub startup: crate::drive::StartupParams,
-    /// Collision avoidance as barrier rows of the QP (`[control.barrier]`,
-    /// `control::barrier`).
-    pub barrier: crate::control::barrier::BarrierParams,
-    /// A pilot's own move to its slot (`[control.pilot]`,
-    /// `control::pilot_path`).
-    pub pilot: crate::control::pilot_path::PilotParams,
 }
 
-impl Default for ControlParams {
+impl Default for QpParams {
     fn default() -> Self {
-        ControlParams {
+        QpParams {
             epsilon: 0.004,
-            connect_distance: 0.001,
-            connect_heading: 0.02,
-            connect_window: 0.1,
-            break_distance: 0.012,
-            k_rho: 1.5,
-            k_alpha: 4.0,
-            k_beta: -1.5,
-            k_bias: 0.3,
-            predock_distance: 0.1,
-            lookahead: 0.025,
-            insert_length: 0.012,
-            corridor_width: 0.004,
-            corridor_slope: 0.15,
-            corridor_heading: 0.25,
-            settle_ticks: 100,
-            settle_distance: 0.0005,
-            staging_tilt: 0.04,
-            neighbour_clearance: 0.003,
-            graze_speed: 0.0007,
-            graze_gap: 0.006,
-            give_way_margin: 0.01,
-            give_way_horizon: 0.6,
-            make_way_margin: 0.01,
-            release_distance: 0.005,
-            release_after: 0.3,
-            release_speed: 0.05,
-            place_distance: 0.001,
-            place_heading: 0.015,
             weight_v: 1.0,
             weight_omega: 0.01,
             slack_quadratic: 1e8,
             slack_linear: 1e5,
+            qp_max_iter: 50,
             nominal_dt: 0.01,
             dt_min: 0.001,
             dt_max: 0.2,
-            qp_max_iter: 50,
-            mu_v: 1.0,
-            mu_omega: 0.01,
-            startup: crate::drive::StartupParams::default(),
-            barrier: crate::control::barrier::BarrierParams::default(),
-            pilot: crate::control::pilot_path::PilotParams::default(),
         }
     }
 }
 
+/// Eq. 10's weights of the PWM mapping (`drive`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PwmParams {
+    /// Eq. 10 weight μ_v on the linear-speed error of the PWM mapping.
+    pub mu_v: f64,
+    /// Eq. 10 weight μ_ω on the turn-rate error of the PWM mapping.
+    pub mu_omega: f64,
+}
+
+impl Default for PwmParams {
+    fn default() -> Self {
+        PwmParams {
+            mu_v: 1.0,
+            mu_omega: 0.01,
+        }
+    }
+}
+
+/// The tables of `[control]` that hold the keys of the one flat table of
+/// builds before 2026-12-21.
+const FORMERLY_FLAT: [&str; 8] = [
+    "coupling", "align", "docking", "placing", "clearing", "release", "qp", "pwm",
+];
+
 impl ControlParams {
+    /// The table (`align`, `docking`, ...) that `key`, a key of the flat
+    /// `[control]` table of earlier builds, moved to; `None` for any other
+    /// key.
+    pub fn table_of(key: &str) -> Option<&'static str> {
+        let tables = toml::Table::try_from(ControlParams::default()).ok()?;
+        FORMERLY_FLAT.into_iter().find(|name| {
+            tables
+                .get(*name)
+                .and_then(|t| t.as_table())
+                .is_some_and(|t| t.contains_key(key))
+        })
+    }
+
+    /// `base` with every key of `over` over it, tables merged key by key
+    /// (a stage's `control = { qp = { epsilon = 0.003 } }` keeps the rest of
+    /// `[control.qp]`); unknown keys and bad values are errors.
+    pub fn overlaid(base: &ControlParams, over: &toml::Table) -> Result<ControlParams, String> {
+        fn merge(into: &mut toml::Table, over: &toml::Table) {
+            for (k, v) in over {
+                match (into.get_mut(k), v) {
+                    (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+                    _ => {
+                        into.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
+        merge(&mut table, over);
+        let p: ControlParams = table
+            .try_into()
+            .map_err(|e: toml::de::Error| e.message().to_string())?;
+        p.validate()?;
+        Ok(p)
+    }
+
     /// Checks every value is finite and in a sensible range; the error names
     /// the key.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
-            ("epsilon", self.epsilon),
-            ("connect_distance", self.connect_distance),
-            ("connect_heading", self.connect_heading),
-            ("connect_window", self.connect_window),
-            ("break_distance", self.break_distance),
-            ("k_rho", self.k_rho),
-            ("k_alpha", self.k_alpha),
-            ("place_distance", self.place_distance),
-            ("predock_distance", self.predock_distance),
-            ("lookahead", self.lookahead),
-            ("insert_length", self.insert_length),
-            ("corridor_width", self.corridor_width),
-            ("corridor_heading", self.corridor_heading),
-            ("settle_distance", self.settle_distance),
-            ("place_heading", self.place_heading),
-            ("give_way_horizon", self.give_way_horizon),
-            ("release_after", self.release_after),
-            ("release_speed", self.release_speed),
-            ("weight_v", self.weight_v),
-            ("weight_omega", self.weight_omega),
-            ("slack_quadratic", self.slack_quadratic),
-            ("nominal_dt", self.nominal_dt),
-            ("dt_min", self.dt_min),
-            ("dt_max", self.dt_max),
-            ("mu_v", self.mu_v),
-            ("mu_omega", self.mu_omega),
+            ("qp.epsilon", self.qp.epsilon),
+            ("coupling.connect_distance", self.coupling.connect_distance),
+            ("coupling.connect_heading", self.coupling.connect_heading),
+            ("coupling.connect_window", self.coupling.connect_window),
+            ("coupling.break_distance", self.coupling.break_distance),
+            ("align.k_rho", self.align.k_rho),
+            ("align.k_alpha", self.align.k_alpha),
+            ("placing.place_distance", self.placing.place_distance),
+            ("docking.predock_distance", self.docking.predock_distance),
+            ("docking.lookahead", self.docking.lookahead),
+            ("docking.insert_length", self.docking.insert_length),
+            ("docking.corridor_width", self.docking.corridor_width),
+            ("docking.corridor_heading", self.docking.corridor_heading),
+            ("docking.settle_distance", self.docking.settle_distance),
+            ("placing.place_heading", self.placing.place_heading),
+            ("clearing.give_way_horizon", self.clearing.give_way_horizon),
+            ("release.release_after", self.release.release_after),
+            ("release.release_speed", self.release.release_speed),
+            ("qp.weight_v", self.qp.weight_v),
+            ("qp.weight_omega", self.qp.weight_omega),
+            ("qp.slack_quadratic", self.qp.slack_quadratic),
+            ("qp.nominal_dt", self.qp.nominal_dt),
+            ("qp.dt_min", self.qp.dt_min),
+            ("qp.dt_max", self.qp.dt_max),
+            ("pwm.mu_v", self.pwm.mu_v),
+            ("pwm.mu_omega", self.pwm.mu_omega),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -222,41 +377,47 @@ impl ControlParams {
             }
         }
         let non_negative = [
-            ("slack_linear", self.slack_linear),
-            ("corridor_slope", self.corridor_slope),
-            ("staging_tilt", self.staging_tilt),
-            ("neighbour_clearance", self.neighbour_clearance),
-            ("graze_speed", self.graze_speed),
-            ("graze_gap", self.graze_gap),
-            ("release_distance", self.release_distance),
-            ("make_way_margin", self.make_way_margin),
-            ("give_way_margin", self.give_way_margin),
+            ("qp.slack_linear", self.qp.slack_linear),
+            ("docking.corridor_slope", self.docking.corridor_slope),
+            ("placing.staging_tilt", self.placing.staging_tilt),
+            (
+                "docking.neighbour_clearance",
+                self.docking.neighbour_clearance,
+            ),
+            ("docking.graze_speed", self.docking.graze_speed),
+            ("docking.graze_gap", self.docking.graze_gap),
+            ("release.release_distance", self.release.release_distance),
+            ("clearing.make_way_margin", self.clearing.make_way_margin),
+            ("clearing.give_way_margin", self.clearing.give_way_margin),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("control.{key} = {v} must be zero or positive"));
             }
         }
-        if !(self.k_beta.is_finite() && self.k_beta <= 0.0) {
+        if !(self.align.k_beta.is_finite() && self.align.k_beta <= 0.0) {
             return Err(format!(
-                "control.k_beta = {} must be zero or negative",
-                self.k_beta
+                "control.align.k_beta = {} must be zero or negative",
+                self.align.k_beta
             ));
         }
-        if !(0.0..=1.0).contains(&self.k_bias) {
+        if !(0.0..=1.0).contains(&self.align.k_bias) {
             return Err(format!(
-                "control.k_bias = {} must be within [0, 1]",
-                self.k_bias
+                "control.align.k_bias = {} must be within [0, 1]",
+                self.align.k_bias
             ));
         }
-        if self.dt_min > self.dt_max {
-            return Err("control.dt_min must not exceed control.dt_max".into());
+        if self.qp.dt_min > self.qp.dt_max {
+            return Err("control.qp.dt_min must not exceed control.qp.dt_max".into());
         }
-        if self.break_distance <= self.connect_distance {
-            return Err("control.break_distance must exceed control.connect_distance".into());
+        if self.coupling.break_distance <= self.coupling.connect_distance {
+            return Err(
+                "control.coupling.break_distance must exceed control.coupling.connect_distance"
+                    .into(),
+            );
         }
-        if self.qp_max_iter == 0 {
-            return Err("control.qp_max_iter must be at least 1".into());
+        if self.qp.qp_max_iter == 0 {
+            return Err("control.qp.qp_max_iter must be at least 1".into());
         }
         self.barrier.validate()?;
         self.pilot.validate()?;
@@ -271,14 +432,14 @@ mod tests {
     #[test]
     fn defaults_are_valid_and_unknown_keys_rejected() {
         ControlParams::default().validate().unwrap();
-        let p: ControlParams = toml::from_str("epsilon = 0.005").unwrap();
-        assert_eq!(p.epsilon, 0.005);
-        assert_eq!(p.k_rho, ControlParams::default().k_rho);
-        assert!(toml::from_str::<ControlParams>("epsilonn = 0.005").is_err());
-        let bad = ControlParams {
-            k_bias: 2.0,
-            ..Default::default()
-        };
-        assert!(bad.validate().unwrap_err().contains("k_bias"));
+        let p: ControlParams = toml::from_str("[qp]\nepsilon = 0.005").unwrap();
+        assert_eq!(p.qp.epsilon, 0.005);
+        assert_eq!(p.align.k_rho, ControlParams::default().align.k_rho);
+        assert!(toml::from_str::<ControlParams>("[qp]\nepsilonn = 0.005").is_err());
+        // a key of the old flat table names no mechanism: an error
+        assert!(toml::from_str::<ControlParams>("epsilon = 0.005").is_err());
+        let mut bad = ControlParams::default();
+        bad.align.k_bias = 2.0;
+        assert!(bad.validate().unwrap_err().contains("align.k_bias"));
     }
 }

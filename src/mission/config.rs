@@ -328,18 +328,10 @@ impl StageConfig {
     /// This stage's gains: `base` with the stage's `control` keys over it
     /// (unknown keys and bad values are errors).
     pub fn params(&self, base: &ControlParams) -> Result<ControlParams, String> {
-        let Some(over) = &self.control else {
-            return Ok(*base);
-        };
-        let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
-        for (k, v) in over {
-            table.insert(k.clone(), v.clone());
+        match &self.control {
+            Some(over) => ControlParams::overlaid(base, over),
+            None => Ok(*base),
         }
-        let p: ControlParams = table
-            .try_into()
-            .map_err(|e: toml::de::Error| e.message().to_string())?;
-        p.validate()?;
-        Ok(p)
     }
 
     /// Time this stage may take, s.
@@ -363,7 +355,7 @@ mod tests {
             [[stage]]
             kind = "form"
             shape = "mesh:2,2"
-            control = { k_rho = 1.5 }
+            control = { align = { k_rho = 1.5 } }
             [[stage]]
             kind = "drive"
             distance_m = 0.3
@@ -376,8 +368,11 @@ mod tests {
         assert_eq!(m.stages.len(), 4);
         assert_eq!(m.stage_time_limit_s, 120.0);
         let base = ControlParams::default();
-        assert_eq!(m.stages[0].params(&base).unwrap().k_rho, 1.5);
-        assert_eq!(m.stages[0].params(&base).unwrap().k_alpha, base.k_alpha);
+        assert_eq!(m.stages[0].params(&base).unwrap().align.k_rho, 1.5);
+        // the rest of the stage's table is `[control]`'s, not the default
+        let mut tuned = base;
+        tuned.align.k_alpha = 2.5;
+        assert_eq!(m.stages[0].params(&tuned).unwrap().align.k_alpha, 2.5);
         match &m.stages[1].kind {
             StageKind::Drive(d) => assert_eq!((d.distance_m, d.speed_m_s), (Some(0.3), 0.1)),
             other => panic!("not a drive: {other:?}"),

@@ -328,7 +328,7 @@ impl RunData {
             assembly,
             kinds: cfg.robots.iter().map(|r| r.kind).collect(),
             body_side: cfg.goal.body_side,
-            epsilon: cfg.control.epsilon,
+            epsilon: cfg.control.qp.epsilon,
             goal: cfg.goal.shape.clone(),
             names,
             trajectories: traj.iter().map(|t| thin(t, MAX_POINTS)).collect(),

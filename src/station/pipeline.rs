@@ -145,8 +145,8 @@ impl Pipeline {
         Ok(Pipeline {
             cfg: cfg.clone(),
             weights: PwmWeights {
-                mu_v: cfg.control.mu_v,
-                mu_omega: cfg.control.mu_omega,
+                mu_v: cfg.control.pwm.mu_v,
+                mu_omega: cfg.control.pwm.mu_omega,
             },
             safety: Supervisor::new(cfg.safety, vec![Pose::default(); n]),
             mocap: MocapSource::new(cfg.network.mocap, names.clone(), cfg.network.natnet.up_axis),

@@ -74,13 +74,12 @@ fn no_bias_on_the_target_axis_and_oversteer_beside_it() {
 }
 
 fn approach_gains() -> ControlParams {
-    ControlParams {
-        k_rho: 1.0,
-        k_alpha: 3.0,
-        k_beta: -1.0,
-        settle_ticks: 50,
-        ..ControlParams::default()
-    }
+    let mut g = ControlParams::default();
+    g.align.k_rho = 1.0;
+    g.align.k_alpha = 3.0;
+    g.align.k_beta = -1.0;
+    g.docking.settle_ticks = 50;
+    g
 }
 
 /// Plain unicycle integration inside the feasibility region: the
@@ -157,12 +156,12 @@ fn a_blocked_insert_backs_out_and_retries() {
     let blocked = Pose::new(-0.003, 0.003, -0.13); // 3 mm short, 7.5°
     let mut a = Approach::new(End::Behind);
     // at the pre-dock pose: onto the axis, then inserting
-    let predock = Pose::new(-g.predock_distance, 0.0, 0.0);
+    let predock = Pose::new(-g.docking.predock_distance, 0.0, 0.0);
     a.command(&predock, &target, true, 0.04, &g);
     a.command(&predock, &target, true, 0.04, &g);
     assert_eq!(a.phase, ApproachPhase::Insert, "{a:?}");
     // arriving there is progress; then settle_ticks + 1 without any
-    for _ in 0..g.settle_ticks + 2 {
+    for _ in 0..g.docking.settle_ticks + 2 {
         a.command(&blocked, &target, true, 0.04, &g);
     }
     assert_eq!(a.phase, ApproachPhase::Predock, "{a:?}");
@@ -183,14 +182,14 @@ fn a_stalled_far_field_moves_the_pre_dock_pose_out() {
     let mut a = Approach::new(End::Behind);
     let stuck = Pose::new(-0.13, 0.03, 1.6); // 3 cm off the point, abeam
     let before = a.predock_distance(&g);
-    for _ in 0..FAR_STALL * g.settle_ticks + 2 {
+    for _ in 0..FAR_STALL * g.docking.settle_ticks + 2 {
         a.command(&stuck, &target, true, 0.04, &g);
     }
     assert_eq!(a.retries, 1);
     assert!((a.predock_distance(&g) - REACH_GROWTH * before).abs() < 1e-12);
     // progress keeps it where it is
     let mut b = Approach::new(End::Behind);
-    for k in 0..FAR_STALL * g.settle_ticks + 2 {
+    for k in 0..FAR_STALL * g.docking.settle_ticks + 2 {
         let moving = Pose::new(-0.5 + 0.001 * k as f64, 0.0, 0.0);
         b.command(&moving, &target, true, 0.04, &g);
     }
@@ -208,7 +207,7 @@ fn dropping_off_the_axis_twice_moves_the_pre_dock_pose_out() {
     let before = Approach::new(End::Behind).predock_distance(&g);
     // at the pre-dock point, facing across the axis; then 6 cm off it
     let at_point = Pose::new(-before, 0.01, 1.5);
-    let off_axis = Pose::new(-before, 3.0 * g.lookahead, 1.5);
+    let off_axis = Pose::new(-before, 3.0 * g.docking.lookahead, 1.5);
     let mut a = Approach::new(End::Behind);
     for drop in 1..=2 {
         a.command(&at_point, &target, true, 0.04, &g);
@@ -271,23 +270,21 @@ fn a_tapered_aim_closes_onto_the_axis_at_the_end() {
 #[test]
 fn beside_a_neighbour_the_insert_grazes_its_face() {
     let closing = |graze_speed: f64| {
-        let g = ControlParams {
-            graze_speed,
-            ..approach_gains()
-        };
+        let mut g = approach_gains();
+        g.docking.graze_speed = graze_speed;
         let target = Pose::new(0.0, 0.0, 0.0);
         // 4 cm behind, 5 mm right of the axis (5 mm from the face of a
         // neighbour on the left), turned 0.1 rad towards it
         let mut robot = Pose::new(-0.04, -0.005, 0.1);
         let mut a = Approach::new(End::Behind);
         a.set_neighbour_side(Some(Side::Left));
-        a.set_lateral_aim(-g.neighbour_clearance, 0.0);
+        a.set_lateral_aim(-g.docking.neighbour_clearance, 0.0);
         let dt = 0.01;
         let mut fastest = 0.0f64;
         for k in 0..150 {
             let u = a.command(&robot, &target, false, 0.03, &g);
             let next = robot.unicycle_step(u, dt);
-            if k >= 50 && -next.y < g.graze_gap {
+            if k >= 50 && -next.y < g.docking.graze_gap {
                 fastest = fastest.max((next.y - robot.y) / dt);
             }
             robot = next;
@@ -295,9 +292,9 @@ fn beside_a_neighbour_the_insert_grazes_its_face() {
         fastest
     };
     let g = ControlParams::default();
-    assert!(g.graze_speed > 0.0 && g.graze_speed < 0.001);
-    let grazing = closing(g.graze_speed);
-    assert!(grazing <= 1.3 * g.graze_speed, "{grazing}");
+    assert!(g.docking.graze_speed > 0.0 && g.docking.graze_speed < 0.001);
+    let grazing = closing(g.docking.graze_speed);
+    assert!(grazing <= 1.3 * g.docking.graze_speed, "{grazing}");
     let pressing = closing(0.0);
     assert!(pressing > 0.001, "{pressing}");
 }

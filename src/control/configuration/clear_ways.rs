@@ -57,7 +57,8 @@ impl ConfigurationController {
         }
         let mut kept = vec![None; poses.len()];
         for r in idle {
-            let Some(exits) = ways_out(side, &poses[r], &corridors, prm.make_way_margin) else {
+            let Some(exits) = ways_out(side, &poses[r], &corridors, prm.clearing.make_way_margin)
+            else {
                 continue;
             };
             let speed = 1.2 * self.min_speed(r);
@@ -130,7 +131,7 @@ impl ConfigurationController {
         for a in 0..n {
             for b in a + 1..n {
                 if comp[a] == comp[b]
-                    || engaged(&body, &poses[a], &poses[b], prm.release_distance).is_none()
+                    || engaged(&body, &poses[a], &poses[b], prm.release.release_distance).is_none()
                     || (as_in_goal(&poses[a], &poses[b], slot(a), slot(b)) && !premature(a, b))
                 {
                     continue;
@@ -145,7 +146,7 @@ impl ConfigurationController {
             (0..n).any(|l| comp[l] == c && release[l].is_some())
         };
         for (&[a, b], &since) in &self.touching {
-            if now - since < prm.release_after {
+            if now - since < prm.release.release_after {
                 continue;
             }
             // One side pulls out, the other holds still: two driven sides
@@ -187,7 +188,7 @@ impl ConfigurationController {
         }
         for l in 0..n {
             let Some(r) = self.release[l] else { continue };
-            let clear = 2.0 * prm.release_distance;
+            let clear = 2.0 * prm.release.release_distance;
             if leader[comp[l]] != l || r.finished(&body, poses, clear, now) {
                 let key = [r.member.min(r.other), r.member.max(r.other)];
                 if r.separated(&body, poses, clear) {
@@ -200,7 +201,7 @@ impl ConfigurationController {
                 continue;
             }
             let speed = r.speed(
-                prm.release_speed,
+                prm.release.release_speed,
                 1.2 * self.min_speed(l),
                 self.top_speed(l),
             );
@@ -245,8 +246,8 @@ impl ConfigurationController {
             .unzip();
         let settings = GiveWaySettings {
             side: self.plan.body.side,
-            horizon: self.params.give_way_horizon,
-            margin: self.params.give_way_margin,
+            horizon: self.params.clearing.give_way_horizon,
+            margin: self.params.clearing.give_way_margin,
         };
         for m in who_waits(&movers, &settings) {
             target[robots[m]] = [0.0, 0.0];

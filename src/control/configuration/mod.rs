@@ -562,7 +562,7 @@ impl ConfigurationController {
     /// Whether a pair with contact distance and heading error `(d, h)` sits
     /// flush: within `connect_distance` and `connect_heading`.
     fn flush(&self, (d, h): (f64, f64)) -> bool {
-        d < self.params.connect_distance && h.abs() < self.params.connect_heading
+        d < self.params.coupling.connect_distance && h.abs() < self.params.coupling.connect_heading
     }
 
     /// The slowest `robot` really drives, m/s: 10 % above its start-up PWM.
@@ -595,7 +595,7 @@ impl ConfigurationController {
         let mut second: Option<(f64, [usize; 2])> = None;
         for ka in 0..CONNECTION_POINTS {
             for kb in 0..CONNECTION_POINTS {
-                if dist(wa[ka], wb[kb]) <= d0 + self.params.epsilon {
+                if dist(wa[ka], wb[kb]) <= d0 + self.params.qp.epsilon {
                     let sep = dist(pts[ka], pts[best[0]]);
                     if sep > 1e-9 && second.is_none_or(|(s, _)| sep > s + 1e-12) {
                         second = Some((sep, [ka, kb]));

@@ -33,7 +33,7 @@ impl ConfigurationController {
         let mut fits = std::collections::BTreeMap::new();
         for r in (0..n).filter(|&r| !self.placed[r] && lone(r)) {
             for q in (0..n).filter(|&q| q != r && self.placed[q]) {
-                if engaged(&body, &poses[q], &poses[r], prm.release_distance).is_none() {
+                if engaged(&body, &poses[q], &poses[r], prm.release.release_distance).is_none() {
                     continue;
                 }
                 let Some(t) = reassign::slot_taken(
@@ -41,8 +41,8 @@ impl ConfigurationController {
                     poses,
                     r,
                     q,
-                    2.0 * prm.connect_distance,
-                    2.0 * prm.connect_heading,
+                    2.0 * prm.coupling.connect_distance,
+                    2.0 * prm.coupling.connect_heading,
                 ) else {
                     continue;
                 };
@@ -54,7 +54,7 @@ impl ConfigurationController {
                         &self.plan,
                         &filled,
                         &remaining,
-                        prm.predock_distance,
+                        prm.docking.predock_distance,
                     )
                 };
                 if u != self.plan.root
@@ -74,7 +74,7 @@ impl ConfigurationController {
         let due = self
             .fits
             .iter()
-            .find(|(_, &since)| now - since >= prm.connect_window)
+            .find(|(_, &since)| now - since >= prm.coupling.connect_window)
             .map(|(&k, _)| k);
         let mut traded = Vec::new();
         if let Some([r, u]) = due {

@@ -58,12 +58,12 @@ impl ConfigurationController {
                 // counted the pair.
                 // The tilt is only the way in: a head whose knobs latched on
                 // the way, turning it straight, is placed as well.
-                let axial = 2.0 * prm.place_distance;
+                let axial = 2.0 * prm.placing.place_distance;
                 let placed_within = |target: Pose, f: f64| {
                     let e = target.relative(&poses[parent]);
-                    e.y.abs() < f * prm.place_distance
+                    e.y.abs() < f * prm.placing.place_distance
                         && e.x.abs() < f * axial
-                        && wrap_angle(e.theta).abs() < f * prm.place_heading
+                        && wrap_angle(e.theta).abs() < f * prm.placing.place_heading
                 };
                 let tilted = self.staged_target(parent, poses, self.pre_approach[k].end);
                 let straight = self.staged_target_tilted(parent, poses, 0.0);
@@ -196,7 +196,7 @@ impl ConfigurationController {
                 // face (`AIM_TAPER_BODIES`).
                 let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
                 let aim = match side {
-                    Some(side) if nose_to_tail => -side.sign() * prm.neighbour_clearance,
+                    Some(side) if nose_to_tail => -side.sign() * prm.docking.neighbour_clearance,
                     _ => 0.0,
                 };
                 let taper = AIM_TAPER_BODIES * self.plan.body.side;
@@ -259,7 +259,7 @@ impl ConfigurationController {
             &comp,
             poses,
         );
-        if prm.make_way_margin > 0.0 {
+        if prm.clearing.make_way_margin > 0.0 {
             self.make_way(
                 &pairs,
                 poses,
@@ -269,7 +269,7 @@ impl ConfigurationController {
                 &mut heading_for,
             );
         }
-        let released = if prm.release_distance > 0.0 {
+        let released = if prm.release.release_distance > 0.0 {
             self.release_unplanned(
                 now_s,
                 &pairs,
@@ -282,7 +282,7 @@ impl ConfigurationController {
         } else {
             Vec::new()
         };
-        if prm.give_way_margin > 0.0 {
+        if prm.clearing.give_way_margin > 0.0 {
             self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
         }
         // Alg. 3 line 10, as one twist: every member of an assembly moves
@@ -370,15 +370,19 @@ impl ConfigurationController {
         let prm = self.params;
         let dt = match self.last_now {
             Some(t) if (now_s - t).is_finite() && now_s > t => {
-                (now_s - t).clamp(prm.dt_min, prm.dt_max)
+                (now_s - t).clamp(prm.qp.dt_min, prm.qp.dt_max)
             }
-            _ => prm.nominal_dt,
+            _ => prm.qp.nominal_dt,
         };
         self.last_now = Some(now_s);
         let pairs = std::mem::take(&mut self.plan.pairs);
         for (w, p) in self.windows.iter_mut().zip(&pairs) {
             let [a, b] = p.robots;
-            w.push(now_s, poses[a].relative(&poses[b]), prm.connect_window);
+            w.push(
+                now_s,
+                poses[a].relative(&poses[b]),
+                prm.coupling.connect_window,
+            );
         }
         let mut broken = Vec::new();
         for k in 0..pairs.len() {
@@ -386,7 +390,7 @@ impl ConfigurationController {
                 let (d, h) = self
                     .mean_errors(k, &pairs[k])
                     .unwrap_or_else(|| Self::pair_errors(&pairs[k], poses));
-                if d > prm.break_distance || h.abs() > 4.0 * prm.connect_heading {
+                if d > prm.coupling.break_distance || h.abs() > 4.0 * prm.coupling.connect_heading {
                     self.phase[k] = PairPhase::Pending;
                     broken.push(k);
                     self.pop_outs += 1;
@@ -436,12 +440,12 @@ impl ConfigurationController {
         let keep = if steps.bias_added {
             1.0
         } else {
-            1.0 - prm.k_bias
+            1.0 - prm.align.k_bias
         };
         for r in 0..n {
             if has_bias[r] {
                 for c in 0..2 {
-                    target[r][c] = keep * target[r][c] + prm.k_bias * bias[r][c];
+                    target[r][c] = keep * target[r][c] + prm.align.k_bias * bias[r][c];
                 }
             }
         }
@@ -485,12 +489,12 @@ impl ConfigurationController {
             })
             .collect();
         let settings = QpSettings {
-            epsilon: prm.epsilon,
-            weight_v: prm.weight_v,
-            weight_omega: prm.weight_omega,
-            slack_quadratic: prm.slack_quadratic,
-            slack_linear: prm.slack_linear,
-            max_iter: prm.qp_max_iter,
+            epsilon: prm.qp.epsilon,
+            weight_v: prm.qp.weight_v,
+            weight_omega: prm.qp.weight_omega,
+            slack_quadratic: prm.qp.slack_quadratic,
+            slack_linear: prm.qp.slack_linear,
+            max_iter: prm.qp.qp_max_iter,
         };
         let barriers = if prm.barrier.enabled {
             let regions: Vec<_> = self.robots.iter().map(|r| r.region).collect();

@@ -16,7 +16,7 @@ impl ConfigurationController {
     /// drives forward, so it turns towards the column it will join; +1 in
     /// front: it backs in, so it turns away, and its tail leads the press).
     pub(super) fn staged_target(&self, robot: usize, poses: &[Pose], end: End) -> Pose {
-        self.staged_target_tilted(robot, poses, -end.sign() * self.params.staging_tilt)
+        self.staged_target_tilted(robot, poses, -end.sign() * self.params.placing.staging_tilt)
     }
 
     /// `staged_target` with the column turned by `staging_tilt` rad.
@@ -66,7 +66,7 @@ impl ConfigurationController {
         // than 2 mm from a body there (circumscribed circles): skipping them
         // changes no cost and keeps this O(neighbours), not O(N).
         let near = side * std::f64::consts::SQRT_2 + 0.002;
-        let reach = self.params.predock_distance + near;
+        let reach = self.params.docking.predock_distance + near;
         let candidates: Vec<(usize, &Pose)> = poses
             .iter()
             .enumerate()
@@ -75,7 +75,7 @@ impl ConfigurationController {
         let cost = |end: End| -> f64 {
             let mut c = 0.0;
             for k in 1..=steps {
-                let t = self.params.predock_distance * k as f64 / steps as f64;
+                let t = self.params.docking.predock_distance * k as f64 / steps as f64;
                 let p = target.compose(&Pose::new(end.sign() * t, 0.0, 0.0));
                 for &(j, q) in &candidates {
                     if p.distance(q) > near {
@@ -135,7 +135,7 @@ impl ConfigurationController {
         robot: usize,
         poses: &[Pose],
     ) -> f64 {
-        let base = self.params.predock_distance;
+        let base = self.params.docking.predock_distance;
         let l = self.plan.body.side;
         let near = 2.0 * l + 2.0 * base;
         let others: Vec<&Pose> = poses
@@ -247,11 +247,11 @@ impl ConfigurationController {
             }
             // a pilot's start-up speed is above the route's cap
             let slowest = 1.2 * self.min_speed(r);
-            let speed = (prm.k_rho * dist(poses[r].position(), carrot))
+            let speed = (prm.align.k_rho * dist(poses[r].position(), carrot))
                 .clamp(slowest, ROUTE_SPEED.max(slowest));
             let region = &self.robots[r].region;
             target[r] = region.fit_curvature(
-                pure_pursuit(&poses[r], carrot, way, speed, prm.lookahead),
+                pure_pursuit(&poses[r], carrot, way, speed, prm.docking.lookahead),
                 region.v_max,
             );
         }
