@@ -416,3 +416,57 @@ fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
         "{e:?} after {t:.1} s"
     );
 }
+
+/// line:3 around a root in the middle slot: while one pair executes, the
+/// robot whose pair waits its turn is put across that pair's corridor (the
+/// slot's axis, beyond the slot on the side away from the root). It makes
+/// way: straight out, forward or backward, with no turn, and integrated
+/// with its own commands it ends clear of the axis.
+#[test]
+fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.3, 0.02, 0.0),
+        Pose::new(0.3, 0.15, 1.0),
+    ];
+    let mut c = controller("line:3", &start);
+    let root = c.plan().root;
+    c.tick(0.0, &start).unwrap();
+    let executing = (0..c.plan().pairs.len())
+        .find(|&k| c.phases()[k] == PairPhase::Executing)
+        .expect("one pair executes");
+    let pair = c.plan().pairs[executing].clone();
+    let mover = pair.robots[0] + pair.robots[1] - root;
+    let idle = 3 - root - mover;
+    let slot = if pair.robots[0] == root {
+        start[root].compose(&pair.relative)
+    } else {
+        start[root].compose(&pair.relative.inverse())
+    };
+    // out along the slot's axis, away from the root, turned across it
+    let away = if slot.relative(&start[root]).x > 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    let mut poses = start.to_vec();
+    poses[idle] = slot.compose(&Pose::new(away * 0.07, 0.003, 1.5));
+    let mut t = DT;
+    let mut moved = false;
+    for _ in 0..300 {
+        let out = c.tick(t, &poses).unwrap();
+        let [v, w] = out.commands[idle];
+        if v != 0.0 {
+            moved = true;
+            assert!(w.abs() < 1e-9, "a turn: {:?}", out.commands[idle]);
+        }
+        poses[idle] = poses[idle].unicycle_step(out.commands[idle], DT);
+        t += DT;
+    }
+    assert!(moved, "it never made way");
+    let off_axis = slot.relative(&poses[idle]).y.abs();
+    assert!(
+        off_axis > 0.05,
+        "still {off_axis:.3} m from the slot's axis"
+    );
+}
