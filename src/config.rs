@@ -108,8 +108,18 @@ fn refuse_removed(table: &mut toml::Table) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// Keys of the flat `[control]` table of earlier builds whose 0 switched
+/// their mechanism off, and the switch that does it now.
+const OFF_AT_ZERO: [(&str, &str); 4] = [
+    ("release_distance", "enabled"),
+    ("give_way_margin", "enabled"),
+    ("make_way_margin", "enabled"),
+    ("graze_speed", "graze"),
+];
+
 /// Moves every key of the flat `[control]` table of earlier builds in
-/// `control` into the table it belongs to now.
+/// `control` into the table it belongs to now (a 0 that switched a
+/// mechanism off becomes its switch, off).
 fn move_flat_keys(control: &mut toml::Table) {
     let flat: Vec<(String, &'static str)> = control
         .keys()
@@ -121,7 +131,14 @@ fn move_flat_keys(control: &mut toml::Table) {
                 .entry(table)
                 .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             {
-                t.insert(key, v);
+                let off = OFF_AT_ZERO
+                    .iter()
+                    .find(|(k, _)| *k == key)
+                    .filter(|_| v.as_float() == Some(0.0) || v.as_integer() == Some(0));
+                match off {
+                    Some((_, switch)) => t.insert(switch.to_string(), toml::Value::Boolean(false)),
+                    None => t.insert(key, v),
+                };
             }
         }
     }
@@ -716,6 +733,16 @@ mod tests {
         assert!(LabConfig::from_recorded_toml(&slow).is_ok());
         let cfg = LabConfig::from_recorded_toml(&old).unwrap();
         assert_eq!(cfg.control.align.k_rho, 2.0, "the other keys are kept");
+        // a 0 that switched a mechanism off is its switch now
+        let off = format!("{MINIMAL}\n[control]\nrelease_distance = 0.0\ngive_way_margin = 0.02\n");
+        let cfg = LabConfig::from_recorded_toml(&off).unwrap();
+        assert!(!cfg.control.release.enabled);
+        assert_eq!(
+            cfg.control.release.release_distance,
+            ControlParams::default().release.release_distance
+        );
+        assert!(cfg.control.give_way.enabled);
+        assert_eq!(cfg.control.give_way.give_way_margin, 0.02);
         assert!(LabConfig::from_recorded_toml(&staged).is_ok());
     }
 

@@ -45,7 +45,7 @@ fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {
     // Nor does anything pull a pair flush as latching knobs do, so a pair
     // counts as connected within the looser 3 mm and 0.04 rad here.
     let mut params = ControlParams::default();
-    params.docking.graze_speed = 0.0;
+    params.docking.graze = false;
     params.docking.neighbour_clearance = 0.0;
     params.coupling.connect_distance = 0.003;
     params.coupling.connect_heading = 0.04;
@@ -186,7 +186,7 @@ fn a_side_by_side_touch_that_the_goal_does_not_want_is_pulled_apart() {
     assert_eq!(c.releases, 1);
 
     let mut off_params = ControlParams::default();
-    off_params.release.release_distance = 0.0;
+    off_params.release.enabled = false;
     let mut off = controller("line:2", &kinds, &start, off_params);
     off.tick(0.0, &start).unwrap();
     assert!(off.tick(0.4, &start).unwrap().report.released.is_empty());
@@ -212,7 +212,7 @@ fn of_two_driven_robots_touching_unplanned_one_pulls_out_and_the_other_holds() {
     let kinds = [RobotKind::NonPilot; 4];
     // giving way would stop one of them before the release has to choose
     let mut params = ControlParams::default();
-    params.clearing.give_way_margin = 0.0;
+    params.give_way.enabled = false;
     let mut c = controller("mesh:2,2", &kinds, &start, params);
     // (with a pilot as the root, the head's partner is the root's column
     // mate, which the head now waits for: only one robot would be driven)

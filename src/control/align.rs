@@ -531,7 +531,7 @@ impl Approach {
                 // the face no faster than `graze_speed` (a heading limit
                 // towards it), or the knobs press in where they line up.
                 let neighbour = self.neighbour_side.filter(|_| self.lateral_aim != 0.0);
-                if let Some(side) = neighbour.filter(|_| g.docking.graze_speed > 0.0) {
+                if let Some(side) = neighbour.filter(|_| g.docking.graze) {
                     let side = side.sign();
                     let towards = side * v.signum(); // heading sign that closes on it
                     let limit = (g.docking.graze_speed / v.abs().max(1e-9)).min(1.0).asin();

@@ -19,8 +19,10 @@ pub struct ControlParams {
     pub docking: DockingParams,
     /// A column head placing itself beside the structure (staging). (`[control.placing]`)
     pub placing: PlacingParams,
-    /// Idle robots making way and lone movers giving way (`control::make_way`, `control::give_way`). (`[control.clearing]`)
-    pub clearing: ClearingParams,
+    /// Lone movers giving way (`control::give_way`). (`[control.give_way]`)
+    pub give_way: GiveWayParams,
+    /// Idle robots making way (`control::make_way`). (`[control.make_way]`)
+    pub make_way: MakeWayParams,
     /// Unplanned couplings pulled apart (`control::release`). (`[control.release]`)
     pub release: ReleaseParams,
     /// The maintenance QP (Eq. 5–8) and its time step. (`[control.qp]`)
@@ -125,12 +127,14 @@ pub struct DockingParams {
     /// from that robot, so that its corner does not catch the neighbour's
     /// face on the way in; its knobs take the offset as they latch.
     pub neighbour_clearance: f64,
+    /// Whether such a robot grazes the neighbour's face (`graze_speed`).
+    pub graze: bool,
     /// ... and, within `graze_gap` (m) of that neighbour's face, closes on
     /// it no faster than this (m/s): passing along the face it grazes it
     /// instead of pressing in, since knobs engage when pushed in (keep it
     /// below the knobs' press speed, 1 mm/s in the simulator). Converging
     /// on its offset line, a robot latched to the neighbour where their
-    /// knobs lined up half a body short of its slot. 0 switches this off.
+    /// knobs lined up half a body short of its slot.
     pub graze_speed: f64,
     /// See `graze_speed` (m).
     pub graze_gap: f64,
@@ -148,6 +152,7 @@ impl Default for DockingParams {
             settle_ticks: 100,
             settle_distance: 0.0005,
             neighbour_clearance: 0.003,
+            graze: true,
             graze_speed: 0.0007,
             graze_gap: 0.006,
         }
@@ -182,28 +187,47 @@ impl Default for PlacingParams {
     }
 }
 
-/// Idle robots making way and lone movers giving way (`control::make_way`, `control::give_way`).
+/// Lone movers giving way (`control::give_way`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct ClearingParams {
+pub struct GiveWayParams {
+    /// Whether lone movers give way at all.
+    pub enabled: bool,
     /// Two lone robots moving at once whose paths, predicted under their
     /// commands for `give_way_horizon`, would bring them within this (m) of
     /// each other: the one further from its target waits (see
-    /// `control::give_way`); 0 switches this off.
+    /// `control::give_way`).
     pub give_way_margin: f64,
     /// How far ahead (s) `give_way_margin` predicts the paths.
     pub give_way_horizon: f64,
+}
+
+impl Default for GiveWayParams {
+    fn default() -> Self {
+        GiveWayParams {
+            enabled: true,
+            give_way_margin: 0.01,
+            give_way_horizon: 0.6,
+        }
+    }
+}
+
+/// Idle robots making way (`control::make_way`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MakeWayParams {
+    /// Whether idle robots make way at all.
+    pub enabled: bool,
     /// An idle lone robot that comes within this (m) of the corridor a
     /// robot docks along drives straight out of it (see
-    /// `control::make_way`); 0 switches this off.
+    /// `control::make_way`).
     pub make_way_margin: f64,
 }
 
-impl Default for ClearingParams {
+impl Default for MakeWayParams {
     fn default() -> Self {
-        ClearingParams {
-            give_way_margin: 0.01,
-            give_way_horizon: 0.6,
+        MakeWayParams {
+            enabled: true,
             make_way_margin: 0.01,
         }
     }
@@ -213,11 +237,12 @@ impl Default for ClearingParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReleaseParams {
+    /// Whether unplanned couplings are released at all.
+    pub enabled: bool,
     /// Two robots Alg. 3 does not hold together whose connection points
     /// stay within this (m) of each other, face to face and aligned, and
     /// not as their goal slots are, count as an unplanned coupling; the
-    /// driven side pulls out of it (see `control::release`). 0 switches
-    /// releasing off.
+    /// driven side pulls out of it (see `control::release`).
     pub release_distance: f64,
     /// ... after they have sat so for this long, s ...
     pub release_after: f64,
@@ -230,6 +255,7 @@ pub struct ReleaseParams {
 impl Default for ReleaseParams {
     fn default() -> Self {
         ReleaseParams {
+            enabled: true,
             release_distance: 0.005,
             release_after: 0.3,
             release_speed: 0.05,
@@ -299,8 +325,8 @@ impl Default for PwmParams {
 
 /// The tables of `[control]` that hold the keys of the one flat table of
 /// builds before 2026-12-21.
-const FORMERLY_FLAT: [&str; 8] = [
-    "coupling", "align", "docking", "placing", "clearing", "release", "qp", "pwm",
+const FORMERLY_FLAT: [&str; 9] = [
+    "coupling", "align", "docking", "placing", "give_way", "make_way", "release", "qp", "pwm",
 ];
 
 impl ControlParams {
@@ -359,7 +385,11 @@ impl ControlParams {
             ("docking.corridor_heading", self.docking.corridor_heading),
             ("docking.settle_distance", self.docking.settle_distance),
             ("placing.place_heading", self.placing.place_heading),
-            ("clearing.give_way_horizon", self.clearing.give_way_horizon),
+            ("give_way.give_way_horizon", self.give_way.give_way_horizon),
+            ("give_way.give_way_margin", self.give_way.give_way_margin),
+            ("make_way.make_way_margin", self.make_way.make_way_margin),
+            ("release.release_distance", self.release.release_distance),
+            ("docking.graze_speed", self.docking.graze_speed),
             ("release.release_after", self.release.release_after),
             ("release.release_speed", self.release.release_speed),
             ("qp.weight_v", self.qp.weight_v),
@@ -384,11 +414,7 @@ impl ControlParams {
                 "docking.neighbour_clearance",
                 self.docking.neighbour_clearance,
             ),
-            ("docking.graze_speed", self.docking.graze_speed),
             ("docking.graze_gap", self.docking.graze_gap),
-            ("release.release_distance", self.release.release_distance),
-            ("clearing.make_way_margin", self.clearing.make_way_margin),
-            ("clearing.give_way_margin", self.clearing.give_way_margin),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -269,9 +269,9 @@ fn a_tapered_aim_closes_onto_the_axis_at_the_end() {
 /// faster than the knobs' press speed.
 #[test]
 fn beside_a_neighbour_the_insert_grazes_its_face() {
-    let closing = |graze_speed: f64| {
+    let closing = |graze: bool| {
         let mut g = approach_gains();
-        g.docking.graze_speed = graze_speed;
+        g.docking.graze = graze;
         let target = Pose::new(0.0, 0.0, 0.0);
         // 4 cm behind, 5 mm right of the axis (5 mm from the face of a
         // neighbour on the left), turned 0.1 rad towards it
@@ -293,8 +293,8 @@ fn beside_a_neighbour_the_insert_grazes_its_face() {
     };
     let g = ControlParams::default();
     assert!(g.docking.graze_speed > 0.0 && g.docking.graze_speed < 0.001);
-    let grazing = closing(g.docking.graze_speed);
+    let grazing = closing(true);
     assert!(grazing <= 1.3 * g.docking.graze_speed, "{grazing}");
-    let pressing = closing(0.0);
+    let pressing = closing(false);
     assert!(pressing > 0.001, "{pressing}");
 }

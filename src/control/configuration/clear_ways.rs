@@ -57,7 +57,7 @@ impl ConfigurationController {
         }
         let mut kept = vec![None; poses.len()];
         for r in idle {
-            let Some(exits) = ways_out(side, &poses[r], &corridors, prm.clearing.make_way_margin)
+            let Some(exits) = ways_out(side, &poses[r], &corridors, prm.make_way.make_way_margin)
             else {
                 continue;
             };
@@ -246,8 +246,8 @@ impl ConfigurationController {
             .unzip();
         let settings = GiveWaySettings {
             side: self.plan.body.side,
-            horizon: self.params.clearing.give_way_horizon,
-            margin: self.params.clearing.give_way_margin,
+            horizon: self.params.give_way.give_way_horizon,
+            margin: self.params.give_way.give_way_margin,
         };
         for m in who_waits(&movers, &settings) {
             target[robots[m]] = [0.0, 0.0];

@@ -259,7 +259,7 @@ impl ConfigurationController {
             &comp,
             poses,
         );
-        if prm.clearing.make_way_margin > 0.0 {
+        if prm.make_way.enabled {
             self.make_way(
                 &pairs,
                 poses,
@@ -269,7 +269,7 @@ impl ConfigurationController {
                 &mut heading_for,
             );
         }
-        let released = if prm.release.release_distance > 0.0 {
+        let released = if prm.release.enabled {
             self.release_unplanned(
                 now_s,
                 &pairs,
@@ -282,7 +282,7 @@ impl ConfigurationController {
         } else {
             Vec::new()
         };
-        if prm.clearing.give_way_margin > 0.0 {
+        if prm.give_way.enabled {
             self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
         }
         // Alg. 3 line 10, as one twist: every member of an assembly moves
