@@ -235,12 +235,24 @@ fn two_pilots(
     params: ControlParams,
     arena: [[f64; 2]; 2],
 ) -> ConfigurationController {
+    pilots_front_and_back("line:2", &[RobotKind::Pilot; 2], start, params, arena)
+}
+
+/// `spec` of robots of `kinds` (two pilots) with the pilots pinned front
+/// and back, starting at `start`, in `arena`.
+fn pilots_front_and_back(
+    spec: &str,
+    kinds: &[RobotKind],
+    start: &[Pose],
+    params: ControlParams,
+    arena: [[f64; 2]; 2],
+) -> ConfigurationController {
     let body = RobotBody::default();
-    let mut goal = Goal::parse("line:2", &body).unwrap();
+    let mut goal = Goal::parse(spec, &body).unwrap();
     goal.pin_pilots("front,back".parse().unwrap()).unwrap();
     let mut c = ConfigurationController::for_goal(
         &goal,
-        RobotSpec::roster(&[RobotKind::Pilot; 2]),
+        RobotSpec::roster(kinds),
         start,
         &body,
         GoalHeading::Fixed(0.0),
@@ -355,9 +367,6 @@ fn a_pilot_with_no_path_asks_to_be_placed_and_goes_on_once_it_is() {
 #[test]
 fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
     use puzzleswarm::control::PilotStage;
-    let body = RobotBody::default();
-    let mut goal = Goal::parse("mesh:2,2", &body).unwrap();
-    goal.pin_pilots("front,back".parse().unwrap()).unwrap();
     let start = [
         Pose::new(0.0, 0.0, 0.0),
         Pose::new(-0.6, -0.5, 0.3),
@@ -371,16 +380,8 @@ fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
         RobotKind::NonPilot,
     ];
     let params = ControlParams::default();
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(&kinds),
-        &start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        params,
-    )
-    .unwrap();
-    c.set_arena(Some([[-1.0, -1.0], [1.0, 1.0]]));
+    let arena = [[-1.0, -1.0], [1.0, 1.0]];
+    let mut c = pilots_front_and_back("mesh:2,2", &kinds, &start, params, arena);
     let root = c.plan().root;
     let pilot = 1 - root;
     let k = c
