@@ -471,3 +471,59 @@ fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
         "still {off_axis:.3} m from the slot's axis"
     );
 }
+
+/// mesh:2,2 of non-pilots: the head of the column that joins beside the
+/// root's places itself first, at its staging pose (its slot, turned by
+/// `staging_tilt` towards the root's column), while the robot that is to
+/// dock to it waits. Integrated as plain unicycles, the head reaches that
+/// pose within the placing tolerances; only then does the waiting robot
+/// move.
+#[test]
+fn a_column_head_places_itself_and_its_child_waits() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.2, 0.2, 0.5),
+        Pose::new(0.25, -0.2, 2.0),
+        Pose::new(-0.25, -0.25, -1.0),
+    ];
+    let mut c = controller("mesh:2,2", &start);
+    let root = c.plan().root;
+    let prm = *c.params();
+    let out = c.tick(0.0, &start).unwrap();
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| {
+            let p = &c.plan().pairs[k];
+            out.report.pairs[k].phase == PairPhase::Executing && p.robots[0] != root
+        })
+        .expect("a head places itself");
+    let [head, child] = c.plan().pairs[k].robots;
+    let staging = out.report.pairs[k].target.expect("its staging pose");
+    let mut poses = start.to_vec();
+    let mut t = 0.0;
+    let placed_at = loop {
+        t += DT;
+        assert!(t < 40.0, "the head never counted as placed");
+        let out = c.tick(t, &poses).unwrap();
+        let target = out.report.pairs[k].target.expect("executing");
+        if target.distance(&staging) > 1e-3 {
+            break poses[head]; // now the child's slot: the head is placed
+        }
+        assert_eq!(out.commands[child], [0.0, 0.0], "the child waits");
+        for (pose, u) in poses.iter_mut().zip(&out.commands) {
+            *pose = pose.unicycle_step(*u, DT);
+        }
+    };
+    let e = staging.relative(&placed_at);
+    assert!(
+        e.y.abs() < prm.placing.place_distance
+            && e.x.abs() < 2.0 * prm.placing.place_distance
+            && e.theta.abs() < prm.placing.place_heading,
+        "placed {e:?} off its staging pose after {t:.1} s"
+    );
+    // the goal's slots all share the root's heading; the head's is turned
+    let turned = puzzleswarm::geometry::wrap_angle(staging.theta - start[root].theta);
+    assert!(
+        (turned.abs() - prm.placing.staging_tilt).abs() < 1e-6,
+        "turned by {turned} rad, not staging_tilt"
+    );
+}
