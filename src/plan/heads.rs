@@ -106,14 +106,15 @@ pub(super) fn depends(pairs: &[GoalPair], from: usize, to: usize) -> bool {
 }
 
 /// A head the exchange could not move to its column's end (a second
-/// pilot's leaf may force it, `leaves`) stands beside two slots of its
+/// pilot's leaf, `leaves`, forces it) stands beside two slots of its
 /// parent's column, one ahead and one behind. Coming in along its axis
 /// past a neighbour already in place, it meets that neighbour's connection
 /// points face to face half a body off its goal and latches there; past an
-/// empty slot it meets nothing. So the head comes in while that second
-/// neighbour's slot is still empty: the pair that docks it waits for the
-/// pairs that place the head (its column pairs, or the cross pair itself
-/// where the head is alone in its column), unless that would make a cycle.
+/// empty slot it meets nothing. So where the head's column is a pilot of
+/// `pilot_slots` alone, the head comes in while that second neighbour's
+/// slot is still empty: the pair that docks it waits for the head's column
+/// pair, unless that would make a cycle. (For heads of longer columns this
+/// lost formations: decision 015.)
 pub fn flanked_heads_first(
     pairs: &mut [GoalPair],
     slot_poses: &[Pose],
@@ -131,16 +132,13 @@ pub fn flanked_heads_first(
         let Some(side) = at_head(parent) else {
             continue;
         };
-        let placing: Vec<usize> = match (0..pairs.len())
+        let placing: Vec<usize> = (0..pairs.len())
             .filter(|&j| pairs[j].slots[0] == head)
-            .collect::<Vec<_>>()
-        {
-            column if column.is_empty() => vec![k],
-            column => column,
-        };
-        if !placing
-            .iter()
-            .all(|&j| pilot_slots.contains(&pairs[j].slots[1]))
+            .collect();
+        if placing.is_empty()
+            || !placing
+                .iter()
+                .all(|&j| pilot_slots.contains(&pairs[j].slots[1]))
         {
             continue;
         }
