@@ -11,23 +11,23 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlParams {
-    /// Couplings judged from the poses (`control::coupling`, Alg. 3 line 14): when a pair counts as connected, and when as broken. (`[control.coupling]`)
+    /// `[control.coupling]`: see [`CouplingParams`].
     pub coupling: CouplingParams,
-    /// Eq. 2's gains, θ_bias and the connection bias of Alg. 3 line 11 (`control::align`). (`[control.align]`)
+    /// `[control.align]`: see [`AlignParams`].
     pub align: AlignParams,
-    /// A robot's docking approach: pre-dock, on the axis, insert (`control::align::Approach`). (`[control.docking]`)
+    /// `[control.docking]`: see [`DockingParams`].
     pub docking: DockingParams,
-    /// A column head placing itself beside the structure (staging). (`[control.placing]`)
+    /// `[control.placing]`: see [`PlacingParams`].
     pub placing: PlacingParams,
-    /// Lone movers giving way (`control::give_way`). (`[control.give_way]`)
+    /// `[control.give_way]`: see [`GiveWayParams`].
     pub give_way: GiveWayParams,
-    /// Idle robots making way (`control::make_way`). (`[control.make_way]`)
+    /// `[control.make_way]`: see [`MakeWayParams`].
     pub make_way: MakeWayParams,
-    /// Unplanned couplings pulled apart (`control::release`). (`[control.release]`)
+    /// `[control.release]`: see [`ReleaseParams`].
     pub release: ReleaseParams,
-    /// The maintenance QP (Eq. 5–8) and its time step. (`[control.qp]`)
+    /// `[control.qp]`: see [`QpParams`].
     pub qp: QpParams,
-    /// Eq. 10's weights of the PWM mapping (`drive`). (`[control.pwm]`)
+    /// `[control.pwm]`: see [`PwmParams`].
     pub pwm: PwmParams,
     /// The start-up PWM learned online (`[control.startup]`,
     /// `drive::startup`).
@@ -40,7 +40,8 @@ pub struct ControlParams {
     pub pilot: crate::control::pilot_path::PilotParams,
 }
 
-/// Couplings judged from the poses (`control::coupling`, Alg. 3 line 14): when a pair counts as connected, and when as broken.
+/// Couplings judged from the poses (`control::coupling`, Alg. 3 line 14):
+/// when a pair counts as connected, and when as broken.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CouplingParams {
@@ -95,7 +96,8 @@ impl Default for AlignParams {
     }
 }
 
-/// A robot's docking approach: pre-dock, on the axis, insert (`control::align::Approach`).
+/// A robot's docking approach: pre-dock, on the axis, insert
+/// (`control::align::Approach`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DockingParams {
