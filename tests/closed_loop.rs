@@ -2,9 +2,12 @@
 //! unicycle (paper Eq. 1) inside the test, no simulator.
 
 use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
-use puzzleswarm::geometry::{wrap_angle, Pose, RobotBody};
-use puzzleswarm::plan::{Goal, GoalHeading};
-use puzzleswarm::robot::{RobotKind, RobotSpec};
+use puzzleswarm::geometry::{wrap_angle, Pose};
+use puzzleswarm::robot::RobotKind;
+
+#[path = "support/controller.rs"]
+mod support;
+use support::controller;
 
 const DT: f64 = 0.01;
 
@@ -13,27 +16,6 @@ struct Run {
     formed_at: Option<f64>,
     controller: ConfigurationController,
     max_violations: usize,
-}
-
-/// The controller for goal `spec` (default body, heading 0) over robots of
-/// `kinds` at `start`.
-fn controller(
-    spec: &str,
-    kinds: &[RobotKind],
-    start: &[Pose],
-    params: ControlParams,
-) -> ConfigurationController {
-    let body = RobotBody::default();
-    let goal = Goal::parse(spec, &body).unwrap();
-    ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(kinds),
-        start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        params,
-    )
-    .unwrap()
 }
 
 fn run(spec: &str, kinds: &[RobotKind], start: Vec<Pose>, limit_s: f64) -> Run {

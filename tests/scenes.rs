@@ -6,8 +6,11 @@
 use puzzleswarm::control::barrier::BarrierParams;
 use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
 use puzzleswarm::geometry::{separation, Pose, RobotBody};
-use puzzleswarm::plan::{Goal, GoalHeading};
-use puzzleswarm::robot::{RobotKind, RobotSpec};
+use puzzleswarm::plan::Goal;
+use puzzleswarm::robot::RobotKind;
+
+#[path = "support/controller.rs"]
+mod support;
 
 const DT: f64 = 0.01;
 
@@ -16,17 +19,8 @@ fn controller(spec: &str, start: &[Pose]) -> ConfigurationController {
 }
 
 fn controller_with(spec: &str, start: &[Pose], params: ControlParams) -> ConfigurationController {
-    let body = RobotBody::default();
-    let goal = Goal::parse(spec, &body).unwrap();
-    ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(&vec![RobotKind::NonPilot; start.len()]),
-        start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        params,
-    )
-    .unwrap()
+    let kinds = vec![RobotKind::NonPilot; start.len()];
+    support::controller(spec, &kinds, start, params)
 }
 
 /// line:3 around a root in the middle slot: one of its two pairs executes,
@@ -247,18 +241,9 @@ fn pilots_front_and_back(
     params: ControlParams,
     arena: [[f64; 2]; 2],
 ) -> ConfigurationController {
-    let body = RobotBody::default();
-    let mut goal = Goal::parse(spec, &body).unwrap();
+    let mut goal = Goal::parse(spec, &RobotBody::default()).unwrap();
     goal.pin_pilots("front,back".parse().unwrap()).unwrap();
-    let mut c = ConfigurationController::for_goal(
-        &goal,
-        RobotSpec::roster(kinds),
-        start,
-        &body,
-        GoalHeading::Fixed(0.0),
-        params,
-    )
-    .unwrap();
+    let mut c = support::controller_for(&goal, kinds, start, params);
     c.set_arena(Some(arena));
     c
 }
