@@ -63,23 +63,15 @@ impl Default for BarrierParams {
 impl BarrierParams {
     /// Checks the gains; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            return Err(format!(
-                "control.barrier.gamma = {} must be a positive number",
-                self.gamma
-            ));
-        }
-        for (key, v) in [
-            ("margin", self.margin),
-            ("contact_speed", self.contact_speed),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "control.barrier.{key} = {v} must be zero or positive"
-                ));
-            }
-        }
-        Ok(())
+        use crate::control::params::{check_non_negative, check_positive};
+        check_positive("control.barrier", &[("gamma", self.gamma)])?;
+        check_non_negative(
+            "control.barrier",
+            &[
+                ("margin", self.margin),
+                ("contact_speed", self.contact_speed),
+            ],
+        )
     }
 }
 

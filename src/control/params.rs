@@ -331,6 +331,24 @@ const FORMERLY_FLAT: [&str; 9] = [
     "coupling", "align", "docking", "placing", "give_way", "make_way", "release", "qp", "pwm",
 ];
 
+/// Each `(key, value)` of the table `table` (`control`, `control.pilot`,
+/// ...) must be a finite number above 0; the error names the first that
+/// is not.
+pub(crate) fn check_positive(table: &str, values: &[(&str, f64)]) -> Result<(), String> {
+    match values.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        Some((key, v)) => Err(format!("{table}.{key} = {v} must be a positive number")),
+        None => Ok(()),
+    }
+}
+
+/// As [`check_positive`], for values that may also be 0.
+pub(crate) fn check_non_negative(table: &str, values: &[(&str, f64)]) -> Result<(), String> {
+    match values.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+        Some((key, v)) => Err(format!("{table}.{key} = {v} must be zero or positive")),
+        None => Ok(()),
+    }
+}
+
 impl ControlParams {
     /// The table (`align`, `docking`, ...) that `key`, a key of the flat
     /// `[control]` table of earlier builds, moved to; `None` for any other
@@ -403,11 +421,7 @@ impl ControlParams {
             ("pwm.mu_v", self.pwm.mu_v),
             ("pwm.mu_omega", self.pwm.mu_omega),
         ];
-        for (key, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("control.{key} = {v} must be a positive number"));
-            }
-        }
+        check_positive("control", &positive)?;
         let non_negative = [
             ("qp.slack_linear", self.qp.slack_linear),
             ("docking.corridor_slope", self.docking.corridor_slope),
@@ -418,11 +432,7 @@ impl ControlParams {
             ),
             ("docking.graze_gap", self.docking.graze_gap),
         ];
-        for (key, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("control.{key} = {v} must be zero or positive"));
-            }
-        }
+        check_non_negative("control", &non_negative)?;
         if !(self.align.k_beta.is_finite() && self.align.k_beta <= 0.0) {
             return Err(format!(
                 "control.align.k_beta = {} must be zero or negative",

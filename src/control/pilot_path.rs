@@ -83,39 +83,34 @@ impl Default for PilotParams {
 impl PilotParams {
     /// Checks the gains; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
+        use crate::control::params::{check_non_negative, check_positive};
         if !(self.radius_margin.is_finite() && self.radius_margin >= 1.0) {
             return Err(format!(
                 "control.pilot.radius_margin = {} must be at least 1",
                 self.radius_margin
             ));
         }
-        for (key, v) in [
-            ("standoff", self.standoff),
-            ("wait_standoff", self.wait_standoff),
-            ("lookahead", self.lookahead),
-            ("arrive", self.arrive),
-            ("arrive_heading", self.arrive_heading),
-            ("off_path", self.off_path),
-            ("retry_after", self.retry_after),
-            ("yield_ahead", self.yield_ahead),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!(
-                    "control.pilot.{key} = {v} must be a positive number"
-                ));
-            }
-        }
-        for (key, v) in [
-            ("clearance", self.clearance),
-            ("cusp_cost", self.cusp_cost),
-            ("yield_gap", self.yield_gap),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "control.pilot.{key} = {v} must be zero or positive"
-                ));
-            }
-        }
+        check_positive(
+            "control.pilot",
+            &[
+                ("standoff", self.standoff),
+                ("wait_standoff", self.wait_standoff),
+                ("lookahead", self.lookahead),
+                ("arrive", self.arrive),
+                ("arrive_heading", self.arrive_heading),
+                ("off_path", self.off_path),
+                ("retry_after", self.retry_after),
+                ("yield_ahead", self.yield_ahead),
+            ],
+        )?;
+        check_non_negative(
+            "control.pilot",
+            &[
+                ("clearance", self.clearance),
+                ("cusp_cost", self.cusp_cost),
+                ("yield_gap", self.yield_gap),
+            ],
+        )?;
         if self.place_after == 0 {
             return Err("control.pilot.place_after must be at least 1".into());
         }

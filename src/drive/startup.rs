@@ -78,23 +78,20 @@ impl Default for StartupParams {
 impl StartupParams {
     /// Checks every value; the error names the key.
     pub fn validate(&self) -> Result<(), String> {
-        for (key, v) in [
-            ("window_s", self.window_s),
-            ("stall_fraction", self.stall_fraction),
-            ("raise_step", self.raise_step),
-            ("lower_after_s", self.lower_after_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("control.startup.{key} = {v} must be positive"));
-            }
-        }
-        for (key, v) in [("settle_s", self.settle_s), ("clearance", self.clearance)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "control.startup.{key} = {v} must be zero or positive"
-                ));
-            }
-        }
+        use crate::control::params::{check_non_negative, check_positive};
+        check_positive(
+            "control.startup",
+            &[
+                ("window_s", self.window_s),
+                ("stall_fraction", self.stall_fraction),
+                ("raise_step", self.raise_step),
+                ("lower_after_s", self.lower_after_s),
+            ],
+        )?;
+        check_non_negative(
+            "control.startup",
+            &[("settle_s", self.settle_s), ("clearance", self.clearance)],
+        )?;
         let [lo, hi] = self.bounds;
         if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= 1.0 && 1.0 <= hi) {
             return Err(format!(
