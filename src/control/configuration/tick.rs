@@ -220,24 +220,20 @@ impl ConfigurationController {
                 target[parent] =
                     self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
                 heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));
-                // A lone pilot to dock to it meanwhile drives to its
-                // waiting pose, as before its pair's turn.
-                if self.pilot_docks(p, comp_size[comp[child]] == 1) {
-                    if let Some(u) = self.pilot_wait(now_s, k, p, poses) {
-                        target[child] = u;
-                        driven_pilots.push(child);
-                    }
-                }
             }
             leader[comp[parent]] = parent;
             leader[comp[child]] = child;
         }
-        // Lone pilots whose pairs wait their turn get out of the way.
+        // Lone pilots whose pairs wait their turn, or whose parent still
+        // places itself, get out of the way.
         for (k, p) in pairs.iter().enumerate() {
-            let child = p.robots[1];
-            if self.phase[k] == PairPhase::Pending
-                && self.pilot_docks(p, comp_size[comp[child]] == 1)
-            {
+            let [parent, child] = p.robots;
+            let waits = match self.phase[k] {
+                PairPhase::Pending => true,
+                PairPhase::Executing => !self.placed[parent],
+                PairPhase::Connected => false,
+            };
+            if waits && self.pilot_docks(p, comp_size[comp[child]] == 1) {
                 if let Some(u) = self.pilot_wait(now_s, k, p, poses) {
                     target[child] = u;
                     driven_pilots.push(child);
