@@ -270,8 +270,8 @@ pub struct Approach {
     /// on; `None` on neither or on both (see
     /// [`Approach::set_neighbour_side`]).
     pub neighbour_side: Option<Side>,
-    /// Where across its axis (target frame, m) the insert phase steers to:
-    /// 0 on the axis (see [`Approach::set_lateral_aim`]).
+    /// Where across its axis (target frame, m) the approach steers to once
+    /// on the axis: 0 on the axis (see [`Approach::set_lateral_aim`]).
     pub lateral_aim: f64,
     /// Over how much of the way along the axis (m, before the target) the
     /// lateral aim tapers to the axis itself; 0 keeps it to the end.
@@ -358,13 +358,25 @@ impl Approach {
         self.neighbour_side = side;
     }
 
-    /// Makes the insert phase steer onto a line `y` m across the target's
-    /// axis (target frame, +y left) instead of onto the axis itself, the
+    /// Makes the approach, from the moment it is on the axis (pursuit and
+    /// insert), steer onto a line `y` m across the target's axis (target
+    /// frame, +y left) instead of onto the axis itself, the
     /// line closing linearly onto the axis over the last `taper` m before
     /// the target (0: not at all).
     pub fn set_lateral_aim(&mut self, y: f64, taper: f64) {
         self.lateral_aim = y * self.aim_scale;
         self.aim_taper = taper;
+    }
+
+    /// The lateral aim (m, target frame) at `x` m along the target's axis
+    /// from the target: tapered onto the axis over the last `aim_taper`.
+    fn kept_aim(&self, x: f64) -> f64 {
+        let kept = if self.aim_taper > 0.0 {
+            (x.abs() / self.aim_taper).min(1.0)
+        } else {
+            1.0
+        };
+        kept * self.lateral_aim
     }
 
     /// Puts the pre-dock pose `d` m out along the target's axis instead of
@@ -508,7 +520,8 @@ impl Approach {
                     let reach = (g.docking.lookahead * g.docking.lookahead - e.y * e.y)
                         .max(0.0)
                         .sqrt();
-                    let carrot = target.transform_point([self.end.sign() * (along - reach), 0.0]);
+                    let carrot = target
+                        .transform_point([self.end.sign() * (along - reach), self.kept_aim(e.x)]);
                     self.aim = carrot;
                     pure_pursuit(robot, carrot, self.end.way_in(), speed, g.docking.lookahead)
                 }
@@ -520,12 +533,7 @@ impl Approach {
                     v = min_speed.copysign(v);
                 }
                 let l = g.docking.insert_length;
-                let kept = if self.aim_taper > 0.0 {
-                    (e.x.abs() / self.aim_taper).min(1.0)
-                } else {
-                    1.0
-                };
-                let e_y = e.y - kept * self.lateral_aim;
+                let e_y = e.y - self.kept_aim(e.x);
                 let mut omega = -v * e_y / (l * l) - 2.0 * v.abs() * heading_err / l;
                 // Beside a neighbour's face, offset from the axis: close on
                 // the face no faster than `graze_speed` (a heading limit

@@ -242,6 +242,26 @@ fn the_insert_steers_onto_its_lateral_aim() {
     );
 }
 
+/// The lateral aim holds before the insert too: on the axis but not yet
+/// in the corridor (turned 0.3 rad), the pursuit's carrot lies on the
+/// aim line, so a robot sliding along a neighbour's face towards its
+/// slot keeps the side clearance all the way, not only once inserting.
+#[test]
+fn the_pursuit_onto_the_axis_keeps_the_lateral_aim() {
+    let g = approach_gains();
+    let target = Pose::new(0.0, 0.0, 0.0);
+    let omega = |aim: f64| {
+        let mut a = Approach::new(End::Behind);
+        let at_point = Pose::new(-a.predock_distance(&g), 0.0, 0.3);
+        a.set_lateral_aim(aim, 0.0);
+        a.command(&at_point, &target, true, 0.04, &g);
+        assert!(!a.far_field() && a.phase == ApproachPhase::Predock);
+        a.command(&at_point, &target, true, 0.04, &g)[1]
+    };
+    let (left, none, right) = (omega(0.006), omega(0.0), omega(-0.006));
+    assert!(left > none && none > right, "{left} {none} {right}");
+}
+
 /// A tapered aim holds the robot on its line while it is further out
 /// than the taper, and turns it onto the axis within it: on the aim
 /// line 4 cm out it drives straight; 1 cm out, with a 2.5 cm taper, it
