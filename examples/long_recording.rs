@@ -116,6 +116,7 @@ fn main() {
             maintained: 8,
             maintained_violations: 0,
             formed: false,
+            roles: vec![puzzleswarm::control::Role::InPlace; 9],
         };
         let holds = vec![None; 9];
         rec.record(

@@ -6,7 +6,8 @@
 //!
 //! Usage: `cargo run --release --example trace -- GOAL PILOTS SEED
 //! [nominal] [ROBOT_A,ROBOT_B] [control=FILE] [limit=SECONDS]`; with two
-//! robot indices it also prints their relative pose every 0.1 s;
+//! robot indices it also prints their relative pose, commands and roles
+//! every 0.1 s;
 //! `control=FILE` takes the gains of FILE's `[control]` table (as `bench
 //! formation --control`); `limit=SECONDS` is the simulated time limit (as
 //! `bench formation --time-limit`).
@@ -129,13 +130,16 @@ fn main() {
                     .filter(|p| p.robots.contains(&x) || p.robots.contains(&y))
                     .map(|p| format!("{:?}:{:?}/{}", p.robots, p.approach, p.retries))
                     .collect();
+                let role = |r: usize| tick.report.roles.get(r).map(ToString::to_string);
                 println!(
-                    "{:7.2}   {x}->{y}: {} cmd {:?} {:?} {}",
+                    "{:7.2}   {x}->{y}: {} cmd {:?} {:?} {} {:?} {:?}",
                     world.time,
                     relative(world, x, y),
                     tick.commands[x],
                     tick.commands[y],
-                    phases.join(" ")
+                    phases.join(" "),
+                    role(x),
+                    role(y)
                 );
             }
         }

@@ -4,7 +4,7 @@
 //! a simulation.
 
 use puzzleswarm::control::barrier::BarrierParams;
-use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase};
+use puzzleswarm::control::{ConfigurationController, ControlParams, PairPhase, Role};
 use puzzleswarm::geometry::{separation, Pose, RobotBody};
 use puzzleswarm::plan::Goal;
 use puzzleswarm::robot::RobotKind;
@@ -85,6 +85,8 @@ fn a_release_that_does_not_let_go_escalates() {
         if !out.report.released.is_empty() {
             started.push(t);
             fastest.push(0.0);
+            assert_eq!(out.report.roles[mover], Role::Releasing { from: root });
+            assert_eq!(out.report.roles[root], Role::Held { by: mover });
         }
         if let Some(f) = fastest.last_mut() {
             *f = f.max(out.commands[mover][0].abs());
@@ -279,6 +281,7 @@ fn a_back_pilot_drives_to_its_slot_by_itself() {
             stages.push(stage);
         }
         assert_eq!(out.commands[root], [0.0, 0.0], "the root stays put");
+        assert_eq!(out.report.roles[pilot], Role::PilotDocking { pair: 0 });
         poses[pilot] = poses[pilot].unicycle_step(out.commands[pilot], DT);
         t += DT;
         // In the slot's frame: stop once it is within 5 mm of the slot.
@@ -384,6 +387,8 @@ fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
     assert_eq!(out.report.pairs[k].phase, PairPhase::Executing);
     assert_ne!(out.commands[head], [0.0, 0.0], "the head places itself");
     assert_ne!(out.commands[pilot], [0.0, 0.0], "the pilot does not stand");
+    assert_eq!(out.report.roles[head], Role::Placing { pair: k });
+    assert_eq!(out.report.roles[pilot], Role::PilotWaiting { pair: k });
     // Only the pilot moves (plain unicycle): it ends at its waiting pose.
     loop {
         t += DT;
@@ -417,13 +422,17 @@ fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
     ];
     let mut c = controller("line:3", &start);
     let root = c.plan().root;
-    c.tick(0.0, &start).unwrap();
+    let first = c.tick(0.0, &start).unwrap();
     let executing = (0..c.plan().pairs.len())
         .find(|&k| c.phases()[k] == PairPhase::Executing)
         .expect("one pair executes");
     let pair = c.plan().pairs[executing].clone();
     let mover = pair.robots[0] + pair.robots[1] - root;
     let idle = 3 - root - mover;
+    let roles = &first.report.roles;
+    assert_eq!(roles[root], Role::InPlace);
+    assert_eq!(roles[mover], Role::Docking { pair: executing });
+    assert_eq!(roles[idle], Role::Idle);
     let slot = if pair.robots[0] == root {
         start[root].compose(&pair.relative)
     } else {
@@ -445,6 +454,7 @@ fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
         if v != 0.0 {
             moved = true;
             assert!(w.abs() < 1e-9, "a turn: {:?}", out.commands[idle]);
+            assert_eq!(out.report.roles[idle], Role::MakingWay);
         }
         poses[idle] = poses[idle].unicycle_step(out.commands[idle], DT);
         t += DT;
@@ -483,6 +493,9 @@ fn a_column_head_places_itself_and_its_child_waits() {
         .expect("a head places itself");
     let [head, child] = c.plan().pairs[k].robots;
     let staging = out.report.pairs[k].target.expect("its staging pose");
+    assert_eq!(out.report.roles[root], Role::InPlace);
+    assert_eq!(out.report.roles[head], Role::Placing { pair: k });
+    assert_eq!(out.report.roles[child], Role::StandingBy { pair: k });
     let mut poses = start.to_vec();
     let mut t = 0.0;
     let placed_at = loop {

@@ -204,6 +204,13 @@ async fn ctl_stop_holds_every_robot_until_resume() {
     assert_eq!(status["stage"], "form");
     assert_eq!(status["stopped"], true);
     assert_eq!(status["robots"].as_array().unwrap().len(), 2);
+    let roles: Vec<&str> = status["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|r| r["role"].as_str())
+        .collect();
+    assert_eq!(roles.len(), 2, "a role per robot while forming: {status}");
     assert!(status["frame_rate_hz"].as_u64().unwrap() > 50, "{status}");
     assert_eq!(ctl(control, "dance").await["ok"], false);
     let resumed_at = t0.elapsed().as_secs_f64();

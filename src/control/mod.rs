@@ -14,6 +14,7 @@ pub mod pilot_path;
 pub mod qp;
 pub mod reassign;
 pub mod release;
+pub mod role;
 pub mod route;
 
 pub use configuration::{
@@ -21,3 +22,4 @@ pub use configuration::{
     TickOutput, TickReport,
 };
 pub use params::ControlParams;
+pub use role::Role;

@@ -175,6 +175,7 @@ fn idle_report(n: usize) -> TickReport {
         maintained: 0,
         maintained_violations: 0,
         formed: false,
+        roles: Vec::new(),
     }
 }
 

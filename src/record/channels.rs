@@ -128,7 +128,7 @@ impl Topic {
                     "holds": {"type": "array", "items": {"type": ["string", "null"],
                         "enum": ["stale", "out-of-arena", "partner", "link-lost", "operator", null]}},
                     "start_up_pwm": {"type": "array", "items": {"type": "integer"}, "description": "each robot's M_min as learned online (drive::startup), PWM"},
-                    "report": {"type": "object", "description": "control::TickReport: dt, pairs (robots, phase, contact_error, heading_error, approach, retries), busy, completed, started, broken, qp_status, qp_fallback, qp_iterations, qp_solve_time_s, maintained, maintained_violations, formed"},
+                    "report": {"type": "object", "description": "control::TickReport: dt, pairs (robots, phase, contact_error, heading_error, approach, retries), busy, completed, started, broken, qp_status, qp_fallback, qp_iterations, qp_solve_time_s, maintained, maintained_violations, formed, roles (per robot, on form ticks)"},
                 }),
                 &["t", "stage", "report"],
             ),

@@ -10,7 +10,7 @@
 use super::{StationError, StationOutcome, StationStats, TICK_WINDOW};
 use crate::calibrate::sweep::Sweep;
 use crate::config::LabConfig;
-use crate::control::{ConfigurationController, TickReport};
+use crate::control::{ConfigurationController, Role, TickReport};
 use crate::drive::{wheel_commands, PwmWeights, StartupLearner, WheelCommand};
 use crate::events::EventKind;
 use crate::geometry::Pose;
@@ -127,6 +127,9 @@ pub struct Pipeline {
     startup: StartupLearner,
     /// What every robot holds now: the last commands sent.
     sent: Vec<WheelCommand>,
+    /// Every robot's role in the last tick (`control::role`; empty before
+    /// the first, and on ticks that only keep pairs together).
+    roles: Vec<Role>,
     frame_times: VecDeque<f64>,
     tick_times: VecDeque<f64>,
     /// The newest frame observed and not yet ticked (`tick_newest`).
@@ -160,6 +163,7 @@ impl Pipeline {
                 cfg.goal.body_side,
             ),
             sent: vec![WheelCommand::STOP; n],
+            roles: Vec::new(),
             frame_times: VecDeque::new(),
             tick_times: VecDeque::with_capacity(TICK_WINDOW),
             newest: None,
@@ -405,6 +409,7 @@ impl Pipeline {
         let holds = self.safety.holds(t, &m.links());
         Supervisor::apply(&holds, &mut commands);
         self.sent.clone_from(&commands);
+        self.roles.clone_from(&out.report.roles);
         let tick_time_s = t0.elapsed().as_secs_f64();
         self.stats.ticks += 1;
         self.stats.qp_fallbacks = m
@@ -618,6 +623,7 @@ impl Pipeline {
                     "pose_age_s": self.safety.age(k, t),
                     "answers": self.stats.answers_per_robot[k],
                     "link_lost": self.safety.link_lost(k, t),
+                    "role": self.roles.get(k).map(ToString::to_string),
                 })
             })
             .collect();

@@ -10,12 +10,14 @@ impl ConfigurationController {
     /// standing by for its parent) that stands in the corridor of an
     /// executing pair's mover drives straight out of it, not into a
     /// structure it touches (`make_way::choose_way`).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn make_way(
         &mut self,
         pairs: &[GoalPair],
         poses: &[Pose],
         comp_size: &[usize],
         comp: &[usize],
+        roles: &mut [Role],
         target: &mut [[f64; 2]],
         heading_for: &mut [Option<Heading>],
     ) {
@@ -26,8 +28,7 @@ impl ConfigurationController {
         // built.
         let idle: Vec<usize> = (0..poses.len())
             .filter(|&r| {
-                (!self.busy[r] || heading_for[r].is_none())
-                    && !self.placed[r]
+                matches!(roles[r], Role::Idle | Role::StandingBy { .. })
                     && comp_size[comp[r]] == 1
                     && self.robots[r].kind == RobotKind::NonPilot
             })
@@ -90,6 +91,7 @@ impl ConfigurationController {
                 kept[r] = Some(way);
             }
             target[r] = [way.sign() * speed, 0.0];
+            roles[r] = Role::MakingWay;
             let exit = poses[r].compose(&Pose::new(way.sign() * d, 0.0, 0.0));
             heading_for[r] = Some(Heading {
                 pose: exit,
@@ -114,6 +116,7 @@ impl ConfigurationController {
         poses: &[Pose],
         comp: &[usize],
         leader: &[usize],
+        roles: &mut [Role],
         target: &mut [[f64; 2]],
         heading_for: &mut [Option<Heading>],
     ) -> Vec<[usize; 2]> {
@@ -207,6 +210,7 @@ impl ConfigurationController {
             );
             target[l] = r.command(speed);
             heading_for[l] = None;
+            roles[l] = Role::Releasing { from: r.other };
             // The other side holds still (braked) while this one pulls out.
             let held = match leader[comp[r.other]] {
                 usize::MAX => r.other, // idle, perhaps making way
@@ -215,6 +219,7 @@ impl ConfigurationController {
             if self.release[held].is_none() {
                 target[held] = [0.0, 0.0];
                 heading_for[held] = None;
+                roles[held] = Role::Held { by: l };
             }
         }
         started
@@ -224,6 +229,7 @@ impl ConfigurationController {
     /// meet, the one further from its target stands still this tick.
     pub(super) fn give_way(
         &self,
+        roles: &mut [Role],
         target: &mut [[f64; 2]],
         heading_for: &[Option<Heading>],
         comp_size: &[usize],
@@ -251,6 +257,7 @@ impl ConfigurationController {
         };
         for m in who_waits(&movers, &settings) {
             target[robots[m]] = [0.0, 0.0];
+            roles[robots[m]] = Role::GivingWay;
         }
     }
 }

@@ -8,9 +8,10 @@
 //!    stop this tick and become non-busy;
 //! 3. start pending pairs in sorted order whose assemblies are not busy and
 //!    whose shorter ("convex first") pairs are connected (lines 5–8);
-//! 4. target inputs: the moving side of each executing pair by Eq. 2
-//!    (line 9), non-busy connected robots mimic their busy partner
-//!    (line 10), blended with the connection bias (line 11);
+//! 4. one role per robot (`control::role`, `roles.rs`), then each role's
+//!    target input: the moving side of each executing pair by Eq. 2
+//!    (line 9), the members of an assembly by its leader's twist (line
+//!    10), blended with the connection bias (line 11);
 //! 5. the maintenance QP (line 12) inside each robot's feasibility region.
 //!
 //! Where the paper is silent or its literal reading fails, we chose (see
@@ -48,6 +49,7 @@ use super::params::ControlParams;
 use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, QpStatus};
 use super::reassign;
 use super::release::{as_in_goal, engaged, Release};
+use super::role::Role;
 use super::route::{carrot_on, point_along, route, segment_clear, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, Side, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
@@ -60,6 +62,7 @@ pub use pilots::{PilotStage, Placement};
 
 mod clear_ways;
 mod pilots;
+mod roles;
 mod slots;
 mod tick;
 mod ways_in;
@@ -169,6 +172,11 @@ pub struct TickReport {
     pub maintained_violations: usize,
     /// Every goal pair is connected.
     pub formed: bool,
+    /// Each robot's role this tick (`control::role`), after the filters
+    /// that keep the ways clear; empty on ticks that only keep pairs
+    /// together (missions' `drive` and `hold`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub roles: Vec<Role>,
 }
 
 /// Output of one tick.
@@ -323,6 +331,7 @@ struct Steps {
     /// Lone pilots driving by themselves this tick (exempt from the pilot
     /// rule's brake).
     driven_pilots: Vec<usize>,
+    roles: Vec<Role>,
 }
 
 /// Per robot of `n`: a label shared by the robots of one assembly, the

@@ -157,87 +157,40 @@ impl ConfigurationController {
             started.push(k);
         }
 
-        // 4. Target inputs û.
+        // 4. One role per robot, then each role's target input û.
         let comp_size = assembly_sizes(&comp);
+        let (mut roles, leader) = self.decide_roles(&pairs, &comp, &comp_size);
         let mut target = vec![[0.0f64; 2]; n];
-        let mut leader = vec![usize::MAX; n]; // busy robot that sets each assembly's motion
         let mut heading_for: Vec<Option<Heading>> = vec![None; n];
         let mut driven_pilots = Vec::new();
-        for (k, p) in pairs.iter().enumerate() {
-            if self.phase[k] != PairPhase::Executing {
-                continue;
-            }
-            let [parent, child] = p.robots;
-            if self.placed[parent] && self.pilot_docks(p, comp_size[comp[child]] == 1) {
-                // A lone pilot drives to its slot by itself (`pilots`); the
-                // filters below leave it alone (no `heading_for`).
-                let goal = poses[parent].compose(&p.relative);
-                target[child] = self.pilot_dock(now_s, k, p, &goal, poses);
-                driven_pilots.push(child);
-            } else if self.placed[parent] {
-                let goal = poses[parent].compose(&p.relative);
-                let can_steer = comp_size[comp[child]] == 1;
-                let min_speed = self.min_speed(child);
-                if self.approach[k].far_field() {
-                    let a = self.approach[k];
-                    let (end, predock) = self.way_in(&goal, child, Some(parent), poses, &a);
-                    self.approach[k].set_end(end);
-                    self.approach[k].set_predock(predock);
+        for r in 0..n {
+            match roles[r] {
+                Role::PilotDocking { pair: k } => {
+                    // A lone pilot drives to its slot by itself (`pilots`);
+                    // the filters below leave it alone (no `heading_for`).
+                    let p = &pairs[k];
+                    let goal = poses[p.robots[0]].compose(&p.relative);
+                    target[r] = self.pilot_dock(now_s, k, p, &goal, poses);
+                    driven_pilots.push(r);
                 }
-                let side = if can_steer {
-                    self.neighbour_side(&goal, child, &comp, poses)
-                } else {
-                    None
-                };
-                self.approach[k].set_neighbour_side(side);
-                // Nose to tail: keep clear of the side neighbour's face
-                // while sliding past it, closing onto the axis over the
-                // last stretch, since the slot itself is flush with that
-                // face (`AIM_TAPER_BODIES`).
-                let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
-                let aim = match side {
-                    Some(side) if nose_to_tail => -side.sign() * prm.docking.neighbour_clearance,
-                    _ => 0.0,
-                };
-                let taper = AIM_TAPER_BODIES * self.plan.body.side;
-                self.approach[k].set_lateral_aim(aim, taper);
-                target[child] =
-                    self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
-                heading_for[child] = Some(Heading::of(goal, &self.approach[k]));
-            } else {
-                // The parent first drives to its staging pose; the child waits.
-                let min_speed = self.min_speed(parent);
-                if self.pre_approach[k].far_field() {
-                    let straight = self.staged_target_tilted(parent, poses, 0.0);
-                    let a = self.pre_approach[k];
-                    let (end, predock) = self.way_in(&straight, parent, None, poses, &a);
-                    self.pre_approach[k].set_end(end);
-                    self.pre_approach[k].set_predock(predock);
+                Role::Docking { pair: k } => {
+                    let (u, heading) = self.docking_target(k, &pairs[k], &comp, &comp_size, poses);
+                    target[r] = u;
+                    heading_for[r] = Some(heading);
                 }
-                let tp = self.staged_target(parent, poses, self.pre_approach[k].end);
-                // No side press here: a placement must end in its pose.
-                self.pre_approach[k].set_neighbour_side(None);
-                target[parent] =
-                    self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
-                heading_for[parent] = Some(Heading::of(tp, &self.pre_approach[k]));
-            }
-            leader[comp[parent]] = parent;
-            leader[comp[child]] = child;
-        }
-        // Lone pilots whose pairs wait their turn, or whose parent still
-        // places itself, get out of the way.
-        for (k, p) in pairs.iter().enumerate() {
-            let [parent, child] = p.robots;
-            let waits = match self.phase[k] {
-                PairPhase::Pending => true,
-                PairPhase::Executing => !self.placed[parent],
-                PairPhase::Connected => false,
-            };
-            if waits && self.pilot_docks(p, comp_size[comp[child]] == 1) {
-                if let Some(u) = self.pilot_wait(now_s, k, p, poses) {
-                    target[child] = u;
-                    driven_pilots.push(child);
+                Role::Placing { pair: k } => {
+                    let (u, heading) = self.placing_target(k, r, poses);
+                    target[r] = u;
+                    heading_for[r] = Some(heading);
                 }
+                Role::PilotWaiting { pair: k } => {
+                    // Out of the way until its turn; `None` once it stands.
+                    if let Some(u) = self.pilot_wait(now_s, k, &pairs[k], poses) {
+                        target[r] = u;
+                        driven_pilots.push(r);
+                    }
+                }
+                _ => {}
             }
         }
         // Steering commands keep their path but slow to what the region allows.
@@ -261,6 +214,7 @@ impl ConfigurationController {
                 poses,
                 &comp_size,
                 &comp,
+                &mut roles,
                 &mut target,
                 &mut heading_for,
             );
@@ -272,6 +226,7 @@ impl ConfigurationController {
                 poses,
                 &comp,
                 &leader,
+                &mut roles,
                 &mut target,
                 &mut heading_for,
             )
@@ -279,7 +234,14 @@ impl ConfigurationController {
             Vec::new()
         };
         if prm.give_way.enabled {
-            self.give_way(&mut target, &heading_for, &comp_size, &comp, poses);
+            self.give_way(
+                &mut roles,
+                &mut target,
+                &heading_for,
+                &comp_size,
+                &comp,
+                poses,
+            );
         }
         // Alg. 3 line 10, as one twist: every member of an assembly moves
         // with its leader's (v, ω) read as the assembly's rigid motion,
@@ -310,6 +272,7 @@ impl ConfigurationController {
             reassigned,
             bias_added: false,
             driven_pilots,
+            roles,
         };
         Ok(self.finish(dt, pairs, poses, target, stopped, steps))
     }
@@ -572,6 +535,7 @@ impl ConfigurationController {
                 maintained: maintained.len(),
                 maintained_violations: out.pair_satisfied.iter().filter(|s| !**s).count(),
                 formed: self.formed(),
+                roles: steps.roles,
             },
         }
     }
