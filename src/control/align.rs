@@ -146,11 +146,14 @@ pub fn align_to_pose(robot: &Pose, target: &Pose, gains: &AlignGains) -> [f64; 2
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ApproachPhase {
-    /// Get onto the target's axis on the approach side: far from it, Eq. 2
-    /// with θ_bias towards the pre-dock pose; near it, pure pursuit of a
-    /// point on the axis (curvature ≤ 2/ℓ_look); backing out to the pre-dock
-    /// pose when too close to the target to finish.
-    Predock,
+    /// Far from the target's axis: Eq. 2 with θ_bias towards the pre-dock
+    /// pose on the approach side (driving or backing up).
+    FarField,
+    /// Near the pre-dock pose: pure pursuit of a point on the axis
+    /// (curvature ≤ 2/ℓ_look) until the robot is in the insert corridor;
+    /// back to the far field when too close to the target to finish, or
+    /// off the axis.
+    OnAxis,
     /// Drive along the target's axis into the target pose, steering onto the
     /// axis with a curvature that stays inside the feasibility region.
     Insert,
@@ -287,7 +290,6 @@ pub struct Approach {
     pub predock: f64,
     /// The way the far field last drove.
     way: Way,
-    on_axis: bool,
     /// Insert ticks since the robot last came `settle_distance` closer.
     settle: u32,
     /// The closest (along the axis, m) the insert has come to the target.
@@ -329,7 +331,7 @@ impl Approach {
     /// An approach from `end` of the target's axis.
     pub fn new(end: End) -> Self {
         Approach {
-            phase: ApproachPhase::Predock,
+            phase: ApproachPhase::FarField,
             end,
             retries: 0,
             failed: [0, 0],
@@ -340,7 +342,6 @@ impl Approach {
             aim_scale: 1.0,
             predock: 0.0,
             way: Way::Forward,
-            on_axis: false,
             settle: 0,
             best_along: f64::INFINITY,
             far_best: f64::INFINITY,
@@ -409,7 +410,7 @@ impl Approach {
     /// Whether the approach is in its far field (Eq. 2 towards the pre-dock
     /// pose, not yet following the target's axis).
     pub fn far_field(&self) -> bool {
-        self.phase == ApproachPhase::Predock && !self.on_axis
+        self.phase == ApproachPhase::FarField
     }
 
     /// The far field cannot bring the robot onto the axis from here: the
@@ -448,7 +449,7 @@ impl Approach {
         if !can_steer {
             self.phase = ApproachPhase::Insert;
         }
-        if self.phase == ApproachPhase::Predock && in_corridor && self.on_axis {
+        if self.phase == ApproachPhase::OnAxis && in_corridor {
             self.phase = ApproachPhase::Insert;
             self.settle = 0;
             self.best_along = along;
@@ -469,27 +470,26 @@ impl Approach {
                 self.settle += 1;
             }
             if lost || self.settle > g.docking.settle_ticks {
-                self.phase = ApproachPhase::Predock;
+                self.phase = ApproachPhase::FarField;
                 self.retries += 1;
                 self.failed[self.end.index()] += 1;
                 self.aim_scale *= 0.5;
                 self.settle = 0;
-                self.on_axis = false;
             }
         }
         let predock_distance = self.predock_distance(g);
         match self.phase {
-            ApproachPhase::Predock => {
+            ApproachPhase::FarField | ApproachPhase::OnAxis => {
                 let predock = target.transform_point([self.end.sign() * predock_distance, 0.0]);
                 let to_predock = dist(robot.position(), predock);
-                if !self.on_axis && to_predock <= g.docking.lookahead {
-                    self.on_axis = true; // near the pre-dock point: follow the axis
-                } else if self.on_axis {
+                if self.phase == ApproachPhase::FarField && to_predock <= g.docking.lookahead {
+                    self.phase = ApproachPhase::OnAxis; // near the pre-dock point: follow the axis
+                } else if self.phase == ApproachPhase::OnAxis {
                     let too_close = along < 0.5 * predock_distance && !in_corridor;
                     let lost = e.y.abs() > 2.0 * g.docking.lookahead
                         || along > predock_distance + 2.0 * g.docking.lookahead;
                     if too_close || lost {
-                        self.on_axis = false; // back out to the pre-dock pose
+                        self.phase = ApproachPhase::FarField; // back out to the pre-dock pose
                         self.axis_drops += 1;
                         if self.axis_drops >= AXIS_DROPS {
                             self.axis_drops = 0;
@@ -499,7 +499,7 @@ impl Approach {
                 }
                 let speed = g.align.k_rho * 2.0 * g.docking.lookahead;
                 self.aim = predock;
-                if !self.on_axis {
+                if self.phase == ApproachPhase::FarField {
                     if to_predock < self.far_best - FAR_PROGRESS {
                         self.far_best = to_predock;
                         self.far_ticks = 0;

@@ -164,7 +164,7 @@ fn a_blocked_insert_backs_out_and_retries() {
     for _ in 0..g.docking.settle_ticks + 2 {
         a.command(&blocked, &target, true, 0.04, &g);
     }
-    assert_eq!(a.phase, ApproachPhase::Predock, "{a:?}");
+    assert_eq!(a.phase, ApproachPhase::FarField, "{a:?}");
     assert_eq!(a.retries, 1);
     assert_eq!(a.failed, [1, 0], "the stall counts against its side");
     assert_eq!(a.aim_scale, 0.5, "and halves the lateral aim");
@@ -255,7 +255,7 @@ fn the_pursuit_onto_the_axis_keeps_the_lateral_aim() {
         let at_point = Pose::new(-a.predock_distance(&g), 0.0, 0.3);
         a.set_lateral_aim(aim, 0.0);
         a.command(&at_point, &target, true, 0.04, &g);
-        assert!(!a.far_field() && a.phase == ApproachPhase::Predock);
+        assert_eq!(a.phase, ApproachPhase::OnAxis);
         a.command(&at_point, &target, true, 0.04, &g)[1]
     };
     let (left, none, right) = (omega(0.006), omega(0.0), omega(-0.006));

@@ -19,7 +19,7 @@ impl ConfigurationController {
         comp: &[usize],
         roles: &mut [Role],
         target: &mut [[f64; 2]],
-        heading_for: &mut [Option<Heading>],
+        destination: &mut [Option<Destination>],
     ) {
         let prm = self.params;
         let side = self.plan.body.side;
@@ -93,7 +93,7 @@ impl ConfigurationController {
             target[r] = [way.sign() * speed, 0.0];
             roles[r] = Role::MakingWay;
             let exit = poses[r].compose(&Pose::new(way.sign() * d, 0.0, 0.0));
-            heading_for[r] = Some(Heading {
+            destination[r] = Some(Destination {
                 pose: exit,
                 aim: exit.position(),
                 far: false,
@@ -118,7 +118,7 @@ impl ConfigurationController {
         leader: &[usize],
         roles: &mut [Role],
         target: &mut [[f64; 2]],
-        heading_for: &mut [Option<Heading>],
+        destination: &mut [Option<Destination>],
     ) -> Vec<[usize; 2]> {
         let prm = self.params;
         let n = poses.len();
@@ -209,7 +209,7 @@ impl ConfigurationController {
                 self.top_speed(l),
             );
             target[l] = r.command(speed);
-            heading_for[l] = None;
+            destination[l] = None;
             roles[l] = Role::Releasing { from: r.other };
             // The other side holds still (braked) while this one pulls out.
             let held = match leader[comp[r.other]] {
@@ -218,7 +218,7 @@ impl ConfigurationController {
             };
             if self.release[held].is_none() {
                 target[held] = [0.0, 0.0];
-                heading_for[held] = None;
+                destination[held] = None;
                 roles[held] = Role::Held { by: l };
             }
         }
@@ -231,14 +231,14 @@ impl ConfigurationController {
         &self,
         roles: &mut [Role],
         target: &mut [[f64; 2]],
-        heading_for: &[Option<Heading>],
+        destination: &[Option<Destination>],
         comp_size: &[usize],
         comp: &[usize],
         poses: &[Pose],
     ) {
         let (robots, movers): (Vec<usize>, Vec<Mover>) = (0..poses.len())
             .filter_map(|r| {
-                let h = heading_for[r]?;
+                let h = destination[r]?;
                 let moving = comp_size[comp[r]] == 1 && target[r] != [0.0, 0.0];
                 moving.then(|| {
                     let m = Mover {

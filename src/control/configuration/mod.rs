@@ -299,7 +299,7 @@ struct KeptRoute {
 /// Where a moving robot is going this tick (its route's carrot, and what
 /// the filters after the approach read).
 #[derive(Debug, Clone, Copy)]
-struct Heading {
+struct Destination {
     /// Its target pose.
     pose: Pose,
     /// The point its command steers towards.
@@ -308,9 +308,9 @@ struct Heading {
     far: bool,
 }
 
-impl Heading {
+impl Destination {
     fn of(pose: Pose, a: &Approach) -> Self {
-        Heading {
+        Destination {
             pose,
             aim: a.aim,
             far: a.far_field(),

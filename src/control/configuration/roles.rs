@@ -80,7 +80,7 @@ impl ConfigurationController {
         comp: &[usize],
         comp_size: &[usize],
         poses: &[Pose],
-    ) -> ([f64; 2], Heading) {
+    ) -> ([f64; 2], Destination) {
         let prm = self.params;
         let [parent, child] = p.robots;
         let goal = poses[parent].compose(&p.relative);
@@ -109,7 +109,7 @@ impl ConfigurationController {
         let taper = AIM_TAPER_BODIES * self.plan.body.side;
         self.approach[k].set_lateral_aim(aim, taper);
         let u = self.approach[k].command(&poses[child], &goal, can_steer, min_speed, &prm);
-        (u, Heading::of(goal, &self.approach[k]))
+        (u, Destination::of(goal, &self.approach[k]))
     }
 
     /// A column head's target input on its way to its staging pose beside
@@ -120,7 +120,7 @@ impl ConfigurationController {
         k: usize,
         parent: usize,
         poses: &[Pose],
-    ) -> ([f64; 2], Heading) {
+    ) -> ([f64; 2], Destination) {
         let prm = self.params;
         let min_speed = self.min_speed(parent);
         if self.pre_approach[k].far_field() {
@@ -134,6 +134,6 @@ impl ConfigurationController {
         // No side press here: a placement must end in its pose.
         self.pre_approach[k].set_neighbour_side(None);
         let u = self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
-        (u, Heading::of(tp, &self.pre_approach[k]))
+        (u, Destination::of(tp, &self.pre_approach[k]))
     }
 }

@@ -161,27 +161,27 @@ impl ConfigurationController {
         let comp_size = assembly_sizes(&comp);
         let (mut roles, leader) = self.decide_roles(&pairs, &comp, &comp_size);
         let mut target = vec![[0.0f64; 2]; n];
-        let mut heading_for: Vec<Option<Heading>> = vec![None; n];
+        let mut destination: Vec<Option<Destination>> = vec![None; n];
         let mut driven_pilots = Vec::new();
         for r in 0..n {
             match roles[r] {
                 Role::PilotDocking { pair: k } => {
                     // A lone pilot drives to its slot by itself (`pilots`);
-                    // the filters below leave it alone (no `heading_for`).
+                    // the filters below leave it alone (no `destination`).
                     let p = &pairs[k];
                     let goal = poses[p.robots[0]].compose(&p.relative);
                     target[r] = self.pilot_dock(now_s, k, p, &goal, poses);
                     driven_pilots.push(r);
                 }
                 Role::Docking { pair: k } => {
-                    let (u, heading) = self.docking_target(k, &pairs[k], &comp, &comp_size, poses);
+                    let (u, to) = self.docking_target(k, &pairs[k], &comp, &comp_size, poses);
                     target[r] = u;
-                    heading_for[r] = Some(heading);
+                    destination[r] = Some(to);
                 }
                 Role::Placing { pair: k } => {
-                    let (u, heading) = self.placing_target(k, r, poses);
+                    let (u, to) = self.placing_target(k, r, poses);
                     target[r] = u;
-                    heading_for[r] = Some(heading);
+                    destination[r] = Some(to);
                 }
                 Role::PilotWaiting { pair: k } => {
                     // Out of the way until its turn; `None` once it stands.
@@ -203,7 +203,7 @@ impl ConfigurationController {
         self.detour_far_field(
             now_s,
             &mut target,
-            &mut heading_for,
+            &mut destination,
             &comp_size,
             &comp,
             poses,
@@ -216,7 +216,7 @@ impl ConfigurationController {
                 &comp,
                 &mut roles,
                 &mut target,
-                &mut heading_for,
+                &mut destination,
             );
         }
         let released = if prm.release.enabled {
@@ -228,7 +228,7 @@ impl ConfigurationController {
                 &leader,
                 &mut roles,
                 &mut target,
-                &mut heading_for,
+                &mut destination,
             )
         } else {
             Vec::new()
@@ -237,7 +237,7 @@ impl ConfigurationController {
             self.give_way(
                 &mut roles,
                 &mut target,
-                &heading_for,
+                &destination,
                 &comp_size,
                 &comp,
                 poses,

@@ -197,13 +197,13 @@ impl ConfigurationController {
     /// A lone robot in the far field of its approach whose straight way to
     /// its aim passes another robot follows a route round them instead
     /// (`control::route`): Eq. 2 alone drives it through them, often
-    /// through the very robot it docks to. Its heading's aim becomes the
+    /// through the very robot it docks to. Its destination's aim becomes the
     /// route's carrot, for the guard.
     pub(super) fn detour_far_field(
         &mut self,
         now_s: f64,
         target: &mut [[f64; 2]],
-        heading_for: &mut [Option<Heading>],
+        destination: &mut [Option<Destination>],
         comp_size: &[usize],
         comp: &[usize],
         poses: &[Pose],
@@ -212,7 +212,7 @@ impl ConfigurationController {
         let side = self.plan.body.side;
         let n = poses.len();
         for r in 0..n {
-            let Some(h) = heading_for[r].as_mut() else {
+            let Some(h) = destination[r].as_mut() else {
                 self.routes[r] = None;
                 continue;
             };
