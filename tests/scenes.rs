@@ -525,3 +525,71 @@ fn a_column_head_places_itself_and_its_child_waits() {
         "turned by {turned} rad, not staging_tilt"
     );
 }
+
+/// mesh:2,2 of non-pilots while two pairs execute at once: one robot docks
+/// to the root, a column head places itself. The two are put face to
+/// face, 5 cm apart, each with its way through the other. With give way,
+/// the one further from its target stands (`giving_way`) while the other
+/// drives on; integrated as plain unicycles, they never touch. Without
+/// it, both drive on, through each other.
+#[test]
+fn of_two_movers_whose_paths_meet_the_one_further_from_its_target_waits() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.2, 0.2, 0.5),
+        Pose::new(0.25, -0.2, 2.0),
+        Pose::new(-0.25, -0.25, -1.0),
+    ];
+    let run = |give_way: bool| {
+        let mut params = ControlParams::default();
+        params.give_way.enabled = give_way;
+        let mut c = controller_with("mesh:2,2", &start, params);
+        let first = c.tick(0.0, &start).unwrap();
+        let role = |r: usize| first.report.roles[r];
+        let docking = (0..4).find(|&r| matches!(role(r), Role::Docking { .. }));
+        let placing = (0..4).find(|&r| matches!(role(r), Role::Placing { .. }));
+        let (Some(d), Some(h)) = (docking, placing) else {
+            panic!("one docks, one places: {:?}", first.report.roles);
+        };
+        let to_go = |r: usize, poses: &[Pose]| {
+            let k = role(r).pair().unwrap();
+            poses[r].distance(&first.report.pairs[k].target.unwrap())
+        };
+        let mut poses = start.to_vec();
+        // face to face about (0.2, -0.4), the head heading 135°
+        let dir = 0.75 * std::f64::consts::PI;
+        let (cos, sin) = (0.05 * dir.cos(), 0.05 * dir.sin());
+        poses[h] = Pose::new(0.2 - cos, -0.4 - sin, dir);
+        poses[d] = Pose::new(0.2 + cos, -0.4 + sin, dir - std::f64::consts::PI);
+        assert!(to_go(h, &poses) > to_go(d, &poses));
+        let side = RobotBody::default().side;
+        let mut closest = f64::INFINITY;
+        let mut roles = Vec::new();
+        for step in 1..=100 {
+            let out = c.tick(step as f64 * DT, &poses).unwrap();
+            roles.push([out.report.roles[h], out.report.roles[d]]);
+            for r in [h, d] {
+                poses[r] = poses[r].unicycle_step(out.commands[r], DT);
+            }
+            closest = closest.min(separation(side, &poses[h], &poses[d]));
+        }
+        (roles, closest)
+    };
+    let (with, closest_with) = run(true);
+    assert!(
+        matches!(with[0], [Role::GivingWay, Role::Docking { .. }]),
+        "the head waits, the docking robot goes: {:?}",
+        with[0]
+    );
+    assert!(closest_with > 0.0, "they touched: {closest_with}");
+    let (without, closest_without) = run(false);
+    assert!(
+        without.iter().all(|r| !r.contains(&Role::GivingWay)),
+        "{:?}",
+        without[0]
+    );
+    assert!(
+        closest_without < 0.0,
+        "without it they drive into each other: {closest_without}"
+    );
+}
