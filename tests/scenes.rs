@@ -467,6 +467,18 @@ fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
     );
 }
 
+/// Four non-pilots around a mesh:2,2 whose first tick executes two pairs
+/// at once: a robot docking to the root and a column head placing itself
+/// (its child standing by).
+fn mesh22_start() -> [Pose; 4] {
+    [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.2, 0.2, 0.5),
+        Pose::new(0.25, -0.2, 2.0),
+        Pose::new(-0.25, -0.25, -1.0),
+    ]
+}
+
 /// mesh:2,2 of non-pilots: the head of the column that joins beside the
 /// root's places itself first, at its staging pose (its slot, turned by
 /// `staging_tilt` towards the root's column), while the robot that is to
@@ -475,12 +487,7 @@ fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
 /// move.
 #[test]
 fn a_column_head_places_itself_and_its_child_waits() {
-    let start = [
-        Pose::new(0.0, 0.0, 0.0),
-        Pose::new(-0.2, 0.2, 0.5),
-        Pose::new(0.25, -0.2, 2.0),
-        Pose::new(-0.25, -0.25, -1.0),
-    ];
+    let start = mesh22_start();
     let mut c = controller("mesh:2,2", &start);
     let root = c.plan().root;
     let prm = *c.params();
@@ -534,12 +541,7 @@ fn a_column_head_places_itself_and_its_child_waits() {
 /// it, both drive on, through each other.
 #[test]
 fn of_two_movers_whose_paths_meet_the_one_further_from_its_target_waits() {
-    let start = [
-        Pose::new(0.0, 0.0, 0.0),
-        Pose::new(-0.2, 0.2, 0.5),
-        Pose::new(0.25, -0.2, 2.0),
-        Pose::new(-0.25, -0.25, -1.0),
-    ];
+    let start = mesh22_start();
     let run = |give_way: bool| {
         let mut params = ControlParams::default();
         params.give_way.enabled = give_way;

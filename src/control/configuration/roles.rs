@@ -1,5 +1,6 @@
-//! Step 4's first half: one role per robot (`control::role`), decided from
-//! the pair phases and the assemblies before any command is computed.
+//! Step 4: one role per robot (`control::role`), decided from the pair
+//! phases and the assemblies before any command is computed, and the
+//! targets of the two roles that drive an approach (docking, placing).
 
 use super::*;
 
