@@ -595,3 +595,66 @@ fn of_two_movers_whose_paths_meet_the_one_further_from_its_target_waits() {
         "without it they drive into each other: {closest_without}"
     );
 }
+
+/// mesh:2,2 of non-pilots: the robot standing by for its column head
+/// stands across the corridor of the robot docking to the root, nose on to
+/// the head's face, half a body off (knobs engaged, unplanned). Its shorter
+/// way out is forward, into the head. It pulls out of the coupling (a
+/// release), and then makes way backward, away from the robot it let go
+/// of, not forward into it again: integrated as a plain unicycle once the
+/// release starts (held by its knobs before; the others stand still), it
+/// never touches the head again and ends clear of the corridor.
+#[test]
+fn a_robot_that_let_go_makes_way_away_from_what_it_let_go_of() {
+    // the head and the robot standing by swapped, so that the robot standing
+    // by is the lower index and pulls out itself
+    let mut start = mesh22_start();
+    start.swap(0, 1);
+    let mut c = controller("mesh:2,2", &start);
+    let first = c.tick(0.0, &start).unwrap();
+    let role = |r: usize| first.report.roles[r];
+    let find = |f: &dyn Fn(Role) -> bool| (0..4).find(|&r| f(role(r))).unwrap();
+    let docking = find(&|r| matches!(r, Role::Docking { .. }));
+    let standing = find(&|r| matches!(r, Role::StandingBy { .. }));
+    let head = find(&|r| matches!(r, Role::Placing { .. }));
+    let k = role(docking).pair().unwrap();
+    let slot = first.report.pairs[k].target.unwrap();
+    let root = c.plan().root;
+    let away = if slot.relative(&start[root]).x > 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    let mut poses = start.to_vec();
+    // across the corridor 7 cm out, 2 cm behind its axis: forward is the
+    // shorter way out; the head sits nose on ahead of it, half a body off
+    let across = std::f64::consts::FRAC_PI_2;
+    poses[standing] = slot.compose(&Pose::new(away * 0.07, 0.02, across));
+    poses[head] = poses[standing].compose(&Pose::new(0.05, 0.025, 0.0));
+    let side = RobotBody::default().side;
+    let (mut pulling, mut apart) = (false, false);
+    let mut closest_after = f64::INFINITY;
+    for step in 1..=400 {
+        let out = c.tick(step as f64 * DT, &poses).unwrap();
+        let releasing = out.report.roles[standing] == (Role::Releasing { from: head });
+        pulling |= releasing;
+        apart |= pulling && !releasing;
+        if pulling {
+            poses[standing] = poses[standing].unicycle_step(out.commands[standing], DT);
+        }
+        if apart {
+            closest_after = closest_after.min(separation(side, &poses[standing], &poses[head]));
+        }
+    }
+    assert!(pulling, "no release");
+    assert!(apart, "the release never ended");
+    assert!(
+        closest_after > 0.005,
+        "back into the robot it let go of: {closest_after:.4} m"
+    );
+    let off_axis = slot.relative(&poses[standing]).y.abs();
+    assert!(
+        off_axis > 0.05,
+        "still {off_axis:.3} m from the slot's axis"
+    );
+}

@@ -74,15 +74,21 @@ impl ConfigurationController {
                 })
                 .map(|j| poses[j])
                 .collect();
+            // and the robot it just pulled out of a coupling with: driving
+            // back into it latches the two again
+            let let_go: Vec<Pose> = self.let_go[r].iter().map(|&j| poses[j]).collect();
             let pushing = |way: Way| {
-                closing_on(
-                    side,
-                    &[poses[r]],
-                    poses[r].theta,
-                    way.sign() * speed,
-                    &touching,
-                    TOUCH,
-                )
+                let closing = |obstacles: &[Pose], within: f64| {
+                    closing_on(
+                        side,
+                        &[poses[r]],
+                        poses[r].theta,
+                        way.sign() * speed,
+                        obstacles,
+                        within,
+                    )
+                };
+                closing(&touching, TOUCH) || closing(&let_go, side)
             };
             let Some((way, d, keep)) = choose_way(exits, self.make_way_dir[r], pushing) else {
                 continue;
@@ -124,6 +130,13 @@ impl ConfigurationController {
         let n = poses.len();
         let body = self.plan.body;
         let slot = |r: usize| &self.plan.slot_poses[self.plan.robot_slot[r]];
+        for r in 0..n {
+            if let Some(j) = self.let_go[r] {
+                if separation(body.side, &poses[r], &poses[j]) > body.side {
+                    self.let_go[r] = None;
+                }
+            }
+        }
         // A coupling as in the goal is accepted once one of its robots is in
         // place (it latched early, into its slot); between two robots not
         // in place it is premature: coupled, they can only translate, and
@@ -196,6 +209,8 @@ impl ConfigurationController {
                 let key = [r.member.min(r.other), r.member.max(r.other)];
                 if r.separated(&body, poses, clear) {
                     self.release_tries.remove(&key);
+                    self.let_go[l] = Some(r.other);
+                    self.let_go[r.other] = Some(r.member);
                 } else {
                     *self.release_tries.entry(key).or_insert(0) += 1;
                 }

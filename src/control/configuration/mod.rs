@@ -211,6 +211,9 @@ pub struct ConfigurationController {
     /// Per robot making way: the way it turned round to, kept until
     /// it is out of the corridors (`make_way::choose_way`).
     make_way_dir: Vec<Option<Way>>,
+    /// Per robot that pulled out of an unplanned coupling: the robot it let
+    /// go of, until they are a body apart (making way keeps off it).
+    let_go: Vec<Option<usize>>,
     /// Robot pairs that sit as engaged knobs hold them, unplanned, and
     /// since when (s).
     touching: std::collections::BTreeMap<[usize; 2], f64>,
@@ -389,6 +392,7 @@ impl ConfigurationController {
             last_now: None,
             release: vec![None; n],
             make_way_dir: vec![None; n],
+            let_go: vec![None; n],
             touching: Default::default(),
             release_tries: Default::default(),
             fits: Default::default(),
