@@ -23,25 +23,20 @@ fn controller_with(spec: &str, start: &[Pose], params: ControlParams) -> Configu
     support::controller(spec, &kinds, start, params)
 }
 
-/// line:3 around a root in the middle slot: one of its two pairs executes,
-/// the other waits its turn. Its robot, pushed flush against the root as
-/// the goal puts it (its knobs latched early), is connected at once; its
-/// docking robot is not pulled out of it.
+/// mesh:2,2: the pair that joins a column head to the root waits while the
+/// head places itself. The head, pushed flush against the root as the goal
+/// puts it (its knobs latched early), is connected at once, and nothing
+/// is pulled out of it.
 #[test]
 fn a_goal_pair_that_latched_before_its_turn_is_accepted() {
-    let start = [
-        Pose::new(0.0, 0.0, 0.0),
-        Pose::new(-0.06, 0.0, 0.0),
-        Pose::new(0.25, 0.12, 1.0),
-    ];
-    let mut c = controller("line:3", &start);
+    let start = mesh22_start();
+    let mut c = controller("mesh:2,2", &start);
     let root = c.plan().root;
     c.tick(0.0, &start).unwrap();
     let waiting = (0..c.plan().pairs.len())
-        .find(|&k| c.phases()[k] == PairPhase::Pending)
-        .expect("one pair waits while the other executes");
+        .find(|&k| c.phases()[k] == PairPhase::Pending && c.plan().pairs[k].robots.contains(&root))
+        .expect("the root's pair with the column head waits");
     let pair = c.plan().pairs[waiting].clone();
-    assert!(pair.robots.contains(&root), "{pair:?}");
     let other = pair.robots[0] + pair.robots[1] - root;
     let mut poses = start.to_vec();
     let mut t = DT;
@@ -50,7 +45,7 @@ fn a_goal_pair_that_latched_before_its_turn_is_accepted() {
         t += DT;
     }
     assert_eq!(c.phases()[waiting], PairPhase::Pending);
-    // the robot now sits flush where the goal puts it beside the root
+    // the head now sits flush where the goal puts it beside the root
     let want = if pair.robots[0] == root {
         poses[root].compose(&pair.relative)
     } else {
@@ -64,6 +59,37 @@ fn a_goal_pair_that_latched_before_its_turn_is_accepted() {
     }
     assert_eq!(c.phases()[waiting], PairPhase::Connected);
     assert_eq!(released, 0);
+}
+
+/// line:3 around a root in the middle slot: the root stands, so robots
+/// dock to both its sides at once; mesh:2,2: a column head that places
+/// itself (it moves) takes no docking until it is placed.
+#[test]
+fn a_standing_assembly_is_docked_to_at_several_sides_at_once() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.3, 0.02, 0.0),
+        Pose::new(0.3, 0.15, 1.0),
+    ];
+    let mut c = controller("line:3", &start);
+    let root = c.plan().root;
+    let out = c.tick(0.0, &start).unwrap();
+    assert!(c.phases().iter().all(|p| *p == PairPhase::Executing));
+    for (k, p) in c.plan().pairs.iter().enumerate() {
+        let child = p.robots[0] + p.robots[1] - root;
+        assert_eq!(out.report.roles[child], Role::Docking { pair: k });
+    }
+    let start = mesh22_start();
+    let mut c = controller("mesh:2,2", &start);
+    let out = c.tick(0.0, &start).unwrap();
+    let head = (0..4)
+        .find(|&r| matches!(out.report.roles[r], Role::Placing { .. }))
+        .expect("a head places itself");
+    for (k, p) in c.plan().pairs.iter().enumerate() {
+        if p.robots[1] == head {
+            assert_eq!(c.phases()[k], PairPhase::Pending, "{p:?}");
+        }
+    }
 }
 
 /// line:2: the docking robot touches the root side by side, aligned, as
@@ -408,28 +434,33 @@ fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
     );
 }
 
-/// line:3 around a root in the middle slot: while one pair executes, the
-/// robot whose pair waits its turn is put across that pair's corridor (the
-/// slot's axis, beyond the slot on the side away from the root). It makes
-/// way: straight out, forward or backward, with no turn, and integrated
-/// with its own commands it ends clear of the axis.
+/// line:4 around a root in an inner slot: while robots dock to both its
+/// sides, the robot whose pair waits (its parent is not in place yet) is
+/// put across one docking pair's corridor (the slot's axis, beyond the slot
+/// on the side away from the root). It makes way: straight out, forward or
+/// backward, with no turn, and integrated with its own commands it ends
+/// clear of the axis.
 #[test]
 fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
     let start = [
         Pose::new(0.0, 0.0, 0.0),
         Pose::new(-0.3, 0.02, 0.0),
         Pose::new(0.3, 0.15, 1.0),
+        Pose::new(0.35, -0.12, 1.0),
     ];
-    let mut c = controller("line:3", &start);
+    let mut c = controller("line:4", &start);
     let root = c.plan().root;
     let first = c.tick(0.0, &start).unwrap();
     let executing = (0..c.plan().pairs.len())
         .find(|&k| c.phases()[k] == PairPhase::Executing)
-        .expect("one pair executes");
+        .expect("a pair executes");
     let pair = c.plan().pairs[executing].clone();
+    assert!(pair.robots.contains(&root), "{pair:?}");
     let mover = pair.robots[0] + pair.robots[1] - root;
-    let idle = 3 - root - mover;
     let roles = &first.report.roles;
+    let idle = (0..4)
+        .find(|&r| roles[r] == Role::Idle)
+        .expect("one robot waits, idle");
     assert_eq!(roles[root], Role::InPlace);
     assert_eq!(roles[mover], Role::Docking { pair: executing });
     assert_eq!(roles[idle], Role::Idle);

@@ -21,7 +21,9 @@
 //!   or its whole assembly) moves in. The root never moves, which also
 //!   satisfies the pilot rule for a pilot root.
 //! - **Busy assemblies.** A pair starts only if no robot of either assembly
-//!   is busy, so an assembly follows one target at a time.
+//!   is busy, so an assembly follows one target at a time; an assembly that
+//!   only stands as a parent (in place, nothing of it moving) is docked to
+//!   at several sides at once.
 //! - **Column heads.** A rigid assembly of differential-drive robots with
 //!   parallel axles can only translate along its heading, so a column that
 //!   joins another side by side grows in place: its head drives to its

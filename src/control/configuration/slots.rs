@@ -90,14 +90,11 @@ impl ConfigurationController {
                 }
                 if self.phase[k] == PairPhase::Executing {
                     self.phase[k] = PairPhase::Pending;
-                    for x in p.robots {
-                        self.busy[x] = false;
-                    }
                 }
                 self.restart_pair(k);
             }
+            self.refresh_busy(pairs);
             for x in [r, u] {
-                self.busy[x] = false;
                 self.release[x] = None;
                 self.routes[x] = None;
             }
@@ -110,6 +107,19 @@ impl ConfigurationController {
             traded.push([r, u]);
         }
         traded
+    }
+
+    /// Busy: a robot of an executing pair (Alg. 3 lines 5–8). A placed
+    /// parent may be in several at once, docked to at different sides.
+    pub(super) fn refresh_busy(&mut self, pairs: &[GoalPair]) {
+        self.busy.fill(false);
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] == PairPhase::Executing {
+                for r in p.robots {
+                    self.busy[r] = true;
+                }
+            }
+        }
     }
 
     /// Goal pair `k`'s approaches and its window of relative poses start

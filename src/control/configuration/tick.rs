@@ -88,8 +88,6 @@ impl ConfigurationController {
             }
             if self.placed[parent] && self.pair_coupled(k, &pairs[k]) {
                 self.phase[k] = PairPhase::Connected;
-                self.busy[parent] = false;
-                self.busy[child] = false;
                 stopped[parent] = true;
                 stopped[child] = true;
                 completed.push(k);
@@ -101,11 +99,24 @@ impl ConfigurationController {
         }
 
         // 3. Start pending pairs (convex first, one target per assembly).
+        self.refresh_busy(&pairs);
         let mut started = Vec::new();
         let mut comp_busy = vec![false; n];
         for r in 0..n {
             if self.busy[r] {
                 comp_busy[comp[r]] = true;
+            }
+        }
+        // An assembly that only stands as the parent of executing pairs
+        // (placed, none of its robots moving in) can take another docking.
+        let mut comp_moves = vec![false; n];
+        for (k, p) in pairs.iter().enumerate() {
+            if self.phase[k] == PairPhase::Executing {
+                let [parent, child] = p.robots;
+                comp_moves[comp[child]] = true;
+                if !self.placed[parent] {
+                    comp_moves[comp[parent]] = true;
+                }
             }
         }
         for k in 0..pairs.len() {
@@ -120,7 +131,9 @@ impl ConfigurationController {
                 continue;
             }
             let [parent, child] = pairs[k].robots;
-            if comp_busy[comp[parent]] || comp_busy[comp[child]] {
+            let parent_free =
+                !comp_busy[comp[parent]] || (self.placed[parent] && !comp_moves[comp[parent]]);
+            if !parent_free || comp_busy[comp[child]] {
                 continue;
             }
             if !self.placed[parent] {
@@ -154,6 +167,10 @@ impl ConfigurationController {
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;
             comp_busy[comp[child]] = true;
+            comp_moves[comp[child]] = true;
+            if !self.placed[parent] {
+                comp_moves[comp[parent]] = true;
+            }
             started.push(k);
         }
 
