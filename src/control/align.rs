@@ -290,6 +290,8 @@ pub struct Approach {
     pub predock: f64,
     /// The way the far field last drove.
     way: Way,
+    /// While the pursuit's carrot is behind: the way it turns (`pursuit`).
+    turn: Option<f64>,
     /// Insert ticks since the robot last came `settle_distance` closer.
     settle: u32,
     /// The closest (along the axis, m) the insert has come to the target.
@@ -342,6 +344,7 @@ impl Approach {
             aim_scale: 1.0,
             predock: 0.0,
             way: Way::Forward,
+            turn: None,
             settle: 0,
             best_along: f64::INFINITY,
             far_best: f64::INFINITY,
@@ -513,6 +516,7 @@ impl Approach {
                     // (driving or backing up, by the Eq. 2 wrap).
                     let pose =
                         target.compose(&Pose::new(self.end.sign() * predock_distance, 0.0, 0.0));
+                    self.turn = None;
                     align_keeping_way(robot, &pose, &AlignGains::from(g), &mut self.way)
                 } else {
                     // On the axis: pursue a point one look-ahead closer to the
@@ -523,7 +527,15 @@ impl Approach {
                     let carrot = target
                         .transform_point([self.end.sign() * (along - reach), self.kept_aim(e.x)]);
                     self.aim = carrot;
-                    pure_pursuit(robot, carrot, self.end.way_in(), speed, g.docking.lookahead)
+                    let way = self.end.way_in();
+                    pursuit(
+                        robot,
+                        carrot,
+                        way,
+                        speed,
+                        g.docking.lookahead,
+                        &mut self.turn,
+                    )
                 }
             }
             ApproachPhase::Insert => {
@@ -562,14 +574,32 @@ pub fn pure_pursuit(
     speed: f64,
     lookahead: f64,
 ) -> [f64; 2] {
+    pursuit(robot, carrot, way, speed, lookahead, &mut None)
+}
+
+/// [`pure_pursuit`] that, while the carrot stays behind, keeps turning the
+/// way it first turned (`turn`, the curvature's sign): with the carrot
+/// straight behind, the side it lies on flips with the mocap's noise,
+/// and a robot turning on the spot at its start-up PWM was sent left and
+/// right every few ticks and never moved.
+pub fn pursuit(
+    robot: &Pose,
+    carrot: [f64; 2],
+    way: Way,
+    speed: f64,
+    lookahead: f64,
+    turn: &mut Option<f64>,
+) -> [f64; 2] {
     let dir = way.sign();
     let local = robot.inverse().transform_point(carrot);
     let (cx, cy) = (dir * local[0], dir * local[1]);
     let d2 = (cx * cx + cy * cy).max(1e-12);
     let kappa_max = 2.0 / lookahead;
     let (kappa, speed) = if cx <= 0.0 {
-        (if cy >= 0.0 { kappa_max } else { -kappa_max }, 0.5 * speed)
+        let side = *turn.get_or_insert(if cy >= 0.0 { 1.0 } else { -1.0 });
+        (side * kappa_max, 0.5 * speed)
     } else {
+        *turn = None;
         ((2.0 * cy / d2).clamp(-kappa_max, kappa_max), speed)
     };
     [dir * speed, speed * kappa]

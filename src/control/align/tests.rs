@@ -53,6 +53,26 @@ fn a_target_abeam_does_not_flip_the_way_of_travel() {
 }
 
 #[test]
+fn a_carrot_straight_behind_keeps_the_turn_it_started() {
+    // driving forward from the origin, facing +x; the carrot straight
+    // behind, a millimetre to either side as the mocap's noise puts it
+    let robot = Pose::new(0.0, 0.0, 0.0);
+    let (left, right) = ([-0.05, 0.001], [-0.05, -0.001]);
+    let mut turn = None;
+    let first = pursuit(&robot, left, Way::Forward, 0.05, 0.03, &mut turn);
+    assert!(first[1] > 0.0, "turns towards the carrot's side: {first:?}");
+    let kept = pursuit(&robot, right, Way::Forward, 0.05, 0.03, &mut turn);
+    assert_eq!(kept, first, "the same turn while the carrot stays behind");
+    let fresh = pure_pursuit(&robot, right, Way::Forward, 0.05, 0.03);
+    assert!(fresh[1] < 0.0, "without the memory it flips: {fresh:?}");
+    // once the carrot is ahead, the memory goes
+    let ahead = pursuit(&robot, [0.05, -0.001], Way::Forward, 0.05, 0.03, &mut turn);
+    assert!(ahead[1] < 0.0 && turn.is_none(), "{ahead:?} {turn:?}");
+    let again = pursuit(&robot, right, Way::Forward, 0.05, 0.03, &mut turn);
+    assert!(again[1] < 0.0, "{again:?}");
+}
+
+#[test]
 fn backs_up_to_a_target_behind() {
     let robot = Pose::new(0.0, 0.0, 0.0);
     let target = Pose::new(-0.1, 0.0, 0.0);
