@@ -130,6 +130,37 @@ fn a_release_that_does_not_let_go_escalates() {
     );
 }
 
+/// line:2: the docking robot stands flush at its slot but 4.5 mm to the
+/// side, its knobs not engaged (a near miss). Engaged-looking as the
+/// poses are, it is not released: its insert backs out and comes in again,
+/// and nothing is pulled. Half a body to the side (knobs latched at the
+/// wrong offset), the same robot is released.
+#[test]
+fn a_near_miss_at_the_slot_is_retried_not_released() {
+    let run = |lateral: f64| {
+        let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(0.3, 0.2, 2.0)];
+        let mut c = controller("line:2", &start);
+        let root = c.plan().root;
+        let mover = 1 - root;
+        let first = c.tick(0.0, &start).unwrap();
+        let slot = first.report.pairs[0].target.unwrap();
+        let mut poses = start.to_vec();
+        poses[mover] = slot.compose(&Pose::new(0.0005, lateral, 0.0));
+        let (mut released, mut retries) = (0, 0);
+        for step in 1..=600 {
+            let out = c.tick(step as f64 * DT, &poses).unwrap();
+            released += out.report.released.len();
+            retries = out.report.pairs[0].retries;
+        }
+        (released, retries)
+    };
+    let (released, retries) = run(0.0045);
+    assert_eq!(released, 0, "a near miss was released");
+    assert!(retries > 0, "the insert never backed out");
+    let (released, _) = run(0.025);
+    assert!(released > 0, "a latch half a body off was not released");
+}
+
 /// line:3 around a root in the middle slot: a robot that is not yet in
 /// place stands flush in the other end slot, the one another robot far
 /// away is assigned to. The two trade slots: the pair it sits in is

@@ -143,10 +143,29 @@ impl ConfigurationController {
         // cannot steer into their slots.
         let premature = |a: usize, b: usize| !self.placed[a] && !self.placed[b];
         // Unplanned touches, and how long each has lasted.
+        // An executing pair's own two robots, flush and within a quarter
+        // body of the goal's offset (a near miss, not knobs latched a half
+        // body off), are left to its insert, which backs out and comes in
+        // again with less side clearance (`Approach`): released instead, a
+        // robot that stood 5 mm off its slot, unlatched, came back the
+        // same way 27 times.
+        let near_miss: std::collections::BTreeSet<[usize; 2]> = pairs
+            .iter()
+            .enumerate()
+            .filter(|&(k, p)| {
+                let [parent, child] = p.robots;
+                let goal = poses[parent].compose(&p.relative);
+                self.phase[k] == PairPhase::Executing
+                    && self.placed[parent]
+                    && goal.distance(&poses[child]) < 0.25 * body.side
+            })
+            .map(|(_, p)| [p.robots[0].min(p.robots[1]), p.robots[0].max(p.robots[1])])
+            .collect();
         let mut touching = std::collections::BTreeMap::new();
         for a in 0..n {
             for b in a + 1..n {
                 if comp[a] == comp[b]
+                    || near_miss.contains(&[a, b])
                     || engaged(&body, &poses[a], &poses[b], prm.release.release_distance).is_none()
                     || (as_in_goal(&poses[a], &poses[b], slot(a), slot(b)) && !premature(a, b))
                 {
