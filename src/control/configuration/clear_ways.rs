@@ -142,7 +142,6 @@ impl ConfigurationController {
         // in place it is premature: coupled, they can only translate, and
         // cannot steer into their slots.
         let premature = |a: usize, b: usize| !self.placed[a] && !self.placed[b];
-        // Unplanned touches, and how long each has lasted.
         // An executing pair's own two robots, flush and within a quarter
         // body of the goal's offset (a near miss, not knobs latched a half
         // body off), are left to its insert, which backs out and comes in
@@ -161,6 +160,7 @@ impl ConfigurationController {
             })
             .map(|(_, p)| [p.robots[0].min(p.robots[1]), p.robots[0].max(p.robots[1])])
             .collect();
+        // Unplanned touches, and how long each has lasted.
         let mut touching = std::collections::BTreeMap::new();
         for a in 0..n {
             for b in a + 1..n {

@@ -112,11 +112,7 @@ impl ConfigurationController {
         let mut comp_moves = vec![false; n];
         for (k, p) in pairs.iter().enumerate() {
             if self.phase[k] == PairPhase::Executing {
-                let [parent, child] = p.robots;
-                comp_moves[comp[child]] = true;
-                if !self.placed[parent] {
-                    comp_moves[comp[parent]] = true;
-                }
+                mark_moving(&mut comp_moves, &comp, &self.placed, p.robots);
             }
         }
         for k in 0..pairs.len() {
@@ -167,10 +163,7 @@ impl ConfigurationController {
             self.busy[child] = true;
             comp_busy[comp[parent]] = true;
             comp_busy[comp[child]] = true;
-            comp_moves[comp[child]] = true;
-            if !self.placed[parent] {
-                comp_moves[comp[parent]] = true;
-            }
+            mark_moving(&mut comp_moves, &comp, &self.placed, pairs[k].robots);
             started.push(k);
         }
 
@@ -555,5 +548,14 @@ impl ConfigurationController {
                 roles: steps.roles,
             },
         }
+    }
+}
+
+/// Marks the assemblies executing pair `[parent, child]` moves: the child's,
+/// and the parent's while the parent is not in place (it places itself).
+fn mark_moving(moves: &mut [bool], comp: &[usize], placed: &[bool], [parent, child]: [usize; 2]) {
+    moves[comp[child]] = true;
+    if !placed[parent] {
+        moves[comp[parent]] = true;
     }
 }
