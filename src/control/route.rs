@@ -10,6 +10,7 @@
 //! still gets a route out). The robot then steers at a point one look-ahead
 //! along that route.
 
+use super::align::Way;
 use crate::geometry::{closest_on_segment, dist, segment_distance, Pose, Vec2};
 use pathfinding::directed::astar::astar;
 
@@ -179,6 +180,58 @@ pub fn carrot_on(route: &[Vec2], from: Vec2, lookahead: f64, stray: f64) -> Opti
     Some(point_along(&rest, lookahead))
 }
 
+/// How far along its route a robot aims, m.
+pub const LOOKAHEAD: f64 = 0.05;
+/// A robot follows the route it was given for this long (s) before the
+/// router is asked again ...
+pub const HOLD: f64 = 1.0;
+/// ... unless it strays this far (m) from the route.
+pub const STRAY: f64 = 0.01;
+
+/// A route round other robots a robot keeps to for a while. Planned afresh
+/// every tick, two ways round an obstacle of nearly equal cost took turns
+/// with every millimetre of mocap noise, and the robot drove forward and
+/// back on the spot for good.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeptRoute {
+    /// Points from where the robot stood when it was planned to its aim.
+    pub path: Vec<Vec2>,
+    /// The aim it was planned for.
+    pub aim: Vec2,
+    /// When it was planned, s.
+    pub since: f64,
+    /// The way the robot drives along it.
+    pub way: Way,
+}
+
+impl KeptRoute {
+    /// The point [`LOOKAHEAD`] along the route from its start.
+    pub fn first_carrot(&self) -> Vec2 {
+        point_along(&self.path, LOOKAHEAD)
+    }
+
+    /// The point [`LOOKAHEAD`] along the route beyond the point of it
+    /// nearest to `from`, for a robot now heading for `aim` at `now_s`,
+    /// while the route still serves: planned less than [`HOLD`] ago for an
+    /// aim less than `aim_move` m from `aim`, with the robot within
+    /// [`STRAY`] of it. `None` asks for a new route.
+    ///
+    /// An aim that moved less than `aim_move` takes the route's end with
+    /// it: re-planned for every centimetre, a pre-dock point that jittered
+    /// by one step of its clearance search switched the route between the
+    /// two ways round an assembly every tick, and the robot rocked on the
+    /// spot between them for good.
+    pub fn carrot(&mut self, now_s: f64, from: Vec2, aim: Vec2, aim_move: f64) -> Option<Vec2> {
+        if now_s - self.since >= HOLD || dist(self.aim, aim) >= aim_move {
+            return None;
+        }
+        if let Some(end) = self.path.last_mut() {
+            *end = aim;
+        }
+        carrot_on(&self.path, from, LOOKAHEAD, STRAY)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -266,6 +319,43 @@ mod tests {
             blocked += usize::from(!every);
         }
         assert!(blocked > 30 && blocked < 270, "{blocked}");
+    }
+
+    /// Round a robot standing between start and aim, an aim that jitters
+    /// back and forth by 1.2 cm (less than a body side) keeps the route
+    /// and its way round, and the route ends at the latest aim; an aim
+    /// that moves a body side, or a route held for `HOLD`, asks for a new
+    /// one.
+    #[test]
+    fn a_kept_route_follows_an_aim_that_jitters() {
+        let s = settings();
+        let obstacles = [Pose::new(0.0, 0.0, 0.0)];
+        let (from, aim) = ([-0.15, 0.0], [0.15, 0.0]);
+        let path = route(from, aim, &obstacles, &s).expect("a route");
+        let mut kept = KeptRoute {
+            path,
+            aim,
+            since: 0.0,
+            way: Way::Forward,
+        };
+        // a robot on the route, before the obstacle
+        let on = *kept
+            .path
+            .iter()
+            .min_by(|a, b| (a[0] + 0.05).abs().total_cmp(&(b[0] + 0.05).abs()))
+            .unwrap();
+        let first = kept.carrot(0.0, on, aim, s.side).expect("kept");
+        assert!(first[1].abs() > 0.03, "the route bends round: {first:?}");
+        for k in 1..50 {
+            let jittered = [aim[0] + 0.012 * (k % 2) as f64, aim[1]];
+            let c = kept
+                .carrot(0.01 * k as f64, on, jittered, s.side)
+                .expect("kept");
+            assert!(dist(c, first) < 1e-9, "tick {k}: {c:?} for {first:?}");
+            assert_eq!(*kept.path.last().unwrap(), jittered);
+        }
+        assert_eq!(kept.clone().carrot(0.5, from, [0.15, 0.06], s.side), None);
+        assert_eq!(kept.carrot(HOLD, from, aim, s.side), None);
     }
 
     #[test]

@@ -52,7 +52,7 @@ use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, Q
 use super::reassign;
 use super::release::{as_in_goal, engaged, Release};
 use super::role::Role;
-use super::route::{carrot_on, point_along, route, segment_clear, RouteSettings};
+use super::route::{route, segment_clear, KeptRoute, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, Side, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
 use crate::robot::{RobotKind, RobotSpec};
@@ -241,8 +241,6 @@ pub struct ConfigurationController {
 
 /// Grid cell of the router, m.
 const ROUTE_CELL: f64 = 0.01;
-/// How far along its route a detouring robot aims, m.
-const ROUTE_LOOKAHEAD: f64 = 0.05;
 /// Least clearance a route keeps beyond the bodies' corners, m.
 const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
@@ -277,29 +275,10 @@ const MAX_AIM_SCALE: f64 = 2.0;
 const AIM_TAPER_BODIES: f64 = 0.5;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
-/// A robot follows the route it was given for this long (s) before the
-/// router is asked again ...
-const ROUTE_HOLD: f64 = 1.0;
-/// ... unless its aim moves by more than this (m) or it strays this far
-/// from the route.
-const ROUTE_STRAY: f64 = 0.01;
 
 /// A head placed by itself that has come this many placing tolerances
 /// (`place_distance`, `place_heading`) off its place places itself again.
 const DISPLACED: f64 = 3.0;
-
-/// A route round other robots a robot keeps to for a while. Planned afresh
-/// every tick, two ways round an obstacle of nearly equal cost took turns
-/// with every millimetre of mocap noise, and the robot drove forward and
-/// back on the spot for good.
-#[derive(Debug, Clone, PartialEq)]
-struct KeptRoute {
-    path: Vec<[f64; 2]>,
-    aim: [f64; 2],
-    since: f64,
-    /// The way the robot drives along it.
-    way: Way,
-}
 
 /// Where a moving robot is going this tick (its route's carrot, and what
 /// the filters after the approach read).

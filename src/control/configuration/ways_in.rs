@@ -311,24 +311,20 @@ impl ConfigurationController {
             self.routes[robot] = None;
             return None;
         }
-        if let Some(kept) = &self.routes[robot] {
-            let fresh = now_s - kept.since < ROUTE_HOLD && dist(kept.aim, aim) < ROUTE_STRAY;
-            if let Some(carrot) = fresh
-                .then(|| carrot_on(&kept.path, pose.position(), ROUTE_LOOKAHEAD, ROUTE_STRAY))
-                .flatten()
-            {
-                return Some(carrot);
-            }
+        if let Some(carrot) = self.routes[robot]
+            .as_mut()
+            .and_then(|kept| kept.carrot(now_s, pose.position(), aim, side))
+        {
+            return Some(carrot);
         }
-        let path = route(pose.position(), aim, obstacles, &s);
-        let carrot = path.as_ref().map(|p| point_along(p, ROUTE_LOOKAHEAD));
         let way = self.routes[robot].as_ref().map_or(Way::Forward, |k| k.way);
-        self.routes[robot] = path.map(|path| KeptRoute {
+        let kept = route(pose.position(), aim, obstacles, &s).map(|path| KeptRoute {
             path,
             aim,
             since: now_s,
             way,
         });
-        carrot
+        self.routes[robot] = kept;
+        self.routes[robot].as_ref().map(KeptRoute::first_carrot)
     }
 }
