@@ -128,7 +128,20 @@ fn main() {
                     .pairs
                     .iter()
                     .filter(|p| p.robots.contains(&x) || p.robots.contains(&y))
-                    .map(|p| format!("{:?}:{:?}/{}", p.robots, p.approach, p.retries))
+                    .map(|p| {
+                        // where x stands from the pair's target (its frame)
+                        let from_target = p.target.map(|t| {
+                            let e = t.relative(&world.robots[x].pose);
+                            format!(" at ({:.4}, {:.4}, {:.1}°)", e.x, e.y, e.theta.to_degrees())
+                        });
+                        format!(
+                            "{:?}:{:?}/{}{}",
+                            p.robots,
+                            p.approach,
+                            p.retries,
+                            from_target.unwrap_or_default()
+                        )
+                    })
                     .collect();
                 let role = |r: usize| tick.report.roles.get(r).map(ToString::to_string);
                 println!(
