@@ -720,3 +720,98 @@ fn a_robot_that_let_go_makes_way_away_from_what_it_let_go_of() {
         "still {off_axis:.3} m from the slot's axis"
     );
 }
+
+/// mesh:3,3 with pilots front and back, every other robot at its slot:
+/// the back pilot docks nose to tail into the last slot, beside a robot
+/// of the other column that ends half way along that slot. On the axis
+/// itself, its leading corner met that robot's rear corner and pushed the
+/// whole assembly (the randomized bench, mesh:3,3/2 seed 29: 15 s, and a
+/// hard collision). Its last stretch now runs one placing tolerance
+/// (`place_distance`) off the axis, away from the neighbour: integrated
+/// as a plain unicycle from its pre-dock pose, it stays clear of the
+/// neighbour while its nose passes the neighbour's end, and ends at its
+/// slot within that tolerance. With a tolerance of 1 µm it touches the
+/// neighbour on the way.
+#[test]
+fn a_pilot_docking_beside_a_neighbour_keeps_clear_of_its_corner() {
+    use puzzleswarm::control::PilotStage;
+    let arena = [[-1.0, -1.0], [1.0, 1.0]];
+    let mut kinds = vec![RobotKind::NonPilot; 6];
+    kinds[0] = RobotKind::Pilot;
+    kinds[5] = RobotKind::Pilot;
+    let rough: Vec<Pose> = (0..6)
+        .map(|i| Pose::new(0.2 * i as f64 - 0.5, 0.4, 0.0))
+        .collect();
+    let probe = pilots_front_and_back("mesh:3,3", &kinds, &rough, ControlParams::default(), arena);
+    let plan = probe.plan().clone();
+    let slot_of = |r: usize| plan.slot_poses[plan.robot_slot[r]];
+    // the pilot that docks by itself, and its pair
+    let k = (0..plan.pairs.len())
+        .find(|&k| kinds[plan.pairs[k].robots[1]] == RobotKind::Pilot)
+        .expect("a pilot docks");
+    let [parent, pilot] = plan.pairs[k].robots;
+    let side = RobotBody::default().side;
+    let slot = slot_of(pilot);
+    let neighbour = (0..6)
+        .find(|&r| {
+            r != pilot
+                && r != parent
+                && puzzleswarm::geometry::side_on(side, &slot, &slot_of(r)).is_some()
+        })
+        .expect("a side neighbour");
+    let half_along = slot.relative(&slot_of(neighbour)).x.abs();
+    let towards = slot.relative(&slot_of(neighbour)).y.signum();
+    assert!((half_along - 0.5 * side).abs() < 1e-9, "{half_along}");
+    let run = |tolerance: f64| {
+        let mut params = ControlParams::default();
+        params.placing.place_distance = tolerance;
+        let mut start: Vec<Pose> = (0..6).map(slot_of).collect();
+        // on the slot's axis, a stand-off out, away from its parent
+        let out = if slot.relative(&slot_of(parent)).x > 0.0 {
+            -params.pilot.standoff
+        } else {
+            params.pilot.standoff
+        };
+        start[pilot] = slot.compose(&Pose::new(out, 0.0, 0.0));
+        let mut c = pilots_front_and_back("mesh:3,3", &kinds, &start, params, arena);
+        assert_eq!(c.plan().robot_slot, plan.robot_slot);
+        let mut poses = start.clone();
+        let mut away_at_corner = None;
+        let mut finals = 0;
+        for step in 0..3000 {
+            let out = c.tick(step as f64 * DT, &poses).unwrap();
+            if out.report.pairs[k].phase == PairPhase::Connected {
+                break;
+            }
+            finals += usize::from(out.report.pairs[k].pilot == Some(PilotStage::Final));
+            poses[pilot] = poses[pilot].unicycle_step(out.commands[pilot], DT);
+            // how far across, away from the neighbour, when its nose
+            // reaches the neighbour's end
+            let e = slot.relative(&poses[pilot]);
+            if e.x.abs() <= 0.5 * side && away_at_corner.is_none() {
+                away_at_corner = Some(-towards * e.y);
+            }
+            if e.x.abs() < 0.001 {
+                break;
+            }
+        }
+        let away = away_at_corner.expect("the nose reached the neighbour's end");
+        (away, finals, slot.relative(&poses[pilot]))
+    };
+    let tolerance = ControlParams::default().placing.place_distance;
+    let (clear, finals, end) = run(tolerance);
+    assert!(finals > 0, "the pilot's last stretch never ran");
+    assert!(
+        clear > 0.5 * tolerance,
+        "{clear:.5} m off the neighbour's face line"
+    );
+    assert!(
+        end.x.abs() < 0.002 && end.y.abs() < 1.5 * tolerance,
+        "ended {end:?} off its slot"
+    );
+    let (touching, _, _) = run(1e-6);
+    assert!(
+        touching < 0.1 * tolerance,
+        "with a tolerance of 1 µm: {touching:.5} m"
+    );
+}

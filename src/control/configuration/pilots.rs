@@ -158,7 +158,7 @@ impl ConfigurationController {
         }
         let slot = self.slot_from_root(p, poses);
         let out = self.params.pilot.wait_standoff;
-        let u = self.pilot_drive(now_s, k, p, &slot, out, poses);
+        let u = self.pilot_drive(now_s, k, p, &slot, out, 0.0, poses);
         if self.pilot_moves[k] == PilotMove::Final {
             self.pilot_moves[k] = PilotMove::Waiting;
             return None;
@@ -174,17 +174,27 @@ impl ConfigurationController {
         k: usize,
         p: &GoalPair,
         goal: &Pose,
+        comp: &[usize],
         poses: &[Pose],
     ) -> [f64; 2] {
         if self.pilot_moves[k] == PilotMove::Waiting {
             self.pilot_moves[k] = PilotMove::START;
         }
         let out = self.params.pilot.standoff;
-        self.pilot_drive(now_s, k, p, goal, out, poses)
+        // Nose to tail beside a neighbour, the last stretch keeps one
+        // placing tolerance (`place_distance`) off the neighbour's face.
+        let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
+        let aim = match self.neighbour_side(goal, p.robots[1], comp, poses) {
+            Some(side) if nose_to_tail => -side.sign() * self.params.placing.place_distance,
+            _ => 0.0,
+        };
+        self.pilot_drive(now_s, k, p, goal, out, aim, poses)
     }
 
     /// The path to the pose `out` (m) along `goal`'s axis on the pilot's
-    /// side, then the last stretch into `goal`.
+    /// side, then the last stretch into `goal`, `aim` m across its axis
+    /// (goal frame).
+    #[allow(clippy::too_many_arguments)]
     fn pilot_drive(
         &mut self,
         now_s: f64,
@@ -192,6 +202,7 @@ impl ConfigurationController {
         p: &GoalPair,
         goal: &Pose,
         out: f64,
+        aim: f64,
         poses: &[Pose],
     ) -> [f64; 2] {
         let prm = self.params.pilot;
@@ -287,8 +298,13 @@ impl ConfigurationController {
                         self.pilot_moves[k] = PilotMove::START;
                         continue;
                     }
-                    // The carrot on the axis, a lookahead further in.
-                    let carrot = goal.transform_point([e.x - end.sign() * prm.lookahead, 0.0]);
+                    // The carrot a lookahead further in, `aim` off the
+                    // axis: on the axis itself, a pilot 0.3 mm towards a
+                    // side neighbour that ends half way along its slot
+                    // pushed that neighbour's corner, and the whole
+                    // assembly with it, for 15 s.
+                    let x = e.x - end.sign() * prm.lookahead;
+                    let carrot = goal.transform_point([x, aim]);
                     let way = end.way_in();
                     let slow = self.min_speed(child);
                     return pure_pursuit(&pose, carrot, way, slow, prm.lookahead);

@@ -180,7 +180,7 @@ impl ConfigurationController {
                     // the filters below leave it alone (no `destination`).
                     let p = &pairs[k];
                     let goal = poses[p.robots[0]].compose(&p.relative);
-                    target[r] = self.pilot_dock(now_s, k, p, &goal, poses);
+                    target[r] = self.pilot_dock(now_s, k, p, &goal, &comp, poses);
                     driven_pilots.push(r);
                 }
                 Role::Docking { pair: k } => {
