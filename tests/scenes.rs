@@ -815,3 +815,74 @@ fn a_pilot_docking_beside_a_neighbour_keeps_clear_of_its_corner() {
         "with a tolerance of 1 µm: {touching:.5} m"
     );
 }
+
+/// mesh:2,2 of non-pilots: a column head placing itself comes in from
+/// an end of its staging pose's axis whose insert already stalled one
+/// placing tolerance off the axis, away from the partner it joins beside
+/// (on the randomized bench, on the axis its leading corner met the
+/// partner's and stalled, and the other end led it past every face of
+/// the partner's column). Inserts are held where they stand to make them
+/// stall. Integrated as a plain unicycle: an insert that did not stall
+/// ends on the axis; the second try comes from the other end, on the axis;
+/// the third, from the first end again, ends off the axis away from the
+/// partner.
+#[test]
+fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
+    use puzzleswarm::control::align::ApproachPhase;
+    let start = mesh22_start();
+    let side = RobotBody::default().side;
+    let tolerance = ControlParams::default().placing.place_distance;
+    let run = |stalls: usize| {
+        let mut c = controller("mesh:2,2", &start);
+        let root = c.plan().root;
+        let first = c.tick(0.0, &start).unwrap();
+        let k = (0..c.plan().pairs.len())
+            .find(|&k| {
+                first.report.pairs[k].phase == PairPhase::Executing
+                    && c.plan().pairs[k].robots[0] != root
+            })
+            .expect("a head places itself");
+        let head = c.plan().pairs[k].robots[0];
+        let mut poses = start.to_vec();
+        let mut inserts = 0;
+        let mut previous = None;
+        // the head in its staging pose's frame, and that pose, in its last insert
+        let mut last: Option<(Pose, Pose)> = None;
+        for step in 1..6000 {
+            let out = c.tick(step as f64 * DT, &poses).unwrap();
+            if out.report.roles[head] != (Role::Placing { pair: k }) {
+                break; // placed: the pair now docks the child
+            }
+            let report = &out.report.pairs[k];
+            let phase = report.approach;
+            let insert = phase == Some(ApproachPhase::Insert);
+            if insert && previous != phase {
+                inserts += 1;
+            }
+            previous = phase;
+            let held = inserts <= stalls && insert;
+            if !held {
+                poses[head] = poses[head].unicycle_step(out.commands[head], DT);
+            }
+            if let (true, Some(target)) = (insert, report.target) {
+                last = Some((target.relative(&poses[head]), target));
+            }
+        }
+        let (e, target) = last.expect("an insert");
+        let partner = (0..4)
+            .filter(|&r| r != head)
+            .find_map(|r| puzzleswarm::geometry::side_on(side, &target, &poses[r]))
+            .expect("the staging pose is beside its partner");
+        // across the axis, positive away from the partner
+        (inserts, -partner.sign() * e.y)
+    };
+    let (once, on_axis) = run(0);
+    assert_eq!(once, 1, "one insert places the head");
+    assert!(on_axis.abs() < 0.2 * tolerance, "{on_axis:.5} m off");
+    // the second try comes from the other end, which has not failed yet
+    let (_, other_end) = run(1);
+    assert!(other_end.abs() < 0.2 * tolerance, "{other_end:.5} m off");
+    let (thrice, away) = run(2);
+    assert!(thrice >= 3, "a stalled insert never gave up");
+    assert!(away > 0.3 * tolerance, "{away:.5} m away from the partner");
+}

@@ -120,6 +120,7 @@ impl ConfigurationController {
         &mut self,
         k: usize,
         parent: usize,
+        comp: &[usize],
         poses: &[Pose],
     ) -> ([f64; 2], Destination) {
         let prm = self.params;
@@ -134,6 +135,19 @@ impl ConfigurationController {
         let tp = self.staged_target(parent, poses, self.pre_approach[k].end);
         // No side press here: a placement must end in its pose.
         self.pre_approach[k].set_neighbour_side(None);
+        // After a failed try from this end, one placing tolerance off the
+        // face of the column it joins.
+        let a = &self.pre_approach[k];
+        let aim = if a.failed[a.end.index()] > 0 {
+            match self.neighbour_side(&tp, parent, comp, poses) {
+                Some(side) => -side.sign() * prm.placing.place_distance,
+                None => 0.0,
+            }
+        } else {
+            0.0
+        };
+        self.pre_approach[k].lateral_aim = aim;
+        self.pre_approach[k].aim_taper = 0.0;
         let u = self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
         (u, Destination::of(tp, &self.pre_approach[k]))
     }

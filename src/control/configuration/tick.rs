@@ -189,7 +189,7 @@ impl ConfigurationController {
                     destination[r] = Some(to);
                 }
                 Role::Placing { pair: k } => {
-                    let (u, to) = self.placing_target(k, r, poses);
+                    let (u, to) = self.placing_target(k, r, &comp, poses);
                     target[r] = u;
                     destination[r] = Some(to);
                 }
