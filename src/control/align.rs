@@ -372,6 +372,13 @@ impl Approach {
         self.aim_taper = taper;
     }
 
+    /// Makes the approach steer onto a line `y` m across the target's axis
+    /// all the way in (no taper, whatever [`Approach::aim_scale`]).
+    pub fn set_fixed_aim(&mut self, y: f64) {
+        self.lateral_aim = y;
+        self.aim_taper = 0.0;
+    }
+
     /// The lateral aim (m, target frame) at `x` m along the target's axis
     /// from the target: tapered onto the axis over the last `aim_taper`.
     fn kept_aim(&self, x: f64) -> f64 {

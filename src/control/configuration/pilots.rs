@@ -183,11 +183,9 @@ impl ConfigurationController {
         let out = self.params.pilot.standoff;
         // Nose to tail beside a neighbour, the last stretch keeps one
         // placing tolerance (`place_distance`) off the neighbour's face.
-        let nose_to_tail = p.relative.x.abs() > p.relative.y.abs();
-        let aim = match self.neighbour_side(goal, p.robots[1], comp, poses) {
-            Some(side) if nose_to_tail => -side.sign() * self.params.placing.place_distance,
-            _ => 0.0,
-        };
+        // (`pilot_docks`: a pilot docking by itself docks nose to tail)
+        let by = self.params.placing.place_distance;
+        let aim = self.off_side_neighbour(goal, p.robots[1], comp, poses, by);
         self.pilot_drive(now_s, k, p, goal, out, aim, poses)
     }
 

@@ -139,15 +139,11 @@ impl ConfigurationController {
         // face of the column it joins.
         let a = &self.pre_approach[k];
         let aim = if a.failed[a.end.index()] > 0 {
-            match self.neighbour_side(&tp, parent, comp, poses) {
-                Some(side) => -side.sign() * prm.placing.place_distance,
-                None => 0.0,
-            }
+            self.off_side_neighbour(&tp, parent, comp, poses, prm.placing.place_distance)
         } else {
             0.0
         };
-        self.pre_approach[k].lateral_aim = aim;
-        self.pre_approach[k].aim_taper = 0.0;
+        self.pre_approach[k].set_fixed_aim(aim);
         let u = self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
         (u, Destination::of(tp, &self.pre_approach[k]))
     }

@@ -277,6 +277,21 @@ impl ConfigurationController {
         }
     }
 
+    /// `by` m across `target`'s axis (its frame), away from the robot of
+    /// another assembly that `target` touches side on (`neighbour_side`);
+    /// 0 with none, or with one on each side.
+    pub(super) fn off_side_neighbour(
+        &self,
+        target: &Pose,
+        robot: usize,
+        comp: &[usize],
+        poses: &[Pose],
+        by: f64,
+    ) -> f64 {
+        self.neighbour_side(target, robot, comp, poses)
+            .map_or(0.0, |side| -side.sign() * by)
+    }
+
     /// If the straight way from `robot` at `pose` to `aim` passes too close
     /// to another robot, the point one look-ahead along a route round them.
     pub(super) fn detour(
