@@ -173,7 +173,10 @@ pub struct PlacingParams {
     pub staging_tilt: f64,
     /// A pre-positioned robot counts as in place within this distance (m)
     /// across its axis (along it: twice this at its slot, four times this
-    /// at a staging pose, where its column takes the error up later) ...
+    /// at a staging pose, where its column takes the error up later); also
+    /// how far off the axis, away from a side neighbour, a head steers in
+    /// from an end that already failed and a lone pilot drives its last
+    /// stretch ...
     pub place_distance: f64,
     /// ... and this heading error (rad).
     pub place_heading: f64,
