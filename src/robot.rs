@@ -367,6 +367,12 @@ impl RobotSpec {
     }
 }
 
+/// The key of the unordered pair of robots `a` and `b` (indices):
+/// `[min, max]`, the same whichever comes first.
+pub fn pair_key(a: usize, b: usize) -> [usize; 2] {
+    [a.min(b), a.max(b)]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -42,7 +42,7 @@
 use crate::drive::WheelCommand;
 use crate::geometry::{face_normal, penetration, wrap_quarter, Pose, RobotBody};
 use crate::plan::pairs::min_distance_pair;
-use crate::robot::{RobotKind, FIRMWARE_PWM_LIMIT};
+use crate::robot::{pair_key, RobotKind, FIRMWARE_PWM_LIMIT};
 use serde::{Deserialize, Serialize};
 
 /// Physical constants of the world.
@@ -228,14 +228,6 @@ pub struct World {
 /// Most pop-outs and falls kept in the logs (a sim lab may run for ever).
 const LOG_CAP: usize = 10_000;
 
-fn key(a: usize, b: usize) -> [usize; 2] {
-    if a < b {
-        [a, b]
-    } else {
-        [b, a]
-    }
-}
-
 impl World {
     /// A world with these robots, no latches, at time 0.
     pub fn new(params: WorldParams, robots: Vec<SimRobot>) -> Self {
@@ -263,7 +255,7 @@ impl World {
 
     /// Whether robots `a` and `b` are latched to each other directly.
     pub fn latched(&self, a: usize, b: usize) -> bool {
-        let k = key(a, b);
+        let k = pair_key(a, b);
         self.latches.iter().any(|l| l.robots == k)
     }
 
@@ -465,8 +457,8 @@ impl World {
                         continue;
                     }
                     any = true;
-                    if !touching.contains(&key(a, b)) {
-                        touching.push(key(a, b));
+                    if !touching.contains(&pair_key(a, b)) {
+                        touching.push(pair_key(a, b));
                     }
                     let (wa, wb) = (size[comp[a]], size[comp[b]]);
                     let push_a = depth * wb / (wa + wb);
@@ -533,7 +525,7 @@ impl World {
         });
         for a in 0..n {
             for b in a + 1..n {
-                if self.latched(a, b) || self.cooling.contains(&key(a, b)) {
+                if self.latched(a, b) || self.cooling.contains(&pair_key(a, b)) {
                     continue;
                 }
                 let Some(normal) = self.engage_normal(a, b) else {
@@ -571,7 +563,7 @@ impl World {
                 let comp = self.assemblies();
                 self.snap(a, b);
                 self.latches.push(Latch {
-                    robots: key(a, b),
+                    robots: pair_key(a, b),
                     pull_time: 0.0,
                 });
                 // The same press pushed the two assemblies' whole faces
@@ -581,11 +573,11 @@ impl World {
                 for i in (0..n).filter(|&i| comp[i] == comp[a]) {
                     for j in (0..n).filter(|&j| comp[j] == comp[b]) {
                         if !self.latched(i, j)
-                            && !self.cooling.contains(&key(i, j))
+                            && !self.cooling.contains(&pair_key(i, j))
                             && self.engage_normal(i, j).is_some()
                         {
                             self.latches.push(Latch {
-                                robots: key(i, j),
+                                robots: pair_key(i, j),
                                 pull_time: 0.0,
                             });
                         }

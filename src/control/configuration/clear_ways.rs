@@ -158,7 +158,7 @@ impl ConfigurationController {
                     && self.placed[parent]
                     && goal.distance(&poses[child]) < 0.25 * body.side
             })
-            .map(|(_, p)| [p.robots[0].min(p.robots[1]), p.robots[0].max(p.robots[1])])
+            .map(|(_, p)| pair_key(p.robots[0], p.robots[1]))
             .collect();
         // Unplanned touches, and how long each has lasted.
         let mut touching = std::collections::BTreeMap::new();
@@ -225,7 +225,7 @@ impl ConfigurationController {
             let Some(r) = self.release[l] else { continue };
             let clear = 2.0 * prm.release.release_distance;
             if leader[comp[l]] != l || r.finished(&body, poses, clear, now) {
-                let key = [r.member.min(r.other), r.member.max(r.other)];
+                let key = pair_key(r.member, r.other);
                 if r.separated(&body, poses, clear) {
                     self.release_tries.remove(&key);
                     self.let_go[l] = Some(r.other);

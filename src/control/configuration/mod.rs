@@ -55,7 +55,7 @@ use super::role::Role;
 use super::route::{route, segment_clear, KeptRoute, RouteSettings};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, Side, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
-use crate::robot::{RobotKind, RobotSpec};
+use crate::robot::{pair_key, RobotKind, RobotSpec};
 use serde::Serialize;
 use thiserror::Error;
 

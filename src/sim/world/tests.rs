@@ -222,7 +222,7 @@ fn an_assembly_moves_rigidly_and_resists_slip() {
 /// Latches robots `a` and `b` as they stand.
 fn latch(w: &mut World, a: usize, b: usize) {
     w.latches.push(Latch {
-        robots: key(a, b),
+        robots: pair_key(a, b),
         pull_time: 0.0,
     });
 }
