@@ -483,7 +483,12 @@ impl Approach {
                 self.phase = ApproachPhase::FarField;
                 self.retries += 1;
                 self.failed[self.end.index()] += 1;
-                self.aim_scale *= 0.5;
+                // A stall says the aim held it off its partner; a lost
+                // insert (swung off the line, or past the target) says
+                // nothing of the aim, and keeps it.
+                if !lost {
+                    self.aim_scale *= 0.5;
+                }
                 self.settle = 0;
             }
         }

@@ -192,6 +192,26 @@ fn a_blocked_insert_backs_out_and_retries() {
     assert!((a.lateral_aim - 0.0015).abs() < 1e-12);
 }
 
+/// An insert that leaves its corridor (swung out across the axis, or past
+/// the target) counts a retry against its side, but keeps its lateral aim:
+/// the aim did not hold it off its partner, its own steering lost the line.
+#[test]
+fn a_lost_insert_keeps_its_lateral_aim() {
+    let g = approach_gains();
+    let target = Pose::new(0.0, 0.0, 0.0);
+    let mut a = Approach::new(End::Behind);
+    let predock = Pose::new(-g.docking.predock_distance, 0.0, 0.0);
+    a.command(&predock, &target, true, 0.04, &g);
+    a.command(&predock, &target, true, 0.04, &g);
+    assert_eq!(a.phase, ApproachPhase::Insert, "{a:?}");
+    // swung out: half way in, turned twice the corridor's heading off
+    let swung = Pose::new(-0.05, 0.0, 2.5 * g.docking.corridor_heading);
+    a.command(&swung, &target, true, 0.04, &g);
+    assert_eq!(a.phase, ApproachPhase::FarField, "{a:?}");
+    assert_eq!((a.retries, a.failed), (1, [1, 0]));
+    assert_eq!(a.aim_scale, 1.0, "{a:?}");
+}
+
 /// A far field that makes no progress towards its pre-dock point (a robot
 /// circling next to it, facing the wrong way) moves the point further
 /// out, and counts a retry.
