@@ -306,6 +306,9 @@ pub struct Approach {
     /// Times the robot reached the pre-dock point and dropped off the axis
     /// again since it last inserted.
     axis_drops: u32,
+    /// Set by [`Approach::resume`]: on its first tick, a robot already
+    /// inside the insert corridor goes on in from there.
+    resumed: bool,
 }
 
 /// Progress (m) towards the pre-dock point that resets the far field's
@@ -351,6 +354,20 @@ impl Approach {
             far_ticks: 0,
             reach: 1.0,
             axis_drops: 0,
+            resumed: false,
+        }
+    }
+
+    /// The approach after a release pulled the robot out of an unplanned
+    /// coupling: from the far field, except that a robot the release left
+    /// inside the insert corridor (on the axis, short of its pre-dock pose)
+    /// goes on in from there on its lateral aim. Sent back out to the
+    /// pre-dock pose, it slid along the face of the robot it had just let
+    /// go, and latched there again.
+    pub fn resume(self) -> Self {
+        Approach {
+            resumed: true,
+            ..Approach::new(self.end)
         }
     }
 
@@ -458,6 +475,14 @@ impl Approach {
             && heading_err.abs() <= g.docking.corridor_heading;
         if !can_steer {
             self.phase = ApproachPhase::Insert;
+        }
+        if std::mem::take(&mut self.resumed)
+            && self.phase == ApproachPhase::FarField
+            && in_corridor
+            && along > g.docking.settle_distance
+            && along < self.predock_distance(g)
+        {
+            self.phase = ApproachPhase::OnAxis;
         }
         if self.phase == ApproachPhase::OnAxis && in_corridor {
             self.phase = ApproachPhase::Insert;

@@ -212,6 +212,36 @@ fn a_lost_insert_keeps_its_lateral_aim() {
     assert_eq!(a.aim_scale, 1.0, "{a:?}");
 }
 
+/// After a release, a robot left on the axis inside the insert corridor,
+/// short of its pre-dock pose, goes on in from there (on its lateral aim);
+/// one left outside the corridor goes back out to its pre-dock pose.
+#[test]
+fn a_resumed_approach_goes_on_in_from_inside_its_corridor() {
+    let g = approach_gains();
+    let target = Pose::new(0.0, 0.0, 0.0);
+    let half_way = Pose::new(-0.5 * g.docking.predock_distance, 0.001, 0.0);
+    let mut a = Approach::new(End::Behind).resume();
+    a.set_lateral_aim(-0.003, 0.0);
+    let u = a.command(&half_way, &target, true, 0.04, &g);
+    assert_ne!(a.phase, ApproachPhase::FarField, "{a:?}");
+    assert!(
+        u[0] > 0.0 && u[1] < 0.0,
+        "on in, turning onto its aim: {u:?}"
+    );
+    // not resumed: the far field takes it out to its pre-dock pose
+    let mut fresh = Approach::new(End::Behind);
+    fresh.command(&half_way, &target, true, 0.04, &g);
+    assert_eq!(fresh.phase, ApproachPhase::FarField, "{fresh:?}");
+    // resumed, but turned across the axis: the far field as well, and the
+    // resume is spent on that first tick
+    let mut across = Approach::new(End::Behind).resume();
+    let turned = Pose::new(half_way.x, half_way.y, 1.0);
+    across.command(&turned, &target, true, 0.04, &g);
+    assert_eq!(across.phase, ApproachPhase::FarField, "{across:?}");
+    across.command(&half_way, &target, true, 0.04, &g);
+    assert_eq!(across.phase, ApproachPhase::FarField, "{across:?}");
+}
+
 /// A far field that makes no progress towards its pre-dock point (a robot
 /// circling next to it, facing the wrong way) moves the point further
 /// out, and counts a retry.

@@ -187,7 +187,7 @@ impl ConfigurationController {
             let mut failed = a.failed;
             failed[a.end.index()] += 1;
             let aim_scale = (2.0 * a.aim_scale).min(MAX_AIM_SCALE);
-            *a = Approach::new(a.end);
+            *a = a.resume();
             a.retries = retries;
             a.failed = failed;
             a.aim_scale = aim_scale;
