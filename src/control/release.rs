@@ -11,9 +11,9 @@
 //! so the whole formation runs away.
 //!
 //! The answer the knobs allow is to pull them out: the driven side drives
-//! straight away from the touching face (or, side on, shears along it, which
-//! pops knobs as well), until the two are clear, and then starts its docking
-//! approach again.
+//! straight away from the touching face (or, side on, shears along it the
+//! short way out of the overlap, which pops knobs as well), until the two
+//! are clear, and then starts its docking approach again.
 
 use super::align::Way;
 use crate::geometry::{face_normal, wrap_angle, wrap_quarter, Pose, RobotBody};
@@ -38,6 +38,11 @@ const MAX_DURATION: f64 = 3.0;
 const CONSISTENT_OFFSET: f64 = 0.004;
 /// ... and this much of heading, rad.
 const CONSISTENT_HEADING: f64 = 0.1;
+/// Side on, a robot whose centre is further along the releasing robot's
+/// heading than this share of their distance is pulled out the short way
+/// along the face, away from it; within it (fully beside), the way it is
+/// unclear, and the release undoes the last motion.
+const SHEAR_EVEN: f64 = 0.1;
 /// Headings count as equal modulo 90° (knobs can engage) within this, rad.
 const ENGAGE_HEADING: f64 = 0.1;
 
@@ -84,8 +89,10 @@ impl Release {
     /// A release of the assembly led by a robot at `leader`, whose
     /// `member` at `member_pose` touches `other` at `other_pose`, while the
     /// leader was asked for linear speed `v`: back away from a robot in
-    /// front or behind; side on, shear by undoing the last motion (backward
-    /// when it stood still).
+    /// front or behind; side on, shear along the face the short way out of
+    /// the overlap (away from where `other` lies along the heading), or,
+    /// fully beside it, by undoing the last motion (backward when it stood
+    /// still).
     pub fn new(
         leader: &Pose,
         member: usize,
@@ -98,7 +105,7 @@ impl Release {
         let d = [other_pose.x - member_pose.x, other_pose.y - member_pose.y];
         let (s, c) = leader.theta.sin_cos();
         let ahead = d[0] * c + d[1] * s;
-        let way = if ahead.abs() > 0.5 * d[0].hypot(d[1]) {
+        let way = if ahead.abs() > SHEAR_EVEN * d[0].hypot(d[1]) {
             Way::of(-ahead)
         } else if v > 0.0 {
             Way::Backward
@@ -201,7 +208,15 @@ mod tests {
         // something behind while reversing: drive forward
         let r = Release::new(&me, 0, &me, 1, &Pose::new(-0.05, 0.0, 0.0), -0.05, 0.0);
         assert_eq!(r.way, Way::Forward);
-        // side on while driving forward: shear backwards
+        // side on half a body behind, while driving backwards: shear
+        // forwards, out of the overlap, not on along the face
+        let half_behind = Pose::new(-0.025, 0.05, 0.0);
+        let r = Release::new(&me, 0, &me, 1, &half_behind, -0.05, 0.0);
+        assert_eq!(r.way, Way::Forward);
+        // half a body ahead: backwards, whichever way it drove
+        let r = Release::new(&me, 0, &me, 1, &Pose::new(0.025, -0.05, 0.0), 0.05, 0.0);
+        assert_eq!(r.way, Way::Backward);
+        // fully beside while driving forward: shear backwards
         let r = Release::new(&me, 0, &me, 1, &Pose::new(0.0, 0.05, 0.0), 0.05, 0.0);
         assert_eq!(r.way, Way::Backward);
         let b = body();
