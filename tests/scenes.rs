@@ -161,6 +161,43 @@ fn a_near_miss_at_the_slot_is_retried_not_released() {
     assert!(released > 0, "a latch half a body off was not released");
 }
 
+/// line:4: an idle robot stands flush at the slot another robot docks
+/// into, half a body to the side, its knobs latched to the root's (the
+/// poses stay as they are, whatever it is commanded). It has no leader to
+/// pull it out, so it pulls itself out: making way, it would drag the
+/// root, and everything docked to it, along.
+#[test]
+fn an_idle_robot_latched_half_a_body_off_pulls_itself_out() {
+    let start = [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.3, 0.02, 0.0),
+        Pose::new(0.3, 0.15, 1.0),
+        Pose::new(0.35, -0.12, 1.0),
+    ];
+    let mut c = controller("line:4", &start);
+    let root = c.plan().root;
+    let first = c.tick(0.0, &start).unwrap();
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| c.phases()[k] == PairPhase::Executing)
+        .expect("a pair executes");
+    let slot = first.report.pairs[k].target.expect("its slot");
+    let idle = (0..4)
+        .find(|&r| first.report.roles[r] == Role::Idle)
+        .expect("one robot waits, idle");
+    let mut poses = start.to_vec();
+    poses[idle] = slot.compose(&Pose::new(0.0, 0.5 * RobotBody::default().side, 0.0));
+    let mut pulled = None;
+    for step in 1..=300 {
+        let out = c.tick(step as f64 * DT, &poses).unwrap();
+        if out.report.released.contains(&[idle, root]) {
+            pulled = Some(out.report.roles[idle]);
+            assert_eq!(out.report.roles[root], Role::Held { by: idle });
+            break;
+        }
+    }
+    assert_eq!(pulled, Some(Role::Releasing { from: root }));
+}
+
 /// line:3 around a root in the middle slot: a robot that is not yet in
 /// place stands flush in the other end slot, the one another robot far
 /// away is assigned to. The two trade slots: the pair it sits in is

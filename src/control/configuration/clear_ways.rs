@@ -180,6 +180,14 @@ impl ConfigurationController {
         let releasing = |release: &[Option<Release>], c: usize| {
             (0..n).any(|l| comp[l] == c && release[l].is_some())
         };
+        // Who drives an assembly's release: its leader, or a lone robot
+        // without one (idle, making or giving way) itself; left out, an
+        // idle robot latched to an assembly half a body off was never
+        // pulled out, and making way it dragged the assembly for good.
+        let driver = |r: usize| match leader[comp[r]] {
+            usize::MAX if (0..n).all(|j| j == r || comp[j] != comp[r]) => r,
+            l => l,
+        };
         for (&[a, b], &since) in &self.touching {
             if now - since < prm.release.release_after {
                 continue;
@@ -200,7 +208,7 @@ impl ConfigurationController {
                 [(a, b), (b, a)]
             };
             for (me, other) in sides {
-                let l = leader[comp[me]];
+                let l = driver(me);
                 if l == usize::MAX || target[l] == [0.0, 0.0] {
                     continue;
                 }
@@ -224,7 +232,7 @@ impl ConfigurationController {
         for l in 0..n {
             let Some(r) = self.release[l] else { continue };
             let clear = 2.0 * prm.release.release_distance;
-            if leader[comp[l]] != l || r.finished(&body, poses, clear, now) {
+            if driver(l) != l || r.finished(&body, poses, clear, now) {
                 let key = pair_key(r.member, r.other);
                 if r.separated(&body, poses, clear) {
                     self.release_tries.remove(&key);
