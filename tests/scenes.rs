@@ -397,6 +397,48 @@ fn a_back_pilot_drives_to_its_slot_by_itself() {
     assert_eq!(poses[root], start[root]);
 }
 
+/// The same two pilots: once the back pilot, on its last stretch, has
+/// come within 2 mm of its slot, the root gives way in front of it (the
+/// pilot pushes it, its knobs not latching), so it comes no nearer. Within
+/// `FINAL_STALL` × `retry_after` (2 s) of that it leaves its last stretch
+/// and plans again, instead of pushing the root on for good.
+#[test]
+fn a_pilot_that_pushes_what_it_docks_to_backs_out() {
+    use puzzleswarm::control::PilotStage;
+    let start = [Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.3, 2.5)];
+    let arena = [[-1.0, -1.0], [1.0, 1.0]];
+    let mut c = two_pilots(&start, ControlParams::default(), arena);
+    let root = c.plan().root;
+    let pilot = 1 - root;
+    let pair = c.plan().pairs[0].clone();
+    let mut poses = start.to_vec();
+    let slot = |poses: &[Pose]| poses[root].compose(&pair.relative);
+    let mut pushed_since = None;
+    let mut t = 0.0;
+    while t < 90.0 {
+        let out = c.tick(t, &poses).unwrap();
+        let stage = out.report.pairs[0].pilot;
+        if let Some(since) = pushed_since {
+            if stage != Some(PilotStage::Final) {
+                let pushed: f64 = t - since;
+                assert!(pushed < 2.5, "it pushed for {pushed:.1} s");
+                return;
+            }
+        }
+        let before = poses[pilot];
+        poses[pilot] = poses[pilot].unicycle_step(out.commands[pilot], DT);
+        let e = slot(&poses).inverse().compose(&poses[pilot]);
+        if stage == Some(PilotStage::Final) && e.x.abs() < 0.002 {
+            // the root moves on with the pilot: pushed, not docked to
+            pushed_since.get_or_insert(t);
+            poses[root].x += poses[pilot].x - before.x;
+            poses[root].y += poses[pilot].y - before.y;
+        }
+        t += DT;
+    }
+    panic!("never pushed (reached {pushed_since:?}) or never stopped pushing");
+}
+
 /// The same two pilots in an arena too small for any of the back pilot's
 /// turns (0.9 m × 0.6 m, arcs of 1.3 m): after `place_after` searches it
 /// asks to be put at its pre-dock pose by hand, braked meanwhile; put

@@ -12,6 +12,10 @@ use crate::control::pilot_path::{in_the_way, plan, Follow, Follower, Workspace};
 /// Stages a pilot may pass through in one tick (`pilot_drive`).
 const MAX_STAGES_PER_TICK: usize = 6;
 
+/// A pilot on its last stretch that has not come `settle_distance` nearer
+/// its slot for this many times `retry_after` starts again from a path.
+const FINAL_STALL: f64 = 2.0;
+
 /// Where a pilot docking by itself is, per goal pair.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum PilotMove {
@@ -34,8 +38,14 @@ pub(super) enum PilotMove {
     /// On the coarse path to the pre-dock pose; since when (s) it has
     /// waited for a robot in its way, if it is waiting.
     Coarse(Follower, Option<f64>),
-    /// On the slot's axis: the last straight stretch.
-    Final,
+    /// On the slot's axis: the last straight stretch; the nearest it has
+    /// come to its slot along the axis (m) and when (s).
+    Final {
+        /// The smallest distance to the slot along the axis so far, m.
+        best: f64,
+        /// When it last came `settle_distance` nearer, s.
+        since: f64,
+    },
     /// Before its pair's turn: standing at its waiting pose.
     Waiting,
 }
@@ -63,11 +73,17 @@ impl PilotMove {
         failures: 0,
     };
 
+    /// The last stretch, from its start.
+    pub(super) const FINAL: PilotMove = PilotMove::Final {
+        best: f64::INFINITY,
+        since: 0.0,
+    };
+
     pub(super) fn stage(&self) -> PilotStage {
         match self {
             PilotMove::Planning { .. } => PilotStage::Planning,
             PilotMove::Coarse(..) => PilotStage::Coarse,
-            PilotMove::Final => PilotStage::Final,
+            PilotMove::Final { .. } => PilotStage::Final,
             PilotMove::Waiting => PilotStage::Waiting,
             PilotMove::Placing { .. } => PilotStage::Placing,
         }
@@ -114,7 +130,7 @@ impl ConfigurationController {
     pub fn placed_by_hand(&mut self) {
         for m in &mut self.pilot_moves {
             if matches!(m, PilotMove::Placing { .. }) {
-                *m = PilotMove::Final;
+                *m = PilotMove::FINAL;
             }
         }
     }
@@ -159,7 +175,7 @@ impl ConfigurationController {
         let slot = self.slot_from_root(p, poses);
         let out = self.params.pilot.wait_standoff;
         let u = self.pilot_drive(now_s, k, p, &slot, out, 0.0, poses);
-        if self.pilot_moves[k] == PilotMove::Final {
+        if matches!(self.pilot_moves[k], PilotMove::Final { .. }) {
             self.pilot_moves[k] = PilotMove::Waiting;
             return None;
         }
@@ -228,7 +244,7 @@ impl ConfigurationController {
                     let e = at.relative(&pose);
                     if e.x.hypot(e.y) < prm.arrive && wrap_angle(e.theta).abs() < prm.arrive_heading
                     {
-                        self.pilot_moves[k] = PilotMove::Final;
+                        self.pilot_moves[k] = PilotMove::FINAL;
                         continue;
                     }
                     *at = pre_dock;
@@ -281,17 +297,28 @@ impl ConfigurationController {
                     *waiting = None;
                     match follower.command(&pose, speed, &prm.follow_settings()) {
                         Follow::Drive(u) => return u,
-                        Follow::Arrived => self.pilot_moves[k] = PilotMove::Final,
+                        Follow::Arrived => self.pilot_moves[k] = PilotMove::FINAL,
                         Follow::OffPath => self.pilot_moves[k] = PilotMove::START,
                     }
                 }
-                PilotMove::Final => {
+                PilotMove::Final { best, since } => {
                     // The pilot in its slot's frame: x along the axis (the
                     // slot at 0, the pre-dock pose at ±standoff), y across.
                     let e = goal.inverse().compose(&pose);
-                    if e.y.abs() > prm.off_path
+                    let along = end.sign() * e.x;
+                    // Driving without coming nearer its slot, it pushes
+                    // what it docks to (or sits at its slot unlatched):
+                    // it backs out and comes in again. Left driving, a
+                    // pilot latched half a body off pushed a whole assembly
+                    // across the arena for 60 s.
+                    if along < *best - self.params.docking.settle_distance {
+                        (*best, *since) = (along, now_s);
+                    }
+                    let stalled = now_s - *since > FINAL_STALL * prm.retry_after;
+                    if stalled
+                        || e.y.abs() > prm.off_path
                         || wrap_angle(e.theta).abs() > 4.0 * prm.arrive_heading
-                        || end.sign() * e.x > out + prm.off_path
+                        || along > out + prm.off_path
                     {
                         self.pilot_moves[k] = PilotMove::START;
                         continue;
