@@ -484,7 +484,10 @@ impl Approach {
         {
             self.phase = ApproachPhase::OnAxis;
         }
-        if self.phase == ApproachPhase::OnAxis && in_corridor {
+        // A pre-dock pose moved out for room to turn (`reach`) leaves the
+        // insert where it was: the pursuit follows the axis in to there.
+        let insert_from = self.predock_distance(g) / self.reach;
+        if self.phase == ApproachPhase::OnAxis && in_corridor && along <= insert_from {
             self.phase = ApproachPhase::Insert;
             self.settle = 0;
             self.best_along = along;

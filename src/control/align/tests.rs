@@ -267,6 +267,35 @@ fn a_stalled_far_field_moves_the_pre_dock_pose_out() {
     assert_eq!(b.predock_distance(&g), before);
 }
 
+/// A pre-dock pose moved out for room to turn leaves the insert where it
+/// was: from the moved-out point the pursuit follows the axis in, and the
+/// insert starts at the configured pre-dock distance.
+#[test]
+fn a_moved_out_pre_dock_pose_leaves_the_insert_where_it_was() {
+    let g = approach_gains();
+    let target = Pose::new(0.0, 0.0, 0.0);
+    let mut a = Approach::new(End::Behind);
+    let before = a.predock_distance(&g);
+    let stuck = Pose::new(-0.13, 0.03, 1.6);
+    for _ in 0..FAR_STALL * g.docking.settle_ticks + 2 {
+        a.command(&stuck, &target, true, 0.04, &g);
+    }
+    let out = a.predock_distance(&g);
+    assert!(out > before, "{out} > {before}");
+    a.command(&Pose::new(-out, 0.0, 0.0), &target, true, 0.04, &g);
+    assert_eq!(a.phase, ApproachPhase::OnAxis, "{a:?}");
+    a.command(
+        &Pose::new(-0.5 * (out + before), 0.0, 0.0),
+        &target,
+        true,
+        0.04,
+        &g,
+    );
+    assert_eq!(a.phase, ApproachPhase::OnAxis, "{a:?}");
+    a.command(&Pose::new(-0.9 * before, 0.0, 0.0), &target, true, 0.04, &g);
+    assert_eq!(a.phase, ApproachPhase::Insert, "{a:?}");
+}
+
 /// A robot that reaches its pre-dock point and drops off the axis
 /// again, twice, without inserting (it cannot turn onto the axis from
 /// there) gets its pre-dock pose moved out; once is not enough.
