@@ -965,3 +965,80 @@ fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
     assert!(thrice >= 3, "a stalled insert never gave up");
     assert!(away > 0.3 * tolerance, "{away:.5} m away from the partner");
 }
+
+/// mesh:2,2 of non-pilots: a column head whose inserts from both ends of
+/// its staging pose's axis ended latched half a body short of its slot
+/// (its knobs caught the partner's on the way along its face; held there
+/// until released) comes in on its third insert further off the face
+/// than one placing tolerance: each unplanned coupling doubles the
+/// approach's share of its off-face aim, as for the docking side
+/// clearance, up to twice.
+#[test]
+fn a_head_that_latched_short_of_its_slot_comes_in_further_off_the_face() {
+    use puzzleswarm::control::align::ApproachPhase;
+    let start = mesh22_start();
+    let side = RobotBody::default().side;
+    let tolerance = ControlParams::default().placing.place_distance;
+    let mut c = controller("mesh:2,2", &start);
+    let root = c.plan().root;
+    let first = c.tick(0.0, &start).unwrap();
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| {
+            first.report.pairs[k].phase == PairPhase::Executing
+                && c.plan().pairs[k].robots[0] != root
+        })
+        .expect("a head places itself");
+    let head = c.plan().pairs[k].robots[0];
+    let mut poses = start.to_vec();
+    let (mut inserts, mut releases) = (0, 0);
+    let mut previous = None;
+    let mut latched: Option<Pose> = None;
+    // the head in its staging pose's frame, and that pose, in the third insert
+    let mut third: Option<(Pose, Pose)> = None;
+    for step in 1..12000 {
+        let out = c.tick(step as f64 * DT, &poses).unwrap();
+        let role = out.report.roles[head];
+        if matches!(role, Role::Releasing { .. }) {
+            if latched.take().is_some() {
+                releases += 1;
+            }
+        } else if role != (Role::Placing { pair: k }) || inserts > 3 {
+            break;
+        }
+        let report = &out.report.pairs[k];
+        let phase = report.approach;
+        let insert = phase == Some(ApproachPhase::Insert);
+        if insert && previous != phase {
+            inserts += 1;
+            if inserts <= 2 {
+                // flush beside the partner, face centre to face centre
+                let target = report.target.expect("a staging pose");
+                let partner = (0..4)
+                    .filter(|&r| r != head)
+                    .min_by(|&a, &b| {
+                        let d = |r: usize| target.distance(&poses[r]);
+                        d(a).total_cmp(&d(b))
+                    })
+                    .expect("a partner");
+                let towards = target.relative(&poses[partner]).x.signum();
+                latched = Some(target.compose(&Pose::new(towards * 0.5 * side, 0.0, 0.0)));
+            }
+        }
+        previous = phase;
+        match latched {
+            Some(p) => poses[head] = p,
+            None => poses[head] = poses[head].unicycle_step(out.commands[head], DT),
+        }
+        if let (true, 3, Some(target)) = (insert, inserts, report.target) {
+            third = Some((target.relative(&poses[head]), target));
+        }
+    }
+    assert_eq!(releases, 2, "both latches released");
+    let (e, target) = third.expect("a third insert");
+    let partner = (0..4)
+        .filter(|&r| r != head)
+        .find_map(|r| puzzleswarm::geometry::side_on(side, &target, &poses[r]))
+        .expect("the staging pose is beside its partner");
+    let away = -partner.sign() * e.y;
+    assert!(away > 1.5 * tolerance, "{away:.5} m away from the partner");
+}

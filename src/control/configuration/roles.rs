@@ -136,10 +136,13 @@ impl ConfigurationController {
         // No side press here: a placement must end in its pose.
         self.pre_approach[k].set_neighbour_side(None);
         // After a failed try from this end, one placing tolerance off the
-        // face of the column it joins.
+        // face of the column it joins; more once its tries ended latched
+        // short of its slot (each unplanned coupling doubles the share,
+        // up to twice; a stall halves it, but not below one tolerance).
         let a = &self.pre_approach[k];
         let aim = if a.failed[a.end.index()] > 0 {
-            self.off_side_neighbour(&tp, parent, comp, poses, prm.placing.place_distance)
+            let scale = a.aim_scale.max(1.0);
+            self.off_side_neighbour(&tp, parent, comp, poses, scale * prm.placing.place_distance)
         } else {
             0.0
         };
