@@ -161,6 +161,17 @@ fn a_near_miss_at_the_slot_is_retried_not_released() {
     assert!(released > 0, "a latch half a body off was not released");
 }
 
+/// Four non-pilots for a line:4 whose first tick executes one pair, a robot
+/// docking to the root, while one robot waits idle.
+fn line4_start() -> [Pose; 4] {
+    [
+        Pose::new(0.0, 0.0, 0.0),
+        Pose::new(-0.3, 0.02, 0.0),
+        Pose::new(0.3, 0.15, 1.0),
+        Pose::new(0.35, -0.12, 1.0),
+    ]
+}
+
 /// line:4: an idle robot stands flush at the slot another robot docks
 /// into, half a body to the side, its knobs latched to the root's (the
 /// poses stay as they are, whatever it is commanded). It has no leader to
@@ -168,12 +179,7 @@ fn a_near_miss_at_the_slot_is_retried_not_released() {
 /// root, and everything docked to it, along.
 #[test]
 fn an_idle_robot_latched_half_a_body_off_pulls_itself_out() {
-    let start = [
-        Pose::new(0.0, 0.0, 0.0),
-        Pose::new(-0.3, 0.02, 0.0),
-        Pose::new(0.3, 0.15, 1.0),
-        Pose::new(0.35, -0.12, 1.0),
-    ];
+    let start = line4_start();
     let mut c = controller("line:4", &start);
     let root = c.plan().root;
     let first = c.tick(0.0, &start).unwrap();
@@ -552,12 +558,7 @@ fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
 /// clear of the axis.
 #[test]
 fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
-    let start = [
-        Pose::new(0.0, 0.0, 0.0),
-        Pose::new(-0.3, 0.02, 0.0),
-        Pose::new(0.3, 0.15, 1.0),
-        Pose::new(0.35, -0.12, 1.0),
-    ];
+    let start = line4_start();
     let mut c = controller("line:4", &start);
     let root = c.plan().root;
     let first = c.tick(0.0, &start).unwrap();
@@ -895,6 +896,35 @@ fn a_pilot_docking_beside_a_neighbour_keeps_clear_of_its_corner() {
     );
 }
 
+/// mesh:2,2 from `mesh22_start`, ticked once: the controller, the pair a
+/// column head places itself for, and that head.
+fn mesh22_head() -> (ConfigurationController, usize, usize) {
+    let start = mesh22_start();
+    let mut c = controller("mesh:2,2", &start);
+    let root = c.plan().root;
+    let first = c.tick(0.0, &start).unwrap();
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| {
+            first.report.pairs[k].phase == PairPhase::Executing
+                && c.plan().pairs[k].robots[0] != root
+        })
+        .expect("a head places itself");
+    let head = c.plan().pairs[k].robots[0];
+    (c, k, head)
+}
+
+/// How far (m) a head at `e` in the frame of its staging pose `target`
+/// stands across that pose's axis, positive away from the partner it
+/// joins beside.
+fn away_from_partner(head: usize, e: &Pose, target: &Pose, poses: &[Pose]) -> f64 {
+    let side = RobotBody::default().side;
+    let partner = (0..poses.len())
+        .filter(|&r| r != head)
+        .find_map(|r| puzzleswarm::geometry::side_on(side, target, &poses[r]))
+        .expect("the staging pose is beside its partner");
+    -partner.sign() * e.y
+}
+
 /// mesh:2,2 of non-pilots: a column head placing itself comes in from
 /// an end of its staging pose's axis whose insert already stalled one
 /// placing tolerance off the axis, away from the partner it joins beside
@@ -909,19 +939,9 @@ fn a_pilot_docking_beside_a_neighbour_keeps_clear_of_its_corner() {
 fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
     use puzzleswarm::control::align::ApproachPhase;
     let start = mesh22_start();
-    let side = RobotBody::default().side;
     let tolerance = ControlParams::default().placing.place_distance;
     let run = |stalls: usize| {
-        let mut c = controller("mesh:2,2", &start);
-        let root = c.plan().root;
-        let first = c.tick(0.0, &start).unwrap();
-        let k = (0..c.plan().pairs.len())
-            .find(|&k| {
-                first.report.pairs[k].phase == PairPhase::Executing
-                    && c.plan().pairs[k].robots[0] != root
-            })
-            .expect("a head places itself");
-        let head = c.plan().pairs[k].robots[0];
+        let (mut c, k, head) = mesh22_head();
         let mut poses = start.to_vec();
         let mut inserts = 0;
         let mut previous = None;
@@ -948,12 +968,7 @@ fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
             }
         }
         let (e, target) = last.expect("an insert");
-        let partner = (0..4)
-            .filter(|&r| r != head)
-            .find_map(|r| puzzleswarm::geometry::side_on(side, &target, &poses[r]))
-            .expect("the staging pose is beside its partner");
-        // across the axis, positive away from the partner
-        (inserts, -partner.sign() * e.y)
+        (inserts, away_from_partner(head, &e, &target, &poses))
     };
     let (once, on_axis) = run(0);
     assert_eq!(once, 1, "one insert places the head");
@@ -979,16 +994,7 @@ fn a_head_that_latched_short_of_its_slot_comes_in_further_off_the_face() {
     let start = mesh22_start();
     let side = RobotBody::default().side;
     let tolerance = ControlParams::default().placing.place_distance;
-    let mut c = controller("mesh:2,2", &start);
-    let root = c.plan().root;
-    let first = c.tick(0.0, &start).unwrap();
-    let k = (0..c.plan().pairs.len())
-        .find(|&k| {
-            first.report.pairs[k].phase == PairPhase::Executing
-                && c.plan().pairs[k].robots[0] != root
-        })
-        .expect("a head places itself");
-    let head = c.plan().pairs[k].robots[0];
+    let (mut c, k, head) = mesh22_head();
     let mut poses = start.to_vec();
     let (mut inserts, mut releases) = (0, 0);
     let mut previous = None;
@@ -1035,10 +1041,6 @@ fn a_head_that_latched_short_of_its_slot_comes_in_further_off_the_face() {
     }
     assert_eq!(releases, 2, "both latches released");
     let (e, target) = third.expect("a third insert");
-    let partner = (0..4)
-        .filter(|&r| r != head)
-        .find_map(|r| puzzleswarm::geometry::side_on(side, &target, &poses[r]))
-        .expect("the staging pose is beside its partner");
-    let away = -partner.sign() * e.y;
+    let away = away_from_partner(head, &e, &target, &poses);
     assert!(away > 1.5 * tolerance, "{away:.5} m away from the partner");
 }
