@@ -181,7 +181,7 @@ impl ConfigurationController {
             (0..n).any(|l| comp[l] == c && release[l].is_some())
         };
         // Who drives an assembly's release: its leader, or a lone robot
-        // without one (idle, making or giving way) itself; left out, an
+        // without one (making or giving way) itself; left out, an
         // idle robot latched to an assembly half a body off was never
         // pulled out, and making way it dragged the assembly for good.
         let driver = |r: usize| match leader[comp[r]] {
