@@ -939,6 +939,7 @@ fn away_from_partner(head: usize, e: &Pose, target: &Pose, poses: &[Pose]) -> f6
 fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
     use puzzleswarm::control::align::ApproachPhase;
     let start = mesh22_start();
+    let side = RobotBody::default().side;
     let tolerance = ControlParams::default().placing.place_distance;
     let run = |stalls: usize| {
         let (mut c, k, head) = mesh22_head();
@@ -947,6 +948,7 @@ fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
         let mut previous = None;
         // the head in its staging pose's frame, and that pose, in its last insert
         let mut last: Option<(Pose, Pose)> = None;
+        let mut end: Option<(Pose, Pose)> = None;
         for step in 1..6000 {
             let out = c.tick(step as f64 * DT, &poses).unwrap();
             if out.report.roles[head] != (Role::Placing { pair: k }) {
@@ -963,22 +965,38 @@ fn a_head_comes_in_off_the_face_from_an_end_that_stalled() {
             if !held {
                 poses[head] = poses[head].unicycle_step(out.commands[head], DT);
             }
+            // where its knobs would meet the partner's face centre to face
+            // centre: half a body or more before its slot
             if let (true, Some(target)) = (insert, report.target) {
-                last = Some((target.relative(&poses[head]), target));
+                let e = target.relative(&poses[head]);
+                if e.x.abs() >= 0.5 * side {
+                    last = Some((e, target));
+                }
+                end = Some((e, target));
             }
         }
         let (e, target) = last.expect("an insert");
-        (inserts, away_from_partner(head, &e, &target, &poses))
+        let (at_slot, slot) = end.expect("an insert");
+        (
+            inserts,
+            away_from_partner(head, &e, &target, &poses),
+            away_from_partner(head, &at_slot, &slot, &poses),
+        )
     };
-    let (once, on_axis) = run(0);
+    let (once, on_axis, _) = run(0);
     assert_eq!(once, 1, "one insert places the head");
     assert!(on_axis.abs() < 0.2 * tolerance, "{on_axis:.5} m off");
     // the second try comes from the other end, which has not failed yet
-    let (_, other_end) = run(1);
+    let (_, other_end, _) = run(1);
     assert!(other_end.abs() < 0.2 * tolerance, "{other_end:.5} m off");
-    let (thrice, away) = run(2);
+    let (thrice, away, at_slot) = run(2);
     assert!(thrice >= 3, "a stalled insert never gave up");
     assert!(away > 0.3 * tolerance, "{away:.5} m away from the partner");
+    // and turns onto the axis over the last quarter body
+    assert!(
+        at_slot < away - 0.05 * tolerance,
+        "{at_slot:.5} m off at its slot"
+    );
 }
 
 /// mesh:2,2 of non-pilots: a column head whose inserts from both ends of
@@ -1036,7 +1054,10 @@ fn a_head_that_latched_short_of_its_slot_comes_in_further_off_the_face() {
             None => poses[head] = poses[head].unicycle_step(out.commands[head], DT),
         }
         if let (true, 3, Some(target)) = (insert, inserts, report.target) {
-            third = Some((target.relative(&poses[head]), target));
+            let e = target.relative(&poses[head]);
+            if e.x.abs() >= 0.5 * side {
+                third = Some((e, target));
+            }
         }
     }
     assert_eq!(releases, 2, "both latches released");

@@ -389,11 +389,12 @@ impl Approach {
         self.aim_taper = taper;
     }
 
-    /// Makes the approach steer onto a line `y` m across the target's axis
-    /// all the way in (no taper, whatever [`Approach::aim_scale`]).
-    pub fn set_fixed_aim(&mut self, y: f64) {
+    /// Makes the approach steer onto a line `y` m across the target's axis,
+    /// closing onto the axis over the last `taper` m (0: not at all),
+    /// whatever [`Approach::aim_scale`].
+    pub fn set_fixed_aim(&mut self, y: f64, taper: f64) {
         self.lateral_aim = y;
-        self.aim_taper = 0.0;
+        self.aim_taper = taper;
     }
 
     /// The lateral aim (m, target frame) at `x` m along the target's axis

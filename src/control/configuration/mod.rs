@@ -273,6 +273,11 @@ const MAX_AIM_SCALE: f64 = 2.0;
 /// along the face, so the last half body before the slot no longer needs
 /// it.
 const AIM_TAPER_BODIES: f64 = 0.5;
+/// Bodies before its slot over which a column head's off-face aim closes
+/// onto the axis: short of the half body where its knobs meet the
+/// partner's face centre to face centre, so that it is held off there and
+/// still ends flush in its slot.
+const HEAD_AIM_TAPER_BODIES: f64 = 0.25;
 /// Clearance (m) a pre-dock pose keeps to other robots (`clear_predock`).
 const PREDOCK_CLEARANCE: f64 = 0.005;
 

@@ -146,7 +146,7 @@ impl ConfigurationController {
         } else {
             0.0
         };
-        self.pre_approach[k].set_fixed_aim(aim);
+        self.pre_approach[k].set_fixed_aim(aim, HEAD_AIM_TAPER_BODIES * self.plan.body.side);
         let u = self.pre_approach[k].command(&poses[parent], &tp, true, min_speed, &prm);
         (u, Destination::of(tp, &self.pre_approach[k]))
     }
