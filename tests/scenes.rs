@@ -1065,3 +1065,49 @@ fn a_head_that_latched_short_of_its_slot_comes_in_further_off_the_face() {
     let away = away_from_partner(head, &e, &target, &poses);
     assert!(away > 1.5 * tolerance, "{away:.5} m away from the partner");
 }
+
+/// line:4: an idle robot stands in the corridor of the robot docking to
+/// the root, along its axis, half a body to the side, facing out: it makes
+/// way forward, out past the corridor's end. The docking robot, 1 cm short
+/// of its pre-dock pose on that way out (nearer its target than the idle
+/// robot is to its way out, so giving way alone would stop the idle robot
+/// and let it drive in), waits braked instead (on the randomized bench the
+/// two latched nose to tail, half a body off, and the idle robot was
+/// pulled back and forth between it and the root: seed 27, every line
+/// case). Off that way, it drives on.
+#[test]
+fn a_docking_robot_on_an_idle_robots_way_out_waits() {
+    let start = line4_start();
+    let side = RobotBody::default().side;
+    let run = |mover_off_the_way: f64| {
+        let mut c = controller("line:4", &start);
+        let root = c.plan().root;
+        let first = c.tick(0.0, &start).unwrap();
+        let k = (0..c.plan().pairs.len())
+            .find(|&k| c.phases()[k] == PairPhase::Executing)
+            .expect("a pair executes");
+        let mover = c.plan().pairs[k].robots[0] + c.plan().pairs[k].robots[1] - root;
+        let slot = first.report.pairs[k].target.expect("its slot");
+        let idle = (0..4)
+            .find(|&r| first.report.roles[r] == Role::Idle)
+            .expect("one robot waits, idle");
+        // out along the slot's axis, away from the root
+        let out = -slot.relative(&start[root]).x.signum();
+        let facing_out = if out > 0.0 { 0.0 } else { std::f64::consts::PI };
+        let mut poses = start.to_vec();
+        poses[idle] = slot.compose(&Pose::new(out * 0.03, 0.5 * side, facing_out));
+        poses[mover] = slot.compose(&Pose::new(
+            out * 0.11,
+            mover_off_the_way,
+            facing_out + std::f64::consts::PI,
+        ));
+        let out = c.tick(DT, &poses).unwrap();
+        assert_eq!(out.report.roles[idle], Role::MakingWay);
+        assert!(out.commands[idle][0] > 0.0, "it makes way forward, out");
+        out.commands[mover]
+    };
+    let [v, w] = run(0.0);
+    assert!(v == 0.0 && w == 0.0, "on the way out it drove: {v} {w}");
+    let [v, w] = run(0.3);
+    assert!(v != 0.0 || w != 0.0, "off the way out it waited");
+}

@@ -37,9 +37,12 @@ impl ConfigurationController {
             self.make_way_dir.fill(None);
             return;
         }
-        let corridors: Vec<Corridor> = (0..pairs.len())
+        let executing: Vec<usize> = (0..pairs.len())
             .filter(|&k| self.phase[k] == PairPhase::Executing)
-            .map(|k| {
+            .collect();
+        let corridors: Vec<Corridor> = executing
+            .iter()
+            .map(|&k| {
                 let [parent, _] = pairs[k].robots;
                 if self.placed[parent] {
                     let goal = poses[parent].compose(&pairs[k].relative);
@@ -98,6 +101,27 @@ impl ConfigurationController {
             }
             target[r] = [way.sign() * speed, 0.0];
             roles[r] = Role::MakingWay;
+            // The robot docking along a corridor it leaves, standing on its
+            // way out, waits until it is out (unless already inserting).
+            for (c, &k) in corridors.iter().zip(&executing) {
+                if !c.blocked_by(side, &poses[r], prm.make_way.make_way_margin) {
+                    continue;
+                }
+                let [parent, child] = pairs[k].robots;
+                let (mover, a) = if self.placed[parent] {
+                    (child, &self.approach[k])
+                } else {
+                    (parent, &self.pre_approach[k])
+                };
+                let e = poses[r].relative(&poses[mover]);
+                let on_the_way = e.y.abs() < side && (0.0..d + side).contains(&(way.sign() * e.x));
+                if on_the_way
+                    && a.phase != crate::control::align::ApproachPhase::Insert
+                    && roles[mover] != Role::MakingWay
+                {
+                    target[mover] = [0.0, 0.0];
+                }
+            }
             let exit = poses[r].compose(&Pose::new(way.sign() * d, 0.0, 0.0));
             destination[r] = Some(Destination {
                 pose: exit,
