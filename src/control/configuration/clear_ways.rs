@@ -4,12 +4,14 @@
 //! each other slow in the QP (`control::barrier`).
 
 use super::*;
+use crate::control::align::ApproachPhase;
 
 impl ConfigurationController {
     /// Step 4a (`control::make_way`): every idle lone non-pilot (or child
     /// standing by for its parent) that stands in the corridor of an
     /// executing pair's mover drives straight out of it, not into a
-    /// structure it touches (`make_way::choose_way`).
+    /// structure it touches (`make_way::choose_way`); that mover, standing
+    /// on the way out and not yet inserting, waits braked meanwhile.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn make_way(
         &mut self,
@@ -115,9 +117,7 @@ impl ConfigurationController {
                 };
                 let e = poses[r].relative(&poses[mover]);
                 let on_the_way = e.y.abs() < side && (0.0..d + side).contains(&(way.sign() * e.x));
-                if on_the_way
-                    && a.phase != crate::control::align::ApproachPhase::Insert
-                    && roles[mover] != Role::MakingWay
+                if on_the_way && a.phase != ApproachPhase::Insert && roles[mover] != Role::MakingWay
                 {
                     target[mover] = [0.0, 0.0];
                 }
