@@ -172,6 +172,58 @@ fn line4_start() -> [Pose; 4] {
     ]
 }
 
+/// line:4 from `line4_start`, ticked once.
+struct Line4 {
+    c: ConfigurationController,
+    root: usize,
+    /// The pair executing: a robot docking to the root.
+    k: usize,
+    /// Its docking robot.
+    mover: usize,
+    /// The robot waiting idle.
+    idle: usize,
+    /// Every robot's role on the first tick.
+    roles: Vec<Role>,
+}
+
+fn line4_scene() -> Line4 {
+    let start = line4_start();
+    let mut c = controller("line:4", &start);
+    let root = c.plan().root;
+    let first = c.tick(0.0, &start).unwrap();
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| c.phases()[k] == PairPhase::Executing)
+        .expect("a pair executes");
+    let robots = c.plan().pairs[k].robots;
+    assert!(robots.contains(&root), "{robots:?}");
+    let roles = first.report.roles.clone();
+    let idle = (0..4)
+        .find(|&r| roles[r] == Role::Idle)
+        .expect("one robot waits, idle");
+    Line4 {
+        c,
+        root,
+        k,
+        mover: robots[0] + robots[1] - root,
+        idle,
+        roles,
+    }
+}
+
+/// The slot the robot docking to the root in `line4_scene` docks into.
+fn slot_of_mover(c: &ConfigurationController, start: &[Pose]) -> Pose {
+    let root = c.plan().root;
+    let k = (0..c.plan().pairs.len())
+        .find(|&k| c.phases()[k] == PairPhase::Executing)
+        .expect("a pair executes");
+    let pair = &c.plan().pairs[k];
+    if pair.robots[0] == root {
+        start[root].compose(&pair.relative)
+    } else {
+        start[root].compose(&pair.relative.inverse())
+    }
+}
+
 /// line:4: an idle robot stands flush at the slot another robot docks
 /// into, half a body to the side, its knobs latched to the root's (the
 /// poses stay as they are, whatever it is commanded). It has no leader to
@@ -180,16 +232,10 @@ fn line4_start() -> [Pose; 4] {
 #[test]
 fn an_idle_robot_latched_half_a_body_off_pulls_itself_out() {
     let start = line4_start();
-    let mut c = controller("line:4", &start);
-    let root = c.plan().root;
-    let first = c.tick(0.0, &start).unwrap();
-    let k = (0..c.plan().pairs.len())
-        .find(|&k| c.phases()[k] == PairPhase::Executing)
-        .expect("a pair executes");
-    let slot = first.report.pairs[k].target.expect("its slot");
-    let idle = (0..4)
-        .find(|&r| first.report.roles[r] == Role::Idle)
-        .expect("one robot waits, idle");
+    let Line4 {
+        mut c, root, idle, ..
+    } = line4_scene();
+    let slot = slot_of_mover(&c, &start);
     let mut poses = start.to_vec();
     poses[idle] = slot.compose(&Pose::new(0.0, 0.5 * RobotBody::default().side, 0.0));
     let mut pulled = None;
@@ -559,27 +605,18 @@ fn a_pilot_drives_to_its_waiting_pose_while_its_parent_places_itself() {
 #[test]
 fn an_idle_robot_in_a_docking_corridor_drives_straight_out() {
     let start = line4_start();
-    let mut c = controller("line:4", &start);
-    let root = c.plan().root;
-    let first = c.tick(0.0, &start).unwrap();
-    let executing = (0..c.plan().pairs.len())
-        .find(|&k| c.phases()[k] == PairPhase::Executing)
-        .expect("a pair executes");
-    let pair = c.plan().pairs[executing].clone();
-    assert!(pair.robots.contains(&root), "{pair:?}");
-    let mover = pair.robots[0] + pair.robots[1] - root;
-    let roles = &first.report.roles;
-    let idle = (0..4)
-        .find(|&r| roles[r] == Role::Idle)
-        .expect("one robot waits, idle");
+    let Line4 {
+        mut c,
+        root,
+        k: executing,
+        mover,
+        idle,
+        roles,
+    } = line4_scene();
     assert_eq!(roles[root], Role::InPlace);
     assert_eq!(roles[mover], Role::Docking { pair: executing });
     assert_eq!(roles[idle], Role::Idle);
-    let slot = if pair.robots[0] == root {
-        start[root].compose(&pair.relative)
-    } else {
-        start[root].compose(&pair.relative.inverse())
-    };
+    let slot = slot_of_mover(&c, &start);
     // out along the slot's axis, away from the root, turned across it
     let away = if slot.relative(&start[root]).x > 0.0 {
         -1.0
@@ -1080,17 +1117,14 @@ fn a_docking_robot_on_an_idle_robots_way_out_waits() {
     let start = line4_start();
     let side = RobotBody::default().side;
     let run = |mover_off_the_way: f64| {
-        let mut c = controller("line:4", &start);
-        let root = c.plan().root;
-        let first = c.tick(0.0, &start).unwrap();
-        let k = (0..c.plan().pairs.len())
-            .find(|&k| c.phases()[k] == PairPhase::Executing)
-            .expect("a pair executes");
-        let mover = c.plan().pairs[k].robots[0] + c.plan().pairs[k].robots[1] - root;
-        let slot = first.report.pairs[k].target.expect("its slot");
-        let idle = (0..4)
-            .find(|&r| first.report.roles[r] == Role::Idle)
-            .expect("one robot waits, idle");
+        let Line4 {
+            mut c,
+            root,
+            mover,
+            idle,
+            ..
+        } = line4_scene();
+        let slot = slot_of_mover(&c, &start);
         // out along the slot's axis, away from the root
         let out = -slot.relative(&start[root]).x.signum();
         let facing_out = if out > 0.0 { 0.0 } else { std::f64::consts::PI };
