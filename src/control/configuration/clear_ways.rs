@@ -45,16 +45,9 @@ impl ConfigurationController {
         let corridors: Vec<Corridor> = executing
             .iter()
             .map(|&k| {
-                let [parent, _] = pairs[k].robots;
-                if self.placed[parent] {
-                    let goal = poses[parent].compose(&pairs[k].relative);
-                    let a = &self.approach[k];
-                    Corridor::new(&goal, a.end, a.predock_distance(&prm))
-                } else {
-                    let a = &self.pre_approach[k];
-                    let tp = self.staged_target(parent, poses, a.end);
-                    Corridor::new(&tp, a.end, a.predock_distance(&prm))
-                }
+                let (_, a) = self.mover(k, &pairs[k]);
+                let target = self.mover_target(k, &pairs[k], poses);
+                Corridor::new(&target, a.end, a.predock_distance(&prm))
             })
             .collect();
         if corridors.is_empty() {
@@ -109,12 +102,7 @@ impl ConfigurationController {
                 if !c.blocked_by(side, &poses[r], prm.make_way.make_way_margin) {
                     continue;
                 }
-                let [parent, child] = pairs[k].robots;
-                let (mover, a) = if self.placed[parent] {
-                    (child, &self.approach[k])
-                } else {
-                    (parent, &self.pre_approach[k])
-                };
+                let (mover, a) = self.mover(k, &pairs[k]);
                 let e = poses[r].relative(&poses[mover]);
                 let on_the_way = e.y.abs() < side && (0.0..d + side).contains(&(way.sign() * e.x));
                 if on_the_way && a.phase != ApproachPhase::Insert && roles[mover] != Role::MakingWay
@@ -208,8 +196,9 @@ impl ConfigurationController {
         // without one (making or giving way) itself; left out, an
         // idle robot latched to an assembly half a body off was never
         // pulled out, and making way it dragged the assembly for good.
+        let members = assembly_sizes(comp);
         let driver = |r: usize| match leader[comp[r]] {
-            usize::MAX if (0..n).all(|j| j == r || comp[j] != comp[r]) => r,
+            usize::MAX if members[comp[r]] == 1 => r,
             l => l,
         };
         for (&[a, b], &since) in &self.touching {

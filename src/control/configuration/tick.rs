@@ -496,21 +496,9 @@ impl ConfigurationController {
         let reports = (0..pairs.len())
             .map(|k| {
                 let (d, h) = Self::pair_errors(&pairs[k], poses);
-                let parent = pairs[k].robots[0];
-                let placed = self.placed[parent];
-                let a = if placed {
-                    &self.approach[k]
-                } else {
-                    &self.pre_approach[k]
-                };
+                let (_, a) = self.mover(k, &pairs[k]);
                 let executing = self.phase[k] == PairPhase::Executing;
-                let target = executing.then(|| {
-                    if placed {
-                        poses[parent].compose(&pairs[k].relative)
-                    } else {
-                        self.staged_target(parent, poses, a.end)
-                    }
-                });
+                let target = executing.then(|| self.mover_target(k, &pairs[k], poses));
                 PairReport {
                     robots: pairs[k].robots,
                     phase: self.phase[k],

@@ -19,6 +19,29 @@ impl ConfigurationController {
         self.staged_target_tilted(robot, poses, -end.sign() * self.params.placing.staging_tilt)
     }
 
+    /// Who moves in pair `k` (`pair`) and the approach it drives: the
+    /// child docking, once the parent is placed; before that the parent,
+    /// placing itself.
+    pub(super) fn mover(&self, k: usize, pair: &GoalPair) -> (usize, &Approach) {
+        let [parent, child] = pair.robots;
+        if self.placed[parent] {
+            (child, &self.approach[k])
+        } else {
+            (parent, &self.pre_approach[k])
+        }
+    }
+
+    /// Where pair `k`'s mover (`mover`) drives to: the child's slot off
+    /// its placed parent, or the parent's staging pose.
+    pub(super) fn mover_target(&self, k: usize, pair: &GoalPair, poses: &[Pose]) -> Pose {
+        let parent = pair.robots[0];
+        if self.placed[parent] {
+            poses[parent].compose(&pair.relative)
+        } else {
+            self.staged_target(parent, poses, self.pre_approach[k].end)
+        }
+    }
+
     /// `staged_target` with the column turned by `staging_tilt` rad.
     pub(super) fn staged_target_tilted(
         &self,
