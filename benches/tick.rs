@@ -2,7 +2,8 @@
 //! one problem, always solved; and mid-formation for line and mesh goals,
 //! N = 4 … 200), the QP alone (built per tick vs reused, per block vs one
 //! problem),
-//! planning (Alg. 1–2), the Eq. 10 PWM mapping, Vicon datagram decoding
+//! planning (Alg. 1–2), a route round the robots into a half-formed mesh,
+//! the Eq. 10 PWM mapping, Vicon datagram decoding
 //! with frame assembly, and wheel-command encoding.
 //!
 //! `cargo bench --bench tick`; figures go to docs/performance.md.
@@ -307,6 +308,29 @@ fn bench_plan(c: &mut Criterion) {
     g.finish();
 }
 
+/// A route (A* round the other robots) from the last robot of the latency
+/// bench's half-formed `mesh:10×10` to the first empty slot: the slowest
+/// route a tick of that bench asked for.
+fn bench_route(c: &mut Criterion) {
+    use puzzleswarm::control::route::{route, RouteSettings};
+    let body = RobotBody::default();
+    let goal = Goal::parse(&mesh(10, 10), &body).unwrap();
+    let poses = puzzleswarm::sim::loadgen::mid_formation_poses(&goal, 4);
+    let n = poses.len();
+    let slot = goal.poses()[n / 2];
+    let to = [slot.x + 0.25, slot.y + 0.25];
+    let s = RouteSettings {
+        side: body.side,
+        clearance: body.side * std::f64::consts::FRAC_1_SQRT_2 + 0.005,
+        cell: 0.01,
+    };
+    let from = poses[n - 1].position();
+    assert!(route(from, to, &poses[..n - 1], &s).is_some());
+    c.bench_function("route/into_mesh/100", |b| {
+        b.iter(|| black_box(route(from, to, &poses[..n - 1], &s)))
+    });
+}
+
 fn bench_pwm(c: &mut Criterion) {
     let cal = Calibration::for_kind(RobotKind::NonPilot);
     let w = PwmWeights {
@@ -318,5 +342,13 @@ fn bench_pwm(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_tick, bench_qp, bench_plan, bench_pwm, bench_wire);
+criterion_group!(
+    benches,
+    bench_tick,
+    bench_qp,
+    bench_plan,
+    bench_route,
+    bench_pwm,
+    bench_wire
+);
 criterion_main!(benches);

@@ -61,6 +61,43 @@ pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) ->
         })
 }
 
+/// The cells (row-major, `nx` × `ny` from the centre `origin`) whose centre
+/// is closer than the clearance to a body. Each body marks the cells near
+/// it: a cell whose centre is further than the clearance plus half the
+/// diagonal from a body's centre is clear of it, so only the square of
+/// cells round it is tested (the grid of testing every cell against every
+/// body, without cells × robots sines: 10 ms a route at N = 100).
+fn crowded_cells(
+    origin: Vec2,
+    nx: i32,
+    ny: i32,
+    obstacles: &[Pose],
+    s: &RouteSettings,
+) -> Vec<bool> {
+    let mut crowded = vec![false; (nx * ny) as usize];
+    let reach = s.clearance + s.side * std::f64::consts::FRAC_1_SQRT_2;
+    let cells_round = |c: f64, o: f64, n: i32| {
+        let lo = ((c - reach - o) / s.cell).floor().max(0.0) as i32;
+        let hi = ((c + reach - o) / s.cell).ceil().min(f64::from(n - 1)) as i32;
+        lo..=hi
+    };
+    for o in obstacles {
+        for y in cells_round(o.y, origin[1], ny) {
+            for x in cells_round(o.x, origin[0], nx) {
+                let k = (y * nx + x) as usize;
+                let p = [
+                    origin[0] + f64::from(x) * s.cell,
+                    origin[1] + f64::from(y) * s.cell,
+                ];
+                if !crowded[k] && distance_to_body(s.side, o, p) < s.clearance {
+                    crowded[k] = true;
+                }
+            }
+        }
+    }
+    crowded
+}
+
 /// A route from `from` to `to` round `obstacles`, as points from `from` to
 /// `to` (cell centres in between), or `None` if the grid holds no route.
 pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Option<Vec<Vec2>> {
@@ -92,14 +129,7 @@ pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Opt
             origin[1] + c.1 as f64 * s.cell,
         ]
     };
-    let crowded: Vec<bool> = (0..nx * ny)
-        .map(|k| {
-            let p = centre((k % nx, k / nx));
-            obstacles
-                .iter()
-                .any(|o| distance_to_body(s.side, o, p) < s.clearance)
-        })
-        .collect();
+    let crowded = crowded_cells(origin, nx, ny, obstacles, s);
     let cell_of = |p: Vec2| {
         (
             (((p[0] - origin[0]) / s.cell).round() as i32).clamp(0, nx - 1),
@@ -256,6 +286,40 @@ mod tests {
     /// The route round a robot standing between start and goal keeps the
     /// clearance everywhere but at its ends, and is not much longer than
     /// the way round.
+    /// Marking cells body by body gives the grid of testing every cell
+    /// against every body, robots overlapping the grid's edges included.
+    #[test]
+    fn crowded_cells_are_every_cell_near_a_body() {
+        use rand::{Rng, SeedableRng};
+        let s = settings();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let origin = [-0.1, -0.2];
+        let (nx, ny) = (60, 45);
+        let bodies: Vec<Pose> = (0..40)
+            .map(|_| {
+                Pose::new(
+                    rng.random_range(-0.2..0.6),
+                    rng.random_range(-0.3..0.35),
+                    rng.random_range(-3.2..3.2),
+                )
+            })
+            .collect();
+        let every: Vec<bool> = (0..nx * ny)
+            .map(|k| {
+                let p = [
+                    origin[0] + f64::from(k % nx) * s.cell,
+                    origin[1] + f64::from(k / nx) * s.cell,
+                ];
+                bodies
+                    .iter()
+                    .any(|o| distance_to_body(s.side, o, p) < s.clearance)
+            })
+            .collect();
+        let marked = crowded_cells(origin, nx, ny, &bodies, &s);
+        assert!(every.iter().filter(|c| **c).count() > 100);
+        assert_eq!(marked, every);
+    }
+
     #[test]
     fn routes_round_a_robot_in_the_way() {
         let s = settings();
