@@ -20,9 +20,9 @@
 //! - a wheel that travelled less than `stall_fraction` of its prediction
 //!   is stalled: M_min rises by `raise_step` × the configured value (at
 //!   least 1) and the window starts afresh;
-//! - a robot whose wheels both travel as predicted while commanded within
-//!   20 % of the floor has its M_min lowered by 1 after each `lower_after_s`
-//!   of such motion;
+//! - a robot whose wheels both travel as predicted while its slower wheel
+//!   is commanded at the floor (within 1 PWM, the whole window) has its
+//!   M_min lowered by 1 after each `lower_after_s` of such motion;
 //! - a robot within `clearance` of another robot (coupled, or perhaps
 //!   pushing on it) is not judged: it may be blocked rather than stalled.
 //!
@@ -243,9 +243,13 @@ impl StartupLearner {
                     st.at_floor_s = 0.0;
                 }
                 Some(Wheels::Moving) => {
-                    let near_floor =
-                        own.left.abs().min(own.right.abs()) as f64 <= 1.2 * st.current as f64;
-                    if near_floor {
+                    // Motion is evidence for the floor only where a wheel
+                    // was driven at it: a wheel that turns at 1.2 × M_min
+                    // says nothing of M_min itself.
+                    let at_floor = st.samples.iter().all(|s| {
+                        s.command.left.abs().min(s.command.right.abs()) <= st.current + FLOOR_BAND
+                    });
+                    if at_floor {
                         st.at_floor_s += dt;
                         if st.at_floor_s >= p.lower_after_s {
                             st.current = (st.current - 1).max(lo);
@@ -266,6 +270,9 @@ impl StartupLearner {
         changes
     }
 }
+
+/// A wheel commanded within this many PWM of M_min is driven at the floor.
+const FLOOR_BAND: i32 = 1;
 
 /// `[low, high]` M_min of a robot configured with `configured`.
 fn bound(configured: i32, p: &StartupParams) -> [i32; 2] {
@@ -412,14 +419,32 @@ mod tests {
         assert!(*h.last().unwrap() >= 80, "{:?}", h.last());
     }
 
+    /// Commanded "as slow as possible": the mapping lifts each wheel to the
+    /// floor.
+    const FLOOR: WheelCommand = WheelCommand { left: 1, right: 1 };
+
     #[test]
     fn a_robot_that_moves_keeps_its_m_min_and_one_that_moves_lower_loses_some() {
         let h = drive(65, SLOW, 4.0, &[]);
         assert!(h.iter().all(|&m| m == 65 || m == 64), "{h:?}");
-        // configured 65, moves from 40: after 20 s at the floor it is lower
-        let h = drive(40, SLOW, 20.0, &[]);
+        // configured 65, moves from 40: after 20 s at the floor it is lower,
+        // by one every 3 s
+        let h = drive(40, FLOOR, 20.0, &[]);
         let last = *h.last().unwrap();
-        assert!((58..65).contains(&last), "{last}");
+        assert!((58..=60).contains(&last), "{last}");
+    }
+
+    /// Motion above the floor is no evidence for the floor: a robot whose
+    /// wheels start at 70 and are driven at 78 (within 20 % of its M_min of
+    /// 65) keeps 65, though at 65 they would not turn.
+    #[test]
+    fn motion_above_the_floor_does_not_lower_it() {
+        let cmd = WheelCommand {
+            left: 78,
+            right: 78,
+        };
+        let h = drive(70, cmd, 20.0, &[]);
+        assert!(h.iter().all(|&m| m == 65), "{:?}", h.last());
     }
 
     #[test]
