@@ -371,6 +371,28 @@ impl Approach {
         }
     }
 
+    /// The approach after its robot was pulled out of an unplanned coupling
+    /// made on the way: one more retry and one more failure from its end,
+    /// the share of its lateral aim doubled (up to `max_scale`). The first
+    /// time its end fails it goes on in from where it stands
+    /// ([`Approach::resume`]); after that it goes back out to the far
+    /// field, where the way in is chosen again with its failures counted: a
+    /// robot resumed every time latched to the same neighbour at the same
+    /// spot after every release, for the rest of the run.
+    pub fn after_release(self, max_scale: f64) -> Self {
+        let end = self.end.index();
+        let mut next = if self.failed[end] == 0 {
+            self.resume()
+        } else {
+            Approach::new(self.end)
+        };
+        next.retries = self.retries + 1;
+        next.failed = self.failed;
+        next.failed[end] += 1;
+        next.aim_scale = (2.0 * self.aim_scale).min(max_scale);
+        next
+    }
+
     /// Tells the approach on which side of the target a robot touches it
     /// side on (`None`: on neither, or on both): the insert phase grazes
     /// that neighbour's face (`graze_speed`) while its lateral aim holds it

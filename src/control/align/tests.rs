@@ -242,6 +242,30 @@ fn a_resumed_approach_goes_on_in_from_inside_its_corridor() {
     assert_eq!(across.phase, ApproachPhase::FarField, "{across:?}");
 }
 
+/// After its first release an approach goes on in from inside its
+/// corridor; after a second one from the same end it goes back out to its
+/// pre-dock pose, each release counted and doubling its aim's share.
+#[test]
+fn a_second_release_from_the_same_end_goes_back_out() {
+    let g = approach_gains();
+    let target = Pose::new(0.0, 0.0, 0.0);
+    let half_way = Pose::new(-0.5 * g.docking.predock_distance, 0.001, 0.0);
+    let mut once = Approach::new(End::Behind).after_release(2.0);
+    assert_eq!(
+        (once.retries, once.failed, once.aim_scale),
+        (1, [1, 0], 2.0)
+    );
+    let mut twice = once.after_release(2.0);
+    once.command(&half_way, &target, true, 0.04, &g);
+    assert_ne!(once.phase, ApproachPhase::FarField, "{once:?}");
+    assert_eq!(
+        (twice.retries, twice.failed, twice.aim_scale),
+        (2, [2, 0], 2.0)
+    );
+    twice.command(&half_way, &target, true, 0.04, &g);
+    assert_eq!(twice.phase, ApproachPhase::FarField, "{twice:?}");
+}
+
 /// A far field that makes no progress towards its pre-dock point (a robot
 /// circling next to it, facing the wrong way) moves the point further
 /// out, and counts a retry.

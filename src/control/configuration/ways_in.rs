@@ -206,14 +206,7 @@ impl ConfigurationController {
             } else {
                 continue;
             };
-            let retries = a.retries + 1;
-            let mut failed = a.failed;
-            failed[a.end.index()] += 1;
-            let aim_scale = (2.0 * a.aim_scale).min(MAX_AIM_SCALE);
-            *a = a.resume();
-            a.retries = retries;
-            a.failed = failed;
-            a.aim_scale = aim_scale;
+            *a = a.after_release(MAX_AIM_SCALE);
         }
     }
 
