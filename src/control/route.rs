@@ -65,8 +65,8 @@ pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) ->
 /// is closer than the clearance to a body. Each body marks the cells near
 /// it: a cell whose centre is further than the clearance plus half the
 /// diagonal from a body's centre is clear of it, so only the square of
-/// cells round it is tested (the grid of testing every cell against every
-/// body, without cells × robots sines: 10 ms a route at N = 100).
+/// cells round it is tested: the grid of testing every cell against every
+/// body, without a sine and cosine per cell and body (decision 034).
 fn crowded_cells(
     origin: Vec2,
     nx: i32,
@@ -283,9 +283,6 @@ mod tests {
         assert!((corner - 0.1 * std::f64::consts::SQRT_2).abs() < 1e-12);
     }
 
-    /// The route round a robot standing between start and goal keeps the
-    /// clearance everywhere but at its ends, and is not much longer than
-    /// the way round.
     /// Marking cells body by body gives the grid of testing every cell
     /// against every body, robots overlapping the grid's edges included.
     #[test]
@@ -320,6 +317,9 @@ mod tests {
         assert_eq!(marked, every);
     }
 
+    /// The route round a robot standing between start and goal keeps the
+    /// clearance everywhere but at its ends, and is not much longer than
+    /// the way round.
     #[test]
     fn routes_round_a_robot_in_the_way() {
         let s = settings();
