@@ -177,6 +177,11 @@ pub struct DecoupleStage {
     /// still).
     #[serde(default = "default_decouple_speed")]
     pub speed_m_s: f64,
+    /// Seconds over which each robot's speed rises from its start-up speed
+    /// to its share of `speed_m_s` (0: at once), so that knobs let go at
+    /// about the least pull that pops them.
+    #[serde(default = "default_decouple_ramp")]
+    pub ramp_s: f64,
 }
 
 impl Default for DecoupleStage {
@@ -184,8 +189,13 @@ impl Default for DecoupleStage {
         DecoupleStage {
             distance_m: default_decouple_distance(),
             speed_m_s: default_decouple_speed(),
+            ramp_s: default_decouple_ramp(),
         }
     }
+}
+
+fn default_decouple_ramp() -> f64 {
+    2.0
 }
 
 fn default_decouple_distance() -> f64 {
@@ -289,6 +299,9 @@ impl MissionConfig {
                     }
                     if !positive(d.speed_m_s) {
                         return bad("speed_m_s", "must be a positive speed in m/s");
+                    }
+                    if !(d.ramp_s.is_finite() && d.ramp_s >= 0.0) {
+                        return bad("ramp_s", "must be a number of seconds, 0 or more");
                     }
                 }
                 StageKind::Goto(g) => {

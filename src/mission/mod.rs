@@ -400,7 +400,7 @@ impl Mission {
                 Active::Drive(motion::DrivePlan::new(d, poses)?)
             }
             StageKind::Decouple(d) => {
-                Active::Decouple(motion::Decouple::new(&self.specs, poses, d.speed_m_s))
+                Active::Decouple(motion::Decouple::new(poses, d.speed_m_s, t, d.ramp_s))
             }
             StageKind::Goto(g) => {
                 let targets = self
@@ -649,7 +649,7 @@ impl Mission {
                     let detail = format!("every two robots at least {} m apart", d.distance_m);
                     return Ok((vec![[0.0; 2]; n], idle_report(n), Some(detail)));
                 }
-                let cmds = plan.targets(&self.specs, poses);
+                let cmds = plan.targets(&self.specs, poses, t);
                 Ok((cmds, idle_report(n), None))
             }
             (StageKind::Goto(g), Some(Active::Goto(targets, arrived, params))) => {

@@ -161,7 +161,7 @@ pub fn close_pairs(body: &RobotBody, poses: &[Pose], d: f64) -> Vec<[usize; 2]> 
 }
 
 /// A `decouple`: each robot drives straight along the stage's heading at
-/// its own fixed speed, signed and scaled by `a = x + y` of its position (x
+/// its own speed, signed and scaled by `a = x + y` of its position (x
 /// ahead, y to the left) relative to the centroid at the stage's start, the
 /// largest |a| at `speed`; a share below what the robot can drive is raised
 /// to that (10 % above its start-up PWM), and each is capped by its
@@ -170,17 +170,26 @@ pub fn close_pairs(body: &RobotBody, poses: &[Pose], d: f64) -> Vec<[usize; 2]> 
 /// offsets (±L/2, ±L), (0, ±L)) differ in `a` by at least L/2, get
 /// different speeds and shear apart, which on PuzzleBots unlatches the
 /// knobs. Robots in one column always separate, robots in different columns
-/// only slide past each other, so no two collide. The speeds are fixed for
-/// the stage, so a sheared pair never settles into equal speeds.
+/// only slide past each other. The shares rise linearly from nothing (every
+/// moving robot at its start-up speed) to the full ones over `ramp_s`, then
+/// stay: knobs let go at about the least pull or shear that pops them, not
+/// at the full speed, at which robots that had just let go ran into their
+/// diagonal neighbours; and a sheared pair never settles into equal
+/// speeds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decouple {
     frame: Frame,
-    speeds: Vec<f64>,
+    /// Each robot's full share of the speed, signed, m/s.
+    shares: Vec<f64>,
+    /// When the stage started, s.
+    started: f64,
+    /// Time over which the shares rise to their full value, s.
+    ramp_s: f64,
 }
 
 impl Decouple {
-    /// The speeds for robots at `poses`.
-    pub fn new(specs: &[RobotSpec], poses: &[Pose], speed: f64) -> Self {
+    /// The speeds for robots at `poses` at the stage's start `t` (s).
+    pub fn new(poses: &[Pose], speed: f64, t: f64, ramp_s: f64) -> Self {
         let frame = Frame::of(poses);
         let a: Vec<f64> = poses
             .iter()
@@ -190,31 +199,41 @@ impl Decouple {
             })
             .collect();
         let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let speeds = a
+        let shares = a
             .iter()
-            .zip(specs)
-            .map(|(ai, spec)| {
+            .map(|ai| {
                 if scale < 1e-9 || ai.abs() < 1e-3 * scale {
-                    return 0.0; // at the centroid: the others move away
+                    0.0 // at the centroid: the others move away
+                } else {
+                    speed * ai / scale
                 }
-                let v = speed * ai / scale;
-                v.signum() * v.abs().max(min_speed(spec))
             })
             .collect();
-        Decouple { frame, speeds }
+        Decouple {
+            frame,
+            shares,
+            started: t,
+            ramp_s,
+        }
     }
 
-    /// This tick's (v, ω) per robot: its speed, a turn rate holding the
-    /// stage's heading, inside its feasibility region.
-    pub fn targets(&self, specs: &[RobotSpec], poses: &[Pose]) -> Vec<[f64; 2]> {
-        self.speeds
+    /// This tick's (v, ω) per robot at `t` (s): its speed, a turn rate
+    /// holding the stage's heading, inside its feasibility region.
+    pub fn targets(&self, specs: &[RobotSpec], poses: &[Pose], t: f64) -> Vec<[f64; 2]> {
+        let rise = if self.ramp_s > 0.0 {
+            ((t - self.started) / self.ramp_s).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.shares
             .iter()
             .zip(specs)
             .zip(poses)
-            .map(|((&v, spec), p)| {
-                if v == 0.0 {
+            .map(|((&share, spec), p)| {
+                if share == 0.0 {
                     return [0.0, 0.0];
                 }
+                let v = share.signum() * (share.abs() * rise).max(min_speed(spec));
                 let w = K_HEADING * wrap_angle(self.frame.heading - p.theta);
                 spec.region.fit_curvature([v, w], spec.region.v_max)
             })
@@ -244,8 +263,8 @@ mod tests {
         for shape in ["mesh:2,2", "mesh:3,3", "mesh:3,3,3", "line:4", "line:5"] {
             let poses = slots(shape);
             let specs = RobotSpec::roster(&vec![RobotKind::NonPilot; poses.len()]);
-            let d = Decouple::new(&specs, &poses, 0.15);
-            let u = d.targets(&specs, &poses);
+            let d = Decouple::new(&poses, 0.15, 10.0, 2.0);
+            let u = d.targets(&specs, &poses, 12.0);
             let neighbours = close_pairs(&body, &poses, 0.001);
             assert!(
                 neighbours.len() >= poses.len() - 1,
@@ -276,7 +295,26 @@ mod tests {
                 .zip(&u)
                 .map(|(p, c)| Pose::new(p.x + c[0] * 0.2, p.y, p.theta))
                 .collect();
-            assert_eq!(d.targets(&specs, &slid), u, "{shape}");
+            assert_eq!(d.targets(&specs, &slid, 15.0), u, "{shape}");
+            // at the start every moving robot drives at its start-up speed,
+            // and each speed rises to its share over the ramp
+            let first = d.targets(&specs, &poses, 10.0);
+            let half = d.targets(&specs, &poses, 11.0);
+            for k in 0..poses.len() {
+                let (v0, v1, v2) = (first[k][0], half[k][0], u[k][0]);
+                if v2 == 0.0 {
+                    assert_eq!((v0, v1), (0.0, 0.0), "{shape}");
+                    continue;
+                }
+                assert!(
+                    (v0.abs() - min_speed(&specs[k])).abs() < 1e-12,
+                    "{shape}: {v0}"
+                );
+                assert!(
+                    v0.signum() == v2.signum() && v0.abs() <= v1.abs() && v1.abs() <= v2.abs(),
+                    "{shape}: {v0} {v1} {v2}"
+                );
+            }
         }
     }
 
