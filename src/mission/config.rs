@@ -177,9 +177,11 @@ pub struct DecoupleStage {
     /// still).
     #[serde(default = "default_decouple_speed")]
     pub speed_m_s: f64,
-    /// Seconds over which each robot's speed rises from its start-up speed
-    /// to its share of `speed_m_s` (0: at once), so that knobs let go at
-    /// about the least pull that pops them.
+    /// Seconds after which each robot's speed, rising from its start-up
+    /// speed, reaches its share of `speed_m_s` (0: at once); it rises on at
+    /// that rate, capped by the robot's feasibility region, until the
+    /// stage is done, so that knobs let go at about the least pull that
+    /// pops them.
     #[serde(default = "default_decouple_ramp")]
     pub ramp_s: f64,
 }

@@ -171,11 +171,13 @@ pub fn close_pairs(body: &RobotBody, poses: &[Pose], d: f64) -> Vec<[usize; 2]> 
 /// different speeds and shear apart, which on PuzzleBots unlatches the
 /// knobs. Robots in one column always separate, robots in different columns
 /// only slide past each other. The shares rise linearly from nothing (every
-/// moving robot at its start-up speed) to the full ones over `ramp_s`, then
-/// stay: knobs let go at about the least pull or shear that pops them, not
-/// at the full speed, at which robots that had just let go ran into their
-/// diagonal neighbours; and a sheared pair never settles into equal
-/// speeds.
+/// moving robot at its start-up speed), reaching the full ones after
+/// `ramp_s` and rising on at that rate (each capped by its feasibility
+/// region) until the stage is done: knobs let go at about the least pull
+/// or shear that pops them, not at the full speed, at which robots that
+/// had just let go ran into their diagonal neighbours; a pair whose shares
+/// differ by less than its knobs hold against is sheared harder until
+/// they let go; and a sheared pair never settles into equal speeds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decouple {
     frame: Frame,
@@ -221,7 +223,7 @@ impl Decouple {
     /// holding the stage's heading, inside its feasibility region.
     pub fn targets(&self, specs: &[RobotSpec], poses: &[Pose], t: f64) -> Vec<[f64; 2]> {
         let rise = if self.ramp_s > 0.0 {
-            ((t - self.started) / self.ramp_s).clamp(0.0, 1.0)
+            ((t - self.started) / self.ramp_s).max(0.0)
         } else {
             1.0
         };
@@ -272,7 +274,7 @@ mod tests {
             );
             // faster than the simulator's knobs hold (`WorldParams::pop_speed`)
             let pop = crate::sim::WorldParams::default().pop_speed;
-            for [a, b] in neighbours {
+            for &[a, b] in &neighbours {
                 assert!(
                     (u[a][0] - u[b][0]).abs() > pop,
                     "{shape}: robots {a} and {b} move alike: {:?} {:?}",
@@ -295,26 +297,49 @@ mod tests {
                 .zip(&u)
                 .map(|(p, c)| Pose::new(p.x + c[0] * 0.2, p.y, p.theta))
                 .collect();
-            assert_eq!(d.targets(&specs, &slid, 15.0), u, "{shape}");
-            // at the start every moving robot drives at its start-up speed,
-            // and each speed rises to its share over the ramp
+            assert_eq!(d.targets(&specs, &slid, 12.0), u, "{shape}");
+            // at the start every moving robot drives at its start-up speed;
+            // each speed rises to its share over the ramp and on beyond it,
+            // capped by the robot's feasibility region
             let first = d.targets(&specs, &poses, 10.0);
             let half = d.targets(&specs, &poses, 11.0);
+            let later = d.targets(&specs, &poses, 13.0);
             for k in 0..poses.len() {
-                let (v0, v1, v2) = (first[k][0], half[k][0], u[k][0]);
-                if v2 == 0.0 {
-                    assert_eq!((v0, v1), (0.0, 0.0), "{shape}");
+                let v = [first[k][0], half[k][0], u[k][0], later[k][0]];
+                if v[2] == 0.0 {
+                    assert_eq!(v, [0.0; 4], "{shape}");
                     continue;
                 }
                 assert!(
-                    (v0.abs() - min_speed(&specs[k])).abs() < 1e-12,
-                    "{shape}: {v0}"
+                    (v[0].abs() - min_speed(&specs[k])).abs() < 1e-12,
+                    "{shape}: {v:?}"
                 );
                 assert!(
-                    v0.signum() == v2.signum() && v0.abs() <= v1.abs() && v1.abs() <= v2.abs(),
-                    "{shape}: {v0} {v1} {v2}"
+                    v.iter().all(|x| x.signum() == v[2].signum())
+                        && v.windows(2).all(|w| w[0].abs() <= w[1].abs())
+                        && v[3].abs() <= specs[k].region.v_max + 1e-12,
+                    "{shape}: {v:?}"
                 );
             }
+            if shape != "mesh:3,3" {
+                continue;
+            }
+            // mesh:3,3's closest speeds (two pairs of staggered neighbours,
+            // 0.021 m/s apart at full speed) differ more the longer the
+            // stage runs
+            let gap = |u: &[[f64; 2]], [a, b]: [usize; 2]| (u[a][0] - u[b][0]).abs();
+            let slowest = neighbours
+                .iter()
+                .copied()
+                .min_by(|x, y| gap(&u, *x).total_cmp(&gap(&u, *y)))
+                .unwrap();
+            assert!(gap(&u, slowest) < 0.025, "{shape}: {}", gap(&u, slowest));
+            assert!(
+                gap(&later, slowest) > 1.5 * gap(&u, slowest),
+                "{shape}: {} {}",
+                gap(&u, slowest),
+                gap(&later, slowest)
+            );
         }
     }
 
