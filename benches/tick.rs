@@ -319,11 +319,7 @@ fn bench_route(c: &mut Criterion) {
     let n = poses.len();
     let slot = goal.poses()[n / 2];
     let to = [slot.x + 0.25, slot.y + 0.25];
-    let s = RouteSettings {
-        side: body.side,
-        clearance: body.side * std::f64::consts::FRAC_1_SQRT_2 + 0.005,
-        cell: 0.01,
-    };
+    let s = RouteSettings::for_body(body.side);
     let from = poses[n - 1].position();
     assert!(route(from, to, &poses[..n - 1], &s).is_some());
     c.bench_function("route/into_mesh/100", |b| {

@@ -26,6 +26,29 @@ pub struct RouteSettings {
     pub cell: f64,
 }
 
+impl RouteSettings {
+    /// The controller's router for bodies of side `side` (m): cells of
+    /// [`CELL`], a clearance of half the diagonal plus [`MARGIN`].
+    pub fn for_body(side: f64) -> Self {
+        RouteSettings {
+            side,
+            clearance: side * std::f64::consts::FRAC_1_SQRT_2 + MARGIN,
+            cell: CELL,
+        }
+    }
+
+    /// How far (m) from a body's centre a point can still be within the
+    /// clearance of the body: the clearance plus half its diagonal.
+    fn reach(&self) -> f64 {
+        self.clearance + self.side * std::f64::consts::FRAC_1_SQRT_2
+    }
+}
+
+/// Grid cell of the controller's router, m.
+pub const CELL: f64 = 0.01;
+/// Least clearance a route keeps beyond the bodies' corners, m.
+pub const MARGIN: f64 = 0.005;
+
 /// How much more a cell inside the clearance costs than a free one.
 const CROWDED_COST: u32 = 40;
 /// Free floor around the robots and the goal in which routes may run, m.
@@ -47,7 +70,7 @@ pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) ->
     // diagonal, so bodies whose centre keeps that much more than the
     // clearance from the whole segment pass every sample: only the others
     // are sampled (the same answer, without a sine per sample and robot).
-    let reach = s.clearance + s.side * std::f64::consts::FRAC_1_SQRT_2;
+    let reach = s.reach();
     let steps = (dist(a, b) / (0.5 * s.cell)).ceil().max(1.0) as usize;
     obstacles
         .iter()
@@ -59,6 +82,15 @@ pub fn segment_clear(a: Vec2, b: Vec2, obstacles: &[Pose], s: &RouteSettings) ->
                 distance_to_body(s.side, o, p) >= s.clearance
             })
         })
+}
+
+/// The centre of cell `c` of a grid of `cell` m cells from the centre
+/// `origin`.
+fn cell_centre(origin: Vec2, cell: f64, c: (i32, i32)) -> Vec2 {
+    [
+        origin[0] + f64::from(c.0) * cell,
+        origin[1] + f64::from(c.1) * cell,
+    ]
 }
 
 /// The cells (row-major, `nx` × `ny` from the centre `origin`) whose centre
@@ -75,7 +107,7 @@ fn crowded_cells(
     s: &RouteSettings,
 ) -> Vec<bool> {
     let mut crowded = vec![false; (nx * ny) as usize];
-    let reach = s.clearance + s.side * std::f64::consts::FRAC_1_SQRT_2;
+    let reach = s.reach();
     let cells_round = |c: f64, o: f64, n: i32| {
         let lo = ((c - reach - o) / s.cell).floor().max(0.0) as i32;
         let hi = ((c + reach - o) / s.cell).ceil().min(f64::from(n - 1)) as i32;
@@ -85,10 +117,7 @@ fn crowded_cells(
         for y in cells_round(o.y, origin[1], ny) {
             for x in cells_round(o.x, origin[0], nx) {
                 let k = (y * nx + x) as usize;
-                let p = [
-                    origin[0] + f64::from(x) * s.cell,
-                    origin[1] + f64::from(y) * s.cell,
-                ];
+                let p = cell_centre(origin, s.cell, (x, y));
                 if !crowded[k] && distance_to_body(s.side, o, p) < s.clearance {
                     crowded[k] = true;
                 }
@@ -123,12 +152,7 @@ pub fn route(from: Vec2, to: Vec2, obstacles: &[Pose], s: &RouteSettings) -> Opt
     if nx <= 0 || ny <= 0 || nx as i64 * ny as i64 > 1_000_000 {
         return None;
     }
-    let centre = |c: (i32, i32)| {
-        [
-            origin[0] + c.0 as f64 * s.cell,
-            origin[1] + c.1 as f64 * s.cell,
-        ]
-    };
+    let centre = |c: (i32, i32)| cell_centre(origin, s.cell, c);
     let crowded = crowded_cells(origin, nx, ny, obstacles, s);
     let cell_of = |p: Vec2| {
         (

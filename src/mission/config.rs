@@ -171,10 +171,10 @@ pub struct DecoupleStage {
     /// Done when every two robots' bodies are at least this far apart, m.
     #[serde(default = "default_decouple_distance")]
     pub distance_m: f64,
-    /// Speed of the fastest robot, m/s (see `mission::motion::Decouple`:
-    /// the others get fractions of it, each capped by its feasibility
-    /// region, and a robot whose fraction is below what it can drive stands
-    /// still).
+    /// Speed of the fastest robot once its speed has risen for `ramp_s`,
+    /// m/s (see `mission::motion::Decouple`: the others get fractions of
+    /// it, a fraction below what the robot can drive is raised to that, and
+    /// each is capped by its feasibility region).
     #[serde(default = "default_decouple_speed")]
     pub speed_m_s: f64,
     /// Seconds after which each robot's speed, rising from its start-up

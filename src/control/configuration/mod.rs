@@ -52,7 +52,7 @@ use super::qp::{MaintainedPair, MaintenanceQp, QpOutcome, QpRobot, QpSettings, Q
 use super::reassign;
 use super::release::{as_in_goal, engaged, Release};
 use super::role::Role;
-use super::route::{route, segment_clear, KeptRoute, RouteSettings};
+use super::route::{route, segment_clear, KeptRoute, RouteSettings, MARGIN as ROUTE_MARGIN};
 use crate::geometry::{dist, separation, wrap_angle, Pose, RobotBody, Side, CONNECTION_POINTS};
 use crate::plan::{pairs::min_distance_pair, GoalPair, Plan};
 use crate::robot::{pair_key, RobotKind, RobotSpec};
@@ -239,10 +239,6 @@ pub struct ConfigurationController {
     pub releases: u64,
 }
 
-/// Grid cell of the router, m.
-const ROUTE_CELL: f64 = 0.01;
-/// Least clearance a route keeps beyond the bodies' corners, m.
-const ROUTE_MARGIN: f64 = 0.005;
 /// Fastest a detouring robot drives, m/s.
 const ROUTE_SPEED: f64 = 0.08;
 /// An approach changes sides only for a corridor cheaper by more than this

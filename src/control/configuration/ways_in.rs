@@ -319,11 +319,7 @@ impl ConfigurationController {
         obstacles: &[Pose],
     ) -> Option<[f64; 2]> {
         let side = self.plan.body.side;
-        let s = RouteSettings {
-            side,
-            clearance: side * std::f64::consts::FRAC_1_SQRT_2 + ROUTE_MARGIN,
-            cell: ROUTE_CELL,
-        };
+        let s = RouteSettings::for_body(side);
         // A robot on a route leaves it for the straight way only once that
         // is clear by a further margin: at one threshold, a straight way
         // grazing a body was clear one tick and blocked the next, the robot
